@@ -1,0 +1,572 @@
+//! Ball state estimation from raw mocap samples.
+//!
+//! A fixed-capacity ring buffer holds the latest `window` accepted samples; each
+//! axis is fitted with a second-order polynomial by least squares (time axis
+//! centred on the window's mean for conditioning), and position and velocity are
+//! evaluated at the latest sample time. Optionally the quadratic coefficient is
+//! pulled toward the flight model's acceleration (a Gaussian prior of standard
+//! deviation `accel_prior_sigma`), which steadies short windows.
+//!
+//! Real mocap is handled explicitly, each case reported as a [`SampleEvent`]:
+//! NaN or infinite rows, repeated or out-of-order timestamps, gaps longer than
+//! `max_gap` (the buffer restarts), ghost-marker outliers (a sample farther than
+//! `outlier_gate` from the fit's extrapolation is set aside; `outlier_run`
+//! consecutive ones mean the ball really changed course, e.g. it was hit, and
+//! the fit restarts from them), table bounces (the buffer is cleared so pre- and
+//! post-bounce samples never mix), and balls that are not in flight (held,
+//! rolling, on the floor), which are flagged by [`EstimateQuality::in_flight`].
+//!
+//! After a bounce, until the new buffer has `post_bounce_samples` samples, the
+//! estimator keeps reporting the last pre-bounce estimate (its time of validity
+//! stays before the bounce, and its source says so) so that a predictor can carry
+//! it through the bounce with the bounce model.
+//!
+//! [`Estimator::push`] allocates nothing and never returns NaN.
+
+use crate::dynamics::{acceleration, BallState};
+use crate::params::{BallParams, ParamsError, Table};
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Settings of the [`Estimator`]. Every field has a documented default.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorSettings {
+    /// Samples in the least-squares window. Default 31 (HITTER).
+    pub window: usize,
+    /// Samples needed before a fresh fit is reported. Default 6.
+    pub min_samples: usize,
+    /// Samples a post-bounce fit needs before it replaces the held pre-bounce
+    /// estimate. Default 10.
+    pub post_bounce_samples: usize,
+    /// A longer gap between samples restarts the fit, s. Default 0.1.
+    pub max_gap: f64,
+    /// Largest distance of a sample from the fit's extrapolation, m. Default 0.05.
+    pub outlier_gate: f64,
+    /// Consecutive outliers that restart the fit from them. Default 3.
+    pub outlier_run: usize,
+    /// Largest plausible ball speed, m/s; faster jumps are outliers. Default 40.
+    pub max_speed: f64,
+    /// Height of a sample above the fit's extrapolation, near the table, that
+    /// marks a bounce, m. Default 0.004.
+    pub bounce_residual: f64,
+    /// Bounces are looked for only below this height above the table top, m. Default 0.15.
+    pub bounce_zone: f64,
+    /// Standard deviation of the prior on the fitted acceleration around the
+    /// flight model's value, m/s². `None`: plain quadratic fit. Default 4.
+    pub accel_prior_sigma: Option<f64>,
+    /// Assumed mocap noise (per axis, 1σ), m; scales the prior. Default 0.002.
+    pub noise_sigma: f64,
+    /// Slower balls are not in flight, m/s. Default 1.0.
+    pub min_flight_speed: f64,
+    /// Largest RMS fit residual of a ball in flight, m. Default 0.01.
+    pub max_rms_residual: f64,
+    /// Largest deviation of the fitted acceleration from the flight model's for
+    /// a ball in flight, m/s² (spin can reach ≈10). Default 20.
+    pub max_accel_error: f64,
+}
+
+impl Default for EstimatorSettings {
+    fn default() -> Self {
+        Self {
+            window: 31,
+            min_samples: 6,
+            post_bounce_samples: 10,
+            max_gap: 0.1,
+            outlier_gate: 0.05,
+            outlier_run: 3,
+            max_speed: 40.0,
+            bounce_residual: 0.004,
+            bounce_zone: 0.15,
+            accel_prior_sigma: Some(4.0),
+            noise_sigma: 0.002,
+            min_flight_speed: 1.0,
+            max_rms_residual: 0.01,
+            max_accel_error: 20.0,
+        }
+    }
+}
+
+/// Errors building an estimator.
+#[derive(Debug, thiserror::Error)]
+pub enum EstimatorError {
+    #[error(transparent)]
+    Params(#[from] ParamsError),
+    #[error("estimator setting `{name}` is invalid: {reason}")]
+    Settings { name: &'static str, reason: &'static str },
+}
+
+/// What happened to one pushed sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SampleEvent {
+    /// Added to the fit.
+    Accepted,
+    /// NaN or infinite time or position: ignored.
+    Invalid,
+    /// Same timestamp as the previous sample: ignored.
+    Duplicate,
+    /// Earlier than the previous sample: ignored.
+    OutOfOrder,
+    /// Too far from the fit (ghost marker?): set aside.
+    Outlier,
+    /// A gap longer than `max_gap`: the fit restarted with this sample.
+    GapReset,
+    /// A run of outliers: the fit restarted from them.
+    OutlierReset,
+    /// A table bounce: the buffer was cleared and restarted with this sample.
+    Bounce,
+}
+
+/// Where an estimate comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimateSource {
+    /// The current window's fit, evaluated at its latest sample.
+    Fit,
+    /// The last estimate before a detected bounce, held until the post-bounce
+    /// fit has enough samples.
+    HeldBeforeBounce,
+}
+
+/// Quality figures reported with every estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EstimateQuality {
+    /// Samples in the fit.
+    pub samples: u32,
+    /// Time covered by the fit, s.
+    pub span: f64,
+    /// RMS residual of the fit over all axes, m.
+    pub rms_residual: f64,
+    /// Distance of the fitted acceleration from the flight model's, m/s².
+    pub accel_error: f64,
+    /// True when the motion looks like free flight (speed, residual and
+    /// acceleration all plausible).
+    pub in_flight: bool,
+    /// Where the estimate comes from.
+    pub source: EstimateSource,
+}
+
+/// A ball state estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BallEstimate {
+    /// Position and velocity at the time of validity `state.t`.
+    pub state: BallState,
+    /// Fitted acceleration, m/s².
+    pub accel: Vector3<f64>,
+    /// How much to trust it.
+    pub quality: EstimateQuality,
+}
+
+impl BallEstimate {
+    /// True when a predictor should use it: the ball is in flight.
+    pub fn is_usable(&self) -> bool {
+        self.quality.in_flight
+    }
+}
+
+/// The result of one [`Estimator::push`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Update {
+    /// What happened to the sample.
+    pub event: SampleEvent,
+    /// The current estimate, if any.
+    pub estimate: Option<BallEstimate>,
+}
+
+/// Counts of what the estimator has seen.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct EstimatorStats {
+    pub accepted: u64,
+    pub invalid: u64,
+    pub duplicate: u64,
+    pub out_of_order: u64,
+    pub outliers: u64,
+    pub gap_resets: u64,
+    pub outlier_resets: u64,
+    pub bounces: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Sample {
+    t: f64,
+    p: Vector3<f64>,
+}
+
+/// Fixed-capacity ring of samples, oldest first.
+#[derive(Debug, Clone)]
+struct Ring {
+    items: Vec<Sample>,
+    head: usize,
+    len: usize,
+}
+
+impl Ring {
+    fn with_capacity(n: usize) -> Self {
+        Self {
+            items: vec![
+                Sample {
+                    t: 0.0,
+                    p: Vector3::zeros()
+                };
+                n
+            ],
+            head: 0,
+            len: 0,
+        }
+    }
+    fn clear(&mut self) {
+        self.head = 0;
+        self.len = 0;
+    }
+    fn push(&mut self, s: Sample) {
+        let cap = self.items.len();
+        let idx = (self.head + self.len) % cap;
+        self.items[idx] = s;
+        if self.len < cap {
+            self.len += 1;
+        } else {
+            self.head = (self.head + 1) % cap;
+        }
+    }
+    fn iter(&self) -> impl Iterator<Item = &Sample> + '_ {
+        let cap = self.items.len();
+        (0..self.len).map(move |i| &self.items[(self.head + i) % cap])
+    }
+    fn last(&self) -> Option<&Sample> {
+        (self.len > 0).then(|| &self.items[(self.head + self.len - 1) % self.items.len()])
+    }
+}
+
+/// Quadratic fit per axis around `t_ref`: x(t) = c0 + c1 τ + c2 τ², τ = t - t_ref.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Fit {
+    t_ref: f64,
+    c: [Vector3<f64>; 3],
+    n: usize,
+    span: f64,
+    rms: f64,
+}
+
+impl Fit {
+    fn position(&self, t: f64) -> Vector3<f64> {
+        let tau = t - self.t_ref;
+        self.c[0] + self.c[1] * tau + self.c[2] * (tau * tau)
+    }
+    fn velocity(&self, t: f64) -> Vector3<f64> {
+        self.c[1] + self.c[2] * (2.0 * (t - self.t_ref))
+    }
+    fn accel(&self) -> Vector3<f64> {
+        self.c[2] * 2.0
+    }
+}
+
+/// Most outliers remembered for a restart.
+const PENDING_CAP: usize = 8;
+
+/// The ball state estimator. Build once, then [`push`](Estimator::push) every sample.
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    settings: EstimatorSettings,
+    params: BallParams,
+    table: Table,
+    ring: Ring,
+    pending: [Sample; PENDING_CAP],
+    pending_len: usize,
+    last_time: Option<f64>,
+    fit: Option<Fit>,
+    held: Option<BallEstimate>,
+    stats: EstimatorStats,
+}
+
+impl Estimator {
+    /// Builds an estimator; all buffers are allocated here.
+    pub fn new(settings: EstimatorSettings, params: BallParams, table: Table) -> Result<Self, EstimatorError> {
+        params.validate()?;
+        table.validate()?;
+        let bad = |name, reason| Err(EstimatorError::Settings { name, reason });
+        let s = &settings;
+        if s.window < 3 || s.window > 10_000 {
+            return bad("window", "must be in [3, 10000]");
+        }
+        if s.min_samples < 3 || s.min_samples > s.window {
+            return bad("min_samples", "must be in [3, window]");
+        }
+        if s.post_bounce_samples > s.window {
+            return bad("post_bounce_samples", "must be <= window");
+        }
+        if s.outlier_run == 0 || s.outlier_run > PENDING_CAP {
+            return bad("outlier_run", "must be in [1, 8]");
+        }
+        let positive = [
+            ("max_gap", s.max_gap),
+            ("outlier_gate", s.outlier_gate),
+            ("max_speed", s.max_speed),
+            ("bounce_residual", s.bounce_residual),
+            ("bounce_zone", s.bounce_zone),
+            ("noise_sigma", s.noise_sigma),
+            ("max_rms_residual", s.max_rms_residual),
+            ("max_accel_error", s.max_accel_error),
+            ("accel_prior_sigma", s.accel_prior_sigma.unwrap_or(1.0)),
+        ];
+        for (name, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return bad(name, "must be finite and positive");
+            }
+        }
+        if !(s.min_flight_speed.is_finite() && s.min_flight_speed >= 0.0) {
+            return bad("min_flight_speed", "must be finite and >= 0");
+        }
+        Ok(Self {
+            ring: Ring::with_capacity(settings.window),
+            settings,
+            params,
+            table,
+            pending: [Sample {
+                t: 0.0,
+                p: Vector3::zeros(),
+            }; PENDING_CAP],
+            pending_len: 0,
+            last_time: None,
+            fit: None,
+            held: None,
+            stats: EstimatorStats::default(),
+        })
+    }
+
+    /// An estimator with default settings and table.
+    pub fn with_params(params: BallParams) -> Result<Self, EstimatorError> {
+        Self::new(EstimatorSettings::default(), params, Table::default())
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &EstimatorSettings {
+        &self.settings
+    }
+
+    /// Counts of sample events so far.
+    pub fn stats(&self) -> &EstimatorStats {
+        &self.stats
+    }
+
+    /// Forgets every sample (the statistics are kept).
+    pub fn reset(&mut self) {
+        self.ring.clear();
+        self.pending_len = 0;
+        self.last_time = None;
+        self.fit = None;
+        self.held = None;
+    }
+
+    /// Adds one mocap sample (time s, ball centre m) and returns what happened
+    /// and the current estimate. Allocation-free.
+    pub fn push(&mut self, t: f64, p: [f64; 3]) -> Update {
+        let event = self.ingest(t, Vector3::from(p));
+        match event {
+            SampleEvent::Invalid => self.stats.invalid += 1,
+            SampleEvent::Duplicate => self.stats.duplicate += 1,
+            SampleEvent::OutOfOrder => self.stats.out_of_order += 1,
+            SampleEvent::Outlier => self.stats.outliers += 1,
+            SampleEvent::Accepted => self.stats.accepted += 1,
+            SampleEvent::GapReset => self.stats.gap_resets += 1,
+            SampleEvent::OutlierReset => self.stats.outlier_resets += 1,
+            SampleEvent::Bounce => self.stats.bounces += 1,
+        }
+        Update {
+            event,
+            estimate: self.estimate(),
+        }
+    }
+
+    /// The current estimate, if any: the window's fit once it has enough
+    /// samples, or the held pre-bounce estimate while a post-bounce fit fills.
+    pub fn estimate(&self) -> Option<BallEstimate> {
+        let from_fit = self.fit.and_then(|fit| {
+            let needed = if self.held.is_some() {
+                self.settings.post_bounce_samples.max(self.settings.min_samples)
+            } else {
+                self.settings.min_samples
+            };
+            (fit.n >= needed).then(|| self.estimate_from(&fit))
+        });
+        from_fit.or(self.held)
+    }
+
+    fn estimate_from(&self, fit: &Fit) -> BallEstimate {
+        let t = self.ring.last().map_or(fit.t_ref, |s| s.t);
+        let v = fit.velocity(t);
+        let accel = fit.accel();
+        let accel_error = (accel - acceleration(&self.params, &v)).norm();
+        let s = &self.settings;
+        let in_flight =
+            v.norm() >= s.min_flight_speed && fit.rms <= s.max_rms_residual && accel_error <= s.max_accel_error;
+        BallEstimate {
+            state: BallState {
+                t,
+                p: fit.position(t),
+                v,
+            },
+            accel,
+            quality: EstimateQuality {
+                samples: fit.n as u32,
+                span: fit.span,
+                rms_residual: fit.rms,
+                accel_error,
+                in_flight,
+                source: EstimateSource::Fit,
+            },
+        }
+    }
+
+    fn ingest(&mut self, t: f64, p: Vector3<f64>) -> SampleEvent {
+        if !(t.is_finite() && p.iter().all(|x| x.is_finite())) {
+            return SampleEvent::Invalid;
+        }
+        let sample = Sample { t, p };
+        if let Some(last) = self.last_time {
+            if t == last {
+                return SampleEvent::Duplicate;
+            }
+            if t < last {
+                return SampleEvent::OutOfOrder;
+            }
+            if t - last > self.settings.max_gap {
+                self.reset();
+                self.accept(sample);
+                return SampleEvent::GapReset;
+            }
+        }
+        if self.is_bounce(&sample) {
+            self.start_after_bounce(sample);
+            return SampleEvent::Bounce;
+        }
+        if self.is_outlier(&sample) {
+            return self.set_aside(sample);
+        }
+        self.pending_len = 0;
+        self.accept(sample);
+        SampleEvent::Accepted
+    }
+
+    /// A sample well above the fit's extrapolation while the extrapolated ball
+    /// has reached the table top (over the table) is the first after a bounce.
+    fn is_bounce(&self, s: &Sample) -> bool {
+        let Some(fit) = self.fit.filter(|f| f.n >= 3) else {
+            return false;
+        };
+        let r = self.params.radius;
+        let margin = 0.05;
+        let over_table = s.p.x.abs() <= 0.5 * self.table.length + margin && s.p.y.abs() <= 0.5 * self.table.width + margin;
+        let predicted = fit.position(s.t);
+        let last_t = self.ring.last().map_or(s.t, |l| l.t);
+        over_table
+            && fit.velocity(last_t).z < 0.0
+            && s.p.z - r < self.settings.bounce_zone
+            && predicted.z < r + self.settings.bounce_residual
+            && s.p.z - predicted.z > self.settings.bounce_residual
+            && (s.p - predicted).norm() < self.settings.outlier_gate * 4.0
+    }
+
+    fn is_outlier(&self, s: &Sample) -> bool {
+        match (self.fit.filter(|f| f.n >= 3), self.ring.last()) {
+            (Some(fit), _) => (s.p - fit.position(s.t)).norm() > self.settings.outlier_gate,
+            (None, Some(last)) => (s.p - last.p).norm() > self.settings.max_speed * (s.t - last.t),
+            (None, None) => false,
+        }
+    }
+
+    fn set_aside(&mut self, s: Sample) -> SampleEvent {
+        self.last_time = Some(s.t);
+        self.pending[self.pending_len] = s;
+        self.pending_len += 1;
+        if self.pending_len < self.settings.outlier_run {
+            return SampleEvent::Outlier;
+        }
+        // The ball changed course (hit, caught, re-acquired): restart from the run.
+        let run = self.pending;
+        let n = self.pending_len;
+        self.reset();
+        for s in &run[..n] {
+            self.accept(*s);
+        }
+        SampleEvent::OutlierReset
+    }
+
+    fn start_after_bounce(&mut self, s: Sample) {
+        // Hold the last pre-bounce estimate (if it was a good one) for the predictor.
+        let before = self.fit.map(|f| self.estimate_from(&f)).filter(|e| e.quality.in_flight);
+        self.held = before.or(self.held).map(|mut e| {
+            e.quality.source = EstimateSource::HeldBeforeBounce;
+            e
+        });
+        self.ring.clear();
+        self.pending_len = 0;
+        self.fit = None;
+        self.accept(s);
+    }
+
+    fn accept(&mut self, s: Sample) {
+        self.last_time = Some(s.t);
+        self.ring.push(s);
+        self.fit = self.refit();
+        let enough = self.fit.is_some_and(|f| f.n >= self.settings.post_bounce_samples.max(self.settings.min_samples));
+        if enough {
+            self.held = None;
+        }
+    }
+
+    fn refit(&self) -> Option<Fit> {
+        let n = self.ring.len;
+        if n < 3 {
+            return None;
+        }
+        let t_ref = self.ring.iter().map(|s| s.t).sum::<f64>() / n as f64;
+        let mut s = [0.0f64; 5];
+        let mut rhs = [Vector3::zeros(); 3];
+        for smp in self.ring.iter() {
+            let tau = smp.t - t_ref;
+            let mut pw = 1.0;
+            for (k, sk) in s.iter_mut().enumerate() {
+                *sk += pw;
+                if k < 3 {
+                    rhs[k] += smp.p * pw;
+                }
+                pw *= tau;
+            }
+        }
+        let mut m = Matrix3::new(s[0], s[1], s[2], s[1], s[2], s[3], s[2], s[3], s[4]);
+        if let Some(sigma_a) = self.settings.accel_prior_sigma {
+            // Prior c2 ~ N(a_model / 2, (sigma_a / 2)^2) weighed against the noise.
+            let v_guess = self.fit.map_or_else(Vector3::zeros, |f| f.velocity(t_ref));
+            let a_model = acceleration(&self.params, &v_guess);
+            let lambda = (2.0 * self.settings.noise_sigma / sigma_a).powi(2);
+            m[(2, 2)] += lambda;
+            rhs[2] += a_model * (0.5 * lambda);
+        }
+        let inv = m.try_inverse()?;
+        let mut c = [Vector3::zeros(); 3];
+        for axis in 0..3 {
+            let b = Vector3::new(rhs[0][axis], rhs[1][axis], rhs[2][axis]);
+            let sol = inv * b;
+            for k in 0..3 {
+                c[k][axis] = sol[k];
+            }
+        }
+        if !c.iter().all(|v| v.iter().all(|x| x.is_finite())) {
+            return None;
+        }
+        let mut fit = Fit {
+            t_ref,
+            c,
+            n,
+            span: 0.0,
+            rms: 0.0,
+        };
+        let first = self.ring.iter().next().map_or(t_ref, |s| s.t);
+        let last = self.ring.last().map_or(t_ref, |s| s.t);
+        fit.span = last - first;
+        let sq: f64 = self.ring.iter().map(|smp| (smp.p - fit.position(smp.t)).norm_squared()).sum();
+        fit.rms = (sq / (3 * n) as f64).sqrt();
+        Some(fit)
+    }
+}

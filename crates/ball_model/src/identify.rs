@@ -1,0 +1,375 @@
+//! Identification of `drag_k`, `restitution_h` and `restitution_v` from
+//! recorded trajectories, following HITTER's fit equations:
+//!
+//! - flight: `a - g = -k |v| v` at every in-flight sample, with `v` and `a` from
+//!   local quadratic fits (HITTER fits the norms, `|a - g| = k |v|²`; the vector
+//!   form used here is the same model without the positive bias that noise puts
+//!   on a norm);
+//! - bounce: `|v_xy+| = Ch |v_xy-|` and `|v_z+| = Cv |v_z-|`, with `v-` and `v+`
+//!   from quadratic fits of the samples before and after each detected bounce,
+//!   evaluated at the contact time.
+//!
+//! Rows whose residual is far outside the bulk (contacts, ghost markers, spin)
+//! are trimmed once (3.5 × the MAD-based scale), and the bounded least-squares
+//! problem `min |A x - b|²`, `lb <= x <= ub` is solved with clarabel, so bounds
+//! take effect where the data would push a coefficient out of its physical range.
+
+use crate::params::{BallParams, Table};
+use crate::trajectory::{Sample, Trajectory};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
+use nalgebra::{Matrix3, Vector3};
+use serde::Serialize;
+
+/// Settings of the identification.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdentifySettings {
+    /// Half width (samples) of the local fits used for the flight rows. Default 7.
+    pub half_window: usize,
+    /// Samples on each side of a bounce used for `v-` and `v+`. Default 12.
+    pub bounce_window: usize,
+    /// Largest RMS residual of a local fit, m. Default 0.003.
+    pub max_fit_rms: f64,
+    /// Slowest sample used for the drag rows, m/s. Default 2.
+    pub min_speed: f64,
+    /// Bounds `[lo, hi]` for `drag_k`, `restitution_h`, `restitution_v`.
+    pub bounds: [[f64; 2]; 3],
+    /// Parameters that are not fitted (gravity, radius, racket restitution).
+    pub base: BallParams,
+    /// Table (bounces are looked for over its top).
+    pub table: Table,
+}
+
+impl Default for IdentifySettings {
+    fn default() -> Self {
+        Self {
+            half_window: 7,
+            bounce_window: 12,
+            max_fit_rms: 0.003,
+            min_speed: 2.0,
+            bounds: [[0.0, 0.5], [0.3, 1.2], [0.3, 1.0]],
+            base: BallParams::default(),
+            table: Table::default(),
+        }
+    }
+}
+
+/// Residuals of one group of rows.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RowStats {
+    /// Rows used after trimming.
+    pub rows: usize,
+    /// Rows trimmed as outliers.
+    pub trimmed: usize,
+    /// RMS residual of the used rows (m/s² for flight rows, m/s for bounce rows).
+    pub rms: f64,
+}
+
+/// The outcome of an identification.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct IdentifyReport {
+    /// The fitted parameters (the others copied from `settings.base`).
+    #[serde(skip)]
+    pub params: BallParams,
+    /// Solver status, e.g. "Solved".
+    pub status: String,
+    /// Flight rows `a - g = -k|v|v` (three per sample).
+    pub drag: RowStats,
+    /// Horizontal bounce rows.
+    pub bounce_h: RowStats,
+    /// Vertical bounce rows.
+    pub bounce_v: RowStats,
+    /// Which bounds are active at the solution (`drag_k`, `restitution_h`, `restitution_v`).
+    pub at_bound: [bool; 3],
+    /// Trajectories that gave at least one row.
+    pub trajectories_used: usize,
+    /// Bounces used.
+    pub bounces_used: usize,
+}
+
+/// Errors of identification.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum IdentifyError {
+    #[error("not enough data: {0}")]
+    NotEnoughData(&'static str),
+    #[error("the bounded least-squares solver failed: {0}")]
+    Solver(String),
+}
+
+/// Quadratic fit x(t) = c0 + c1 τ + c2 τ², τ = t - t_ref, over samples.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct LocalFit {
+    t_ref: f64,
+    c: [Vector3<f64>; 3],
+    rms: f64,
+}
+
+impl LocalFit {
+    pub(crate) fn new(samples: &[Sample], t_ref: f64) -> Option<Self> {
+        if samples.len() < 3 {
+            return None;
+        }
+        let mut s = [0.0f64; 5];
+        let mut rhs = [Vector3::zeros(); 3];
+        for smp in samples {
+            let tau = smp.t - t_ref;
+            let mut pw = 1.0;
+            for (k, sk) in s.iter_mut().enumerate() {
+                *sk += pw;
+                if k < 3 {
+                    rhs[k] += smp.p * pw;
+                }
+                pw *= tau;
+            }
+        }
+        let inv = Matrix3::new(s[0], s[1], s[2], s[1], s[2], s[3], s[2], s[3], s[4]).try_inverse()?;
+        let mut c = [Vector3::zeros(); 3];
+        for axis in 0..3 {
+            let sol = inv * Vector3::new(rhs[0][axis], rhs[1][axis], rhs[2][axis]);
+            for k in 0..3 {
+                c[k][axis] = sol[k];
+            }
+        }
+        let mut fit = Self { t_ref, c, rms: 0.0 };
+        let sq: f64 = samples.iter().map(|x| (x.p - fit.position(x.t)).norm_squared()).sum();
+        fit.rms = (sq / (3 * samples.len()) as f64).sqrt();
+        fit.rms.is_finite().then_some(fit)
+    }
+    pub(crate) fn position(&self, t: f64) -> Vector3<f64> {
+        let tau = t - self.t_ref;
+        self.c[0] + self.c[1] * tau + self.c[2] * (tau * tau)
+    }
+    pub(crate) fn velocity(&self, t: f64) -> Vector3<f64> {
+        self.c[1] + self.c[2] * (2.0 * (t - self.t_ref))
+    }
+    pub(crate) fn accel(&self) -> Vector3<f64> {
+        self.c[2] * 2.0
+    }
+    /// Times where z(t) = z0, in increasing order.
+    fn z_roots(&self, z0: f64) -> Option<(f64, f64)> {
+        let (a, b, c) = (self.c[2].z, self.c[1].z, self.c[0].z - z0);
+        let disc = b * b - 4.0 * a * c;
+        if a.abs() < 1e-12 || disc < 0.0 {
+            return None;
+        }
+        let sq = disc.sqrt();
+        let (r1, r2) = ((-b - sq) / (2.0 * a), (-b + sq) / (2.0 * a));
+        Some((self.t_ref + r1.min(r2), self.t_ref + r1.max(r2)))
+    }
+}
+
+/// Indices of the lowest sample of each table bounce in `samples` (clean,
+/// time-ordered): a local minimum of z near the table top, over the table, with
+/// the ball clearly descending before and rising after.
+pub fn detect_bounces(samples: &[Sample], table: &Table, radius: f64) -> Vec<usize> {
+    const SPAN: usize = 3;
+    const RISE: f64 = 0.005;
+    const NEAR: f64 = 0.03;
+    let mut out = Vec::new();
+    if samples.len() < 2 * SPAN + 1 {
+        return out;
+    }
+    for i in SPAN..samples.len() - SPAN {
+        let z = samples[i].p.z;
+        let window = &samples[i - SPAN..=i + SPAN];
+        let is_min = window.iter().all(|s| s.p.z >= z);
+        let over = table.contains_xy(samples[i].p.x * 0.99, samples[i].p.y * 0.99);
+        if is_min
+            && over
+            && (z - radius).abs() < NEAR
+            && samples[i - SPAN].p.z - z > RISE
+            && samples[i + SPAN].p.z - z > RISE
+            && out.last().is_none_or(|&j| i > j + SPAN)
+        {
+            out.push(i);
+        }
+    }
+    out
+}
+
+struct Rows {
+    drag: Vec<(f64, f64)>,
+    bounce_h: Vec<(f64, f64)>,
+    bounce_v: Vec<(f64, f64)>,
+}
+
+fn flight_rows(seg: &[Sample], s: &IdentifySettings, rows: &mut Vec<(f64, f64)>) {
+    let w = s.half_window;
+    if seg.len() < 2 * w + 1 {
+        return;
+    }
+    let g = s.base.gravity_vector();
+    for i in w..seg.len() - w {
+        let Some(fit) = LocalFit::new(&seg[i - w..=i + w], seg[i].t) else {
+            continue;
+        };
+        let v = fit.velocity(seg[i].t);
+        let a = fit.accel();
+        if fit.rms > s.max_fit_rms || v.norm() < s.min_speed || (a - g).norm() > 30.0 {
+            continue;
+        }
+        let speed = v.norm();
+        for axis in 0..3 {
+            // (a - g)_j = -k |v| v_j   ->   row  A = -|v| v_j,  b = (a - g)_j
+            rows.push((-speed * v[axis], a[axis] - g[axis]));
+        }
+    }
+}
+
+fn bounce_rows(pre: &[Sample], post: &[Sample], s: &IdentifySettings, rows: &mut Rows) -> bool {
+    let n = s.bounce_window;
+    let pre = &pre[pre.len().saturating_sub(n)..];
+    let post = &post[..post.len().min(n)];
+    if pre.len() < 5 || post.len() < 5 {
+        return false;
+    }
+    let t_mid = 0.5 * (pre[pre.len() - 1].t + post[0].t);
+    let (Some(before), Some(after)) = (LocalFit::new(pre, t_mid), LocalFit::new(post, t_mid)) else {
+        return false;
+    };
+    if before.rms > s.max_fit_rms || after.rms > s.max_fit_rms {
+        return false;
+    }
+    // Contact: where the descending pre-bounce flight reaches z = radius.
+    let t_c = before
+        .z_roots(s.base.radius)
+        .map(|(_, late)| late)
+        .filter(|t| (pre[pre.len() - 1].t - 0.02..=post[0].t + 0.02).contains(t))
+        .unwrap_or(t_mid);
+    let (vm, vp) = (before.velocity(t_c), after.velocity(t_c));
+    if vm.z >= -0.3 || vp.z <= 0.3 {
+        return false;
+    }
+    rows.bounce_h.push((vm.xy().norm(), vp.xy().norm()));
+    rows.bounce_v.push((-vm.z, vp.z));
+    true
+}
+
+fn collect(trajectories: &[Trajectory], s: &IdentifySettings) -> (Rows, usize, usize) {
+    let mut rows = Rows {
+        drag: Vec::new(),
+        bounce_h: Vec::new(),
+        bounce_v: Vec::new(),
+    };
+    let (mut used, mut bounces) = (0, 0);
+    for traj in trajectories {
+        let samples = traj.clean_samples();
+        let before = rows.drag.len() + rows.bounce_h.len();
+        let cuts = detect_bounces(&samples, &s.table, s.base.radius);
+        let mut start = 0;
+        for (k, &b) in cuts.iter().enumerate() {
+            flight_rows(&samples[start..b], s, &mut rows.drag);
+            let next = cuts.get(k + 1).copied().unwrap_or(samples.len());
+            // The lowest sample itself may be before or after contact: leave it out.
+            if bounce_rows(&samples[start..b], &samples[b + 1..next], s, &mut rows) {
+                bounces += 1;
+            }
+            start = b + 1;
+        }
+        flight_rows(&samples[start..], s, &mut rows.drag);
+        if rows.drag.len() + rows.bounce_h.len() > before {
+            used += 1;
+        }
+    }
+    (rows, used, bounces)
+}
+
+/// Least-squares slope through the origin of rows (A, b), then trimmed once.
+fn trim(rows: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let slope = |r: &[(f64, f64)]| {
+        let (num, den) = r.iter().fold((0.0, 0.0), |(n, d), (a, b)| (n + a * b, d + a * a));
+        if den > 0.0 {
+            num / den
+        } else {
+            0.0
+        }
+    };
+    let x = slope(rows);
+    let mut res: Vec<f64> = rows.iter().map(|(a, b)| (a * x - b).abs()).collect();
+    res.sort_by(f64::total_cmp);
+    let mad = res.get(res.len() / 2).copied().unwrap_or(0.0);
+    let limit = 3.5 * 1.4826 * mad.max(1e-9);
+    rows.iter().copied().filter(|(a, b)| (a * x - b).abs() <= limit).collect()
+}
+
+fn stats(rows: &[(f64, f64)], total: usize, x: f64) -> RowStats {
+    let sq: f64 = rows.iter().map(|(a, b)| (a * x - b).powi(2)).sum();
+    RowStats {
+        rows: rows.len(),
+        trimmed: total - rows.len(),
+        rms: if rows.is_empty() { 0.0 } else { (sq / rows.len() as f64).sqrt() },
+    }
+}
+
+/// Fits `drag_k`, `restitution_h`, `restitution_v` to the trajectories.
+pub fn identify(trajectories: &[Trajectory], settings: &IdentifySettings) -> Result<IdentifyReport, IdentifyError> {
+    let (rows, used, bounces) = collect(trajectories, settings);
+    if rows.drag.len() < 30 {
+        return Err(IdentifyError::NotEnoughData("fewer than 10 in-flight samples with a clean local fit"));
+    }
+    if rows.bounce_h.is_empty() {
+        return Err(IdentifyError::NotEnoughData("no table bounce with clean fits on both sides"));
+    }
+    let groups = [trim(&rows.drag), trim(&rows.bounce_h), trim(&rows.bounce_v)];
+    let x = solve_bounded(&groups, &settings.bounds)?;
+    let mut params = settings.base;
+    params.drag_k = x[0];
+    params.restitution_h = x[1];
+    params.restitution_v = x[2];
+    let at_bound = std::array::from_fn(|i| {
+        let [lo, hi] = settings.bounds[i];
+        (x[i] - lo).abs() < 1e-6 || (x[i] - hi).abs() < 1e-6
+    });
+    Ok(IdentifyReport {
+        params,
+        status: "Solved".to_string(),
+        drag: stats(&groups[0], rows.drag.len(), x[0]),
+        bounce_h: stats(&groups[1], rows.bounce_h.len(), x[1]),
+        bounce_v: stats(&groups[2], rows.bounce_v.len(), x[2]),
+        at_bound,
+        trajectories_used: used,
+        bounces_used: bounces,
+    })
+}
+
+/// `min Σ_i Σ_rows (A x_i - b)²` with box bounds on x, as a QP for clarabel.
+#[allow(non_snake_case)]
+fn solve_bounded(groups: &[Vec<(f64, f64)>; 3], bounds: &[[f64; 2]; 3]) -> Result<[f64; 3], IdentifyError> {
+    // Scale each group by its row count so the three blocks are equally conditioned.
+    let mut p = [0.0; 3];
+    let mut q = [0.0; 3];
+    for (i, g) in groups.iter().enumerate() {
+        let n = g.len().max(1) as f64;
+        p[i] = 2.0 * g.iter().map(|(a, _)| a * a).sum::<f64>() / n;
+        q[i] = -2.0 * g.iter().map(|(a, b)| a * b).sum::<f64>() / n;
+        if p[i] <= 0.0 {
+            return Err(IdentifyError::NotEnoughData("a parameter has no informative rows"));
+        }
+    }
+    let P = CscMatrix::from(&[[p[0], 0.0, 0.0], [0.0, p[1], 0.0], [0.0, 0.0, p[2]]]);
+    // x <= hi  and  -x <= -lo
+    let A = CscMatrix::from(&[
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [-1.0, 0.0, 0.0],
+        [0.0, -1.0, 0.0],
+        [0.0, 0.0, -1.0],
+    ]);
+    let b = [bounds[0][1], bounds[1][1], bounds[2][1], -bounds[0][0], -bounds[1][0], -bounds[2][0]];
+    let cones = [NonnegativeConeT(6)];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .build()
+        .map_err(|e| IdentifyError::Solver(format!("{e:?}")))?;
+    let mut solver =
+        DefaultSolver::new(&P, &q, &A, &b, &cones, settings).map_err(|e| IdentifyError::Solver(format!("{e:?}")))?;
+    solver.solve();
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {
+            let x = &solver.solution.x;
+            Ok([x[0], x[1], x[2]])
+        }
+        other => Err(IdentifyError::Solver(format!("{other:?}"))),
+    }
+}

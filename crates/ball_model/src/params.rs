@@ -1,0 +1,221 @@
+//! Ball and table parameters, with TOML round trip.
+//!
+//! The TOML form is the contract of `hitter ball predict --params` and of what
+//! `hitter ball fit` writes: top-level keys `drag_k`, `restitution_h`,
+//! `restitution_v` and optionally `gravity`, `radius`, `racket_restitution`.
+//! Missing keys take the defaults below; unknown keys are an error.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Errors from building or reading parameters.
+#[derive(Debug, thiserror::Error)]
+pub enum ParamsError {
+    /// A value is out of its physical range.
+    #[error("parameter `{name}` = {value} is invalid: {reason}")]
+    Invalid {
+        name: &'static str,
+        value: f64,
+        reason: &'static str,
+    },
+    /// The TOML text could not be parsed (includes unknown keys).
+    #[error("cannot parse ball parameters from {origin}: {message}")]
+    Parse { origin: String, message: String },
+    /// The file could not be read or written.
+    #[error("cannot access {path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// Physical parameters of the ball flight and bounce model.
+///
+/// Flight: `a = -drag_k |v| v + (0, 0, -gravity)`.
+/// Table bounce: `v+ = diag(restitution_h, restitution_h, -restitution_v) v-`.
+///
+/// Defaults: `drag_k`, `restitution_h` and `restitution_v` are the values that
+/// `hitter ball fit` identifies on the recordings in `shared/data/ball` (human
+/// play, launcher shots and a G1 lab's Vicon; see the README's table). They sit
+/// inside the range other labs report (k 0.10–0.14 1/m, Cv 0.86–0.92,
+/// Ch 0.68–0.96). `racket_restitution` 0.85 is the G1 lab's identified value
+/// used by HITTER. `radius` is the ITTF 40 mm ball.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BallParams {
+    /// Quadratic drag coefficient `k` in 1/m (`k = rho C_d A / (2 m)`).
+    pub drag_k: f64,
+    /// Horizontal (tangential) coefficient of restitution at the table, `Ch`.
+    pub restitution_h: f64,
+    /// Vertical (normal) coefficient of restitution at the table, `Cv`.
+    pub restitution_v: f64,
+    /// Gravitational acceleration magnitude in m/s² (acts along -z).
+    pub gravity: f64,
+    /// Ball radius in m; the ball centre meets the table at `z = radius`.
+    pub radius: f64,
+    /// Normal coefficient of restitution of the racket, `C_r` (used by the planner).
+    pub racket_restitution: f64,
+}
+
+impl Default for BallParams {
+    fn default() -> Self {
+        Self {
+            drag_k: 0.1107,
+            restitution_h: 0.7451,
+            restitution_v: 0.9095,
+            gravity: 9.81,
+            radius: 0.02,
+            racket_restitution: 0.85,
+        }
+    }
+}
+
+fn check(name: &'static str, value: f64, ok: bool, reason: &'static str) -> Result<(), ParamsError> {
+    if value.is_finite() && ok {
+        Ok(())
+    } else {
+        Err(ParamsError::Invalid { name, value, reason })
+    }
+}
+
+impl BallParams {
+    /// Checks every field is finite and physically meaningful.
+    pub fn validate(&self) -> Result<(), ParamsError> {
+        check("drag_k", self.drag_k, (0.0..=2.0).contains(&self.drag_k), "must be in [0, 2] 1/m")?;
+        let h = self.restitution_h;
+        check("restitution_h", h, (0.0..=1.5).contains(&h), "must be in [0, 1.5]")?;
+        let v = self.restitution_v;
+        check("restitution_v", v, (0.0..=1.0).contains(&v), "must be in [0, 1]")?;
+        let g = self.gravity;
+        check("gravity", g, g > 0.0 && g < 100.0, "must be in (0, 100) m/s^2")?;
+        let r = self.radius;
+        check("radius", r, r > 0.0 && r < 0.5, "must be in (0, 0.5) m")?;
+        let c = self.racket_restitution;
+        check("racket_restitution", c, (0.0..=1.0).contains(&c), "must be in [0, 1]")
+    }
+
+    /// Parses and validates the TOML form. `origin` names the source in errors.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ParamsError> {
+        let params: Self = toml::from_str(text).map_err(|e| ParamsError::Parse {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        params.validate()?;
+        Ok(params)
+    }
+
+    /// Reads and validates a TOML file.
+    pub fn from_toml_file(path: &Path) -> Result<Self, ParamsError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ParamsError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// The TOML form (all keys written).
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string(self).expect("BallParams always serialises")
+    }
+
+    /// Gravity as a vector in the table frame.
+    #[inline]
+    pub fn gravity_vector(&self) -> nalgebra::Vector3<f64> {
+        nalgebra::Vector3::new(0.0, 0.0, -self.gravity)
+    }
+}
+
+/// Table geometry in the table frame (origin at the centre of the top surface).
+///
+/// Defaults are the ITTF regulation table: 2.74 m × 1.525 m, top 0.76 m above
+/// the floor, net 0.1525 m high overhanging each side line by 0.1525 m.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Table {
+    /// Length along x, m.
+    pub length: f64,
+    /// Width along y, m.
+    pub width: f64,
+    /// Height of the top surface above the floor, m.
+    pub height: f64,
+    /// Height of the net top above the table surface, m.
+    pub net_height: f64,
+    /// How far the net extends beyond each side line, m.
+    pub net_overhang: f64,
+}
+
+impl Default for Table {
+    fn default() -> Self {
+        Self {
+            length: 2.74,
+            width: 1.525,
+            height: 0.76,
+            net_height: 0.1525,
+            net_overhang: 0.1525,
+        }
+    }
+}
+
+impl Table {
+    /// True when (x, y) lies over the table top (edges included).
+    #[inline]
+    pub fn contains_xy(&self, x: f64, y: f64) -> bool {
+        x.abs() <= 0.5 * self.length && y.abs() <= 0.5 * self.width
+    }
+
+    /// The floor height in the table frame.
+    #[inline]
+    pub fn floor_z(&self) -> f64 {
+        -self.height
+    }
+
+    /// Checks the geometry is finite and positive.
+    pub fn validate(&self) -> Result<(), ParamsError> {
+        for (name, value) in [
+            ("length", self.length),
+            ("width", self.width),
+            ("height", self.height),
+            ("net_height", self.net_height),
+        ] {
+            check(name, value, value > 0.0, "must be positive")?;
+        }
+        check("net_overhang", self.net_overhang, self.net_overhang >= 0.0, "must be >= 0")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn toml_round_trip() {
+        let p = BallParams {
+            drag_k: 0.123,
+            ..Default::default()
+        };
+        let back = BallParams::from_toml_str(&p.to_toml_string(), "test").unwrap();
+        assert_eq!(p, back);
+    }
+
+    #[test]
+    fn missing_keys_take_defaults() {
+        let p = BallParams::from_toml_str("drag_k = 0.2\n", "test").unwrap();
+        assert_eq!(p.drag_k, 0.2);
+        assert_eq!(p.restitution_v, BallParams::default().restitution_v);
+    }
+
+    #[test]
+    fn unknown_key_is_an_error() {
+        let err = BallParams::from_toml_str("drag_k = 0.2\nspin = 3\n", "p.toml").unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.contains("p.toml") && msg.contains("spin"), "{msg}");
+    }
+
+    #[test]
+    fn out_of_range_is_an_error() {
+        let err = BallParams::from_toml_str("restitution_v = 1.7\n", "p.toml").unwrap_err();
+        assert!(matches!(err, ParamsError::Invalid { name: "restitution_v", .. }));
+        assert!(BallParams::from_toml_str("gravity = nan\n", "p.toml").is_err());
+    }
+}

@@ -1,0 +1,483 @@
+//! Flight prediction with exact event location.
+//!
+//! The predictor integrates the flight model with a fixed step and, inside the
+//! step where an event happens, finds the event time by root finding on the
+//! integrator's own sub-step (`step(s, tau)` for `tau` in `[0, dt]`), so the
+//! located time is exact for the chosen scheme: with RK4 and no drag it is the
+//! analytic time to rounding. Events: crossing the hit plane `x = x_plane`, a
+//! table bounce (the ball centre reaches `z = radius` over the table), the net,
+//! and the floor. A ball that misses the table keeps falling.
+//!
+//! [`Predictor::predict_to_plane`] allocates nothing.
+
+use crate::dynamics::{bounce_velocity, BallState, Integrator};
+use crate::params::{BallParams, ParamsError, Table};
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// Most table bounces recorded in one prediction.
+pub const MAX_BOUNCES: usize = 4;
+
+/// Settings of the [`Predictor`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PredictorSettings {
+    /// Integration scheme. Default: RK4.
+    pub integrator: Integrator,
+    /// Fixed step, s. Default 5 ms (RK4's error is then below 1 µm over a
+    /// 1 s flight; HITTER's Euler needs ≈1 ms for millimetre accuracy).
+    pub dt: f64,
+    /// Longest prediction, s. Default 3 s.
+    pub horizon: f64,
+    /// Stop after this many table bounces (at most [`MAX_BOUNCES`]). Default 3.
+    pub max_bounces: usize,
+}
+
+impl Default for PredictorSettings {
+    fn default() -> Self {
+        Self {
+            integrator: Integrator::Rk4,
+            dt: 0.005,
+            horizon: 3.0,
+            max_bounces: 3,
+        }
+    }
+}
+
+impl PredictorSettings {
+    /// HITTER's scheme: forward Euler at 1 ms.
+    pub fn euler() -> Self {
+        Self {
+            integrator: Integrator::Euler,
+            dt: 0.001,
+            ..Default::default()
+        }
+    }
+}
+
+/// Why a prediction stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// The ball centre reached the plane `x = x_plane`.
+    ReachedPlane,
+    /// The time horizon ran out first.
+    Horizon,
+    /// The ball moves away from the plane and can never reach it.
+    Receding,
+    /// The ball hit the net.
+    Net,
+    /// The ball reached the floor.
+    Floor,
+    /// More bounces than `max_bounces`.
+    MaxBounces,
+}
+
+/// One table bounce on the predicted path.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Bounce {
+    /// Contact time, s.
+    pub t: f64,
+    /// Ball centre at contact, m (z = radius).
+    pub p: Vector3<f64>,
+    /// Velocity just before contact, m/s.
+    pub v_in: Vector3<f64>,
+    /// Velocity just after contact, m/s.
+    pub v_out: Vector3<f64>,
+}
+
+/// The table bounces of one prediction (fixed capacity, no allocation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounces {
+    items: [Bounce; MAX_BOUNCES],
+    len: usize,
+}
+
+impl Default for Bounces {
+    fn default() -> Self {
+        let zero = Vector3::zeros();
+        Self {
+            items: [Bounce {
+                t: 0.0,
+                p: zero,
+                v_in: zero,
+                v_out: zero,
+            }; MAX_BOUNCES],
+            len: 0,
+        }
+    }
+}
+
+impl Bounces {
+    /// The bounces in time order.
+    pub fn as_slice(&self) -> &[Bounce] {
+        &self.items[..self.len]
+    }
+    /// Number of bounces.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    /// True when there were none.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+    fn push(&mut self, b: Bounce) {
+        if self.len < MAX_BOUNCES {
+            self.items[self.len] = b;
+            self.len += 1;
+        }
+    }
+}
+
+/// Result of a prediction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Prediction {
+    /// Why it stopped.
+    pub stop: StopReason,
+    /// The state where it stopped: on the plane for [`StopReason::ReachedPlane`].
+    pub state: BallState,
+    /// Table bounces on the way.
+    pub bounces: Bounces,
+    /// Integration steps taken (event sub-steps not counted).
+    pub steps: u32,
+}
+
+impl Prediction {
+    /// True when the ball reached the plane.
+    pub fn reached_plane(&self) -> bool {
+        self.stop == StopReason::ReachedPlane
+    }
+}
+
+/// Errors of prediction.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PredictError {
+    /// The start state or the plane is NaN or infinite.
+    #[error("cannot predict from a non-finite state or plane (t={t}, p={p:?}, v={v:?}, plane_x={plane_x})")]
+    NonFinite {
+        t: f64,
+        p: [f64; 3],
+        v: [f64; 3],
+        plane_x: f64,
+    },
+}
+
+/// Errors building a predictor.
+#[derive(Debug, thiserror::Error)]
+pub enum PredictorError {
+    #[error(transparent)]
+    Params(#[from] ParamsError),
+    #[error("predictor setting `{name}` = {value} is invalid: {reason}")]
+    Settings {
+        name: &'static str,
+        value: f64,
+        reason: &'static str,
+    },
+}
+
+/// Flight predictor: ball parameters, table and settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Predictor {
+    params: BallParams,
+    table: Table,
+    settings: PredictorSettings,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Event {
+    Plane,
+    Table,
+    Net,
+    Floor,
+}
+
+/// Largest residual (m) accepted as "on the event surface".
+const EVENT_TOLERANCE_M: f64 = 1e-12;
+/// Bracket width (s) at which event location stops.
+const EVENT_TOLERANCE_S: f64 = 1e-13;
+
+impl Predictor {
+    /// Builds a predictor after validating every input.
+    pub fn new(params: BallParams, table: Table, settings: PredictorSettings) -> Result<Self, PredictorError> {
+        params.validate()?;
+        table.validate()?;
+        let bad = |name, value, reason| Err(PredictorError::Settings { name, value, reason });
+        if !(settings.dt.is_finite() && settings.dt > 0.0 && settings.dt <= 0.1) {
+            return bad("dt", settings.dt, "must be in (0, 0.1] s");
+        }
+        if !(settings.horizon.is_finite() && settings.horizon > 0.0) {
+            return bad("horizon", settings.horizon, "must be positive");
+        }
+        if settings.max_bounces > MAX_BOUNCES {
+            return bad("max_bounces", settings.max_bounces as f64, "must be <= 4");
+        }
+        Ok(Self { params, table, settings })
+    }
+
+    /// A predictor with default table and settings.
+    pub fn with_params(params: BallParams) -> Result<Self, PredictorError> {
+        Self::new(params, Table::default(), PredictorSettings::default())
+    }
+
+    /// The ball parameters.
+    pub fn params(&self) -> &BallParams {
+        &self.params
+    }
+    /// The table.
+    pub fn table(&self) -> &Table {
+        &self.table
+    }
+    /// The settings.
+    pub fn settings(&self) -> &PredictorSettings {
+        &self.settings
+    }
+
+    /// Predicts the flight from `start` until the ball centre reaches the plane
+    /// `x = plane_x` (or another stop). Allocation-free.
+    pub fn predict_to_plane(&self, start: &BallState, plane_x: f64) -> Result<Prediction, PredictError> {
+        self.check_finite(start, plane_x)?;
+        let gap = plane_x - start.p.x;
+        if gap == 0.0 {
+            return Ok(Prediction {
+                stop: StopReason::ReachedPlane,
+                state: *start,
+                bounces: Bounces::default(),
+                steps: 0,
+            });
+        }
+        // Drag and bounces never reverse v.x, so a ball moving away never arrives.
+        if gap * start.v.x <= 0.0 {
+            return Ok(Prediction {
+                stop: StopReason::Receding,
+                state: *start,
+                bounces: Bounces::default(),
+                steps: 0,
+            });
+        }
+        Ok(self.propagate(start, Some(plane_x), start.t + self.settings.horizon, |_| {}))
+    }
+
+    /// The state at time `t` (≥ `start.t`), through bounces; stops early at the
+    /// net or the floor (see the returned [`StopReason`]; `Horizon` means `t` was reached).
+    pub fn predict_until(&self, start: &BallState, t: f64) -> Result<Prediction, PredictError> {
+        self.check_finite(start, t)?;
+        Ok(self.propagate(start, None, t.max(start.t), |_| {}))
+    }
+
+    /// Like [`Predictor::predict_until`], calling `visit` with the state after
+    /// every step and at every event (for drawing predicted paths).
+    pub fn rollout(&self, start: &BallState, t: f64, visit: impl FnMut(&BallState)) -> Result<Prediction, PredictError> {
+        self.check_finite(start, t)?;
+        Ok(self.propagate(start, None, t.max(start.t), visit))
+    }
+
+    fn check_finite(&self, s: &BallState, x: f64) -> Result<(), PredictError> {
+        if s.is_finite() && x.is_finite() {
+            Ok(())
+        } else {
+            Err(PredictError::NonFinite {
+                t: s.t,
+                p: s.p.into(),
+                v: s.v.into(),
+                plane_x: x,
+            })
+        }
+    }
+
+    fn step(&self, s: &BallState, dt: f64) -> BallState {
+        self.settings.integrator.step(&self.params, s, dt)
+    }
+
+    fn event_value(&self, event: Event, s: &BallState, plane_x: f64) -> f64 {
+        match event {
+            Event::Plane => s.p.x - plane_x,
+            Event::Table => s.p.z - self.params.radius,
+            Event::Net => s.p.x,
+            Event::Floor => s.p.z - (self.table.floor_z() + self.params.radius),
+        }
+    }
+
+    /// True when the event fires between `a` and `b` (values of its function).
+    fn fires(event: Event, a: f64, b: f64) -> bool {
+        match event {
+            // Surfaces crossed in either direction.
+            Event::Plane | Event::Net => (a > 0.0 && b <= 0.0) || (a < 0.0 && b >= 0.0),
+            // Surfaces reached from above only.
+            Event::Table | Event::Floor => a > 0.0 && b <= 0.0,
+        }
+    }
+
+    /// Whether a located crossing really is the event (over the table, into the net).
+    fn applies(&self, event: Event, s: &BallState) -> bool {
+        match event {
+            Event::Plane | Event::Floor => true,
+            Event::Table => self.table.contains_xy(s.p.x, s.p.y),
+            Event::Net => {
+                s.p.z < self.table.net_height + self.params.radius
+                    && s.p.z > -self.params.radius
+                    && s.p.y.abs() <= 0.5 * self.table.width + self.table.net_overhang
+            }
+        }
+    }
+
+    /// Finds `tau` in `(0, dt]` where the event function is zero (Illinois
+    /// variant of regula falsi on the integrator's own sub-step).
+    fn locate(&self, event: Event, s: &BallState, dt: f64, f0: f64, f1: f64, plane_x: f64) -> (f64, BallState) {
+        let (mut a, mut fa, mut b, mut fb) = (0.0, f0, dt, f1);
+        let mut best = (dt, self.step(s, dt));
+        if fb == 0.0 {
+            return best;
+        }
+        for _ in 0..64 {
+            let c = (b - fb * (b - a) / (fb - fa)).clamp(a.min(b), a.max(b));
+            let sc = self.step(s, c);
+            let fc = self.event_value(event, &sc, plane_x);
+            best = (c, sc);
+            if fc.abs() <= EVENT_TOLERANCE_M || (b - a).abs() <= EVENT_TOLERANCE_S {
+                break;
+            }
+            if (fc > 0.0) != (fb > 0.0) {
+                a = b;
+                fa = fb;
+            } else {
+                fa *= 0.5;
+            }
+            b = c;
+            fb = fc;
+        }
+        best
+    }
+
+    fn propagate(
+        &self,
+        start: &BallState,
+        plane_x: Option<f64>,
+        t_end: f64,
+        mut visit: impl FnMut(&BallState),
+    ) -> Prediction {
+        const EVENTS: [Event; 4] = [Event::Plane, Event::Table, Event::Net, Event::Floor];
+        let px = plane_x.unwrap_or(f64::NAN);
+        let mut s = *start;
+        let mut bounces = Bounces::default();
+        let mut steps = 0u32;
+        let finish = |stop, state, bounces, steps| Prediction {
+            stop,
+            state,
+            bounces,
+            steps,
+        };
+        loop {
+            let remaining = t_end - s.t;
+            if remaining <= 0.0 {
+                return finish(StopReason::Horizon, s, bounces, steps);
+            }
+            let dt = self.settings.dt.min(remaining);
+            let next = self.step(&s, dt);
+            steps += 1;
+            let mut first: Option<(f64, Event, BallState)> = None;
+            for event in EVENTS {
+                if event == Event::Plane && plane_x.is_none() {
+                    continue;
+                }
+                let (f0, f1) = (self.event_value(event, &s, px), self.event_value(event, &next, px));
+                if !Self::fires(event, f0, f1) {
+                    continue;
+                }
+                let (tau, at) = self.locate(event, &s, dt, f0, f1, px);
+                if self.applies(event, &at) && first.is_none_or(|(t0, _, _)| tau < t0) {
+                    first = Some((tau, event, at));
+                }
+            }
+            let Some((_, event, at)) = first else {
+                s = next;
+                visit(&s);
+                continue;
+            };
+            visit(&at);
+            match event {
+                Event::Plane => return finish(StopReason::ReachedPlane, at, bounces, steps),
+                Event::Net => return finish(StopReason::Net, at, bounces, steps),
+                Event::Floor => return finish(StopReason::Floor, at, bounces, steps),
+                Event::Table => {
+                    let v_out = bounce_velocity(&self.params, &at.v);
+                    let mut p = at.p;
+                    p.z = self.params.radius;
+                    bounces.push(Bounce {
+                        t: at.t,
+                        p,
+                        v_in: at.v,
+                        v_out,
+                    });
+                    s = BallState { t: at.t, p, v: v_out };
+                    if bounces.len() > self.settings.max_bounces {
+                        return finish(StopReason::MaxBounces, s, bounces, steps);
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn no_drag() -> Predictor {
+        Predictor::with_params(BallParams {
+            drag_k: 0.0,
+            ..Default::default()
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn plane_crossing_is_exact_without_drag() {
+        let pred = no_drag();
+        let s = BallState::new(0.25, [1.0, 0.1, 0.3], [-5.0, 0.2, 1.0]);
+        let out = pred.predict_to_plane(&s, -0.3).unwrap();
+        assert_eq!(out.stop, StopReason::ReachedPlane);
+        let t = 1.3 / 5.0;
+        assert!((out.state.t - (0.25 + t)).abs() < 1e-12, "{}", out.state.t - 0.25 - t);
+        let z = 0.3 + t - 0.5 * 9.81 * t * t;
+        assert!((out.state.p.z - z).abs() < 1e-12);
+    }
+
+    #[test]
+    fn receding_ball_stops_at_once() {
+        let pred = no_drag();
+        let s = BallState::new(0.0, [0.0, 0.0, 0.3], [3.0, 0.0, 1.0]);
+        assert_eq!(pred.predict_to_plane(&s, -1.37).unwrap().stop, StopReason::Receding);
+    }
+
+    #[test]
+    fn ball_off_the_side_falls_to_the_floor() {
+        let pred = no_drag();
+        let s = BallState::new(0.0, [-0.5, 1.2, 0.3], [-1.0, 0.0, 0.0]);
+        let out = pred.predict_to_plane(&s, -1.37).unwrap();
+        assert_eq!(out.stop, StopReason::Floor);
+        assert!(out.bounces.is_empty());
+    }
+
+    #[test]
+    fn low_ball_hits_the_net() {
+        let pred = no_drag();
+        let s = BallState::new(0.0, [0.5, 0.0, 0.1], [-6.0, 0.0, 0.0]);
+        assert_eq!(pred.predict_to_plane(&s, -1.37).unwrap().stop, StopReason::Net);
+    }
+
+    #[test]
+    fn non_finite_input_is_an_error() {
+        let pred = no_drag();
+        let s = BallState::new(0.0, [f64::NAN, 0.0, 0.1], [-6.0, 0.0, 0.0]);
+        assert!(pred.predict_to_plane(&s, -1.37).is_err());
+    }
+
+    #[test]
+    fn bad_settings_are_rejected() {
+        let settings = PredictorSettings {
+            dt: 0.0,
+            ..Default::default()
+        };
+        assert!(Predictor::new(BallParams::default(), Table::default(), settings).is_err());
+    }
+}

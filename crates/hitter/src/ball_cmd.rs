@@ -1,0 +1,283 @@
+//! `hitter ball ...`: predict, fit and eval.
+
+use anyhow::{bail, Context, Result};
+use ball_data::Format;
+use ball_model::evaluation::{evaluate_set, EvalSummary, PlaneRule};
+use ball_model::identify::{identify, IdentifySettings};
+use ball_model::synthetic::{self, SyntheticSettings};
+use ball_model::{
+    BallParams, Estimator, EstimatorSettings, Integrator, Predictor, PredictorSettings, Table, Trajectory,
+};
+use clap::{Args, Subcommand, ValueEnum};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+#[derive(Subcommand)]
+pub enum BallCommand {
+    /// Predict, after every input row, where the ball crosses the plane x = X.
+    ///
+    /// IN.csv has the header `t,x,y,z` (s, m, table frame; empty or `nan`
+    /// fields mark an invalid sample). OUT.csv gets one row per input row:
+    /// `t,valid,t_hit,y_hit,z_hit,vx_hit,vy_hit,vz_hit` (valid 0: all fields 0).
+    Predict(PredictArgs),
+    /// Identify drag_k, restitution_h and restitution_v from recordings.
+    Fit(FitArgs),
+    /// Reproduce HITTER's Fig. 3 on a data set: hit-position and hit-time error
+    /// against time before the crossing.
+    Eval(EvalArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum IntegratorArg {
+    /// Forward Euler at 1 ms (HITTER's method).
+    Euler,
+    /// Fourth-order Runge-Kutta at 5 ms (default).
+    Rk4,
+}
+
+#[derive(Args)]
+pub struct ModelArgs {
+    /// Ball parameters (TOML: drag_k, restitution_h, restitution_v, gravity, radius, racket_restitution).
+    #[arg(long, value_name = "P.toml")]
+    params: Option<PathBuf>,
+    /// Integration scheme of the predictor.
+    #[arg(long, value_enum, default_value = "rk4")]
+    integrator: IntegratorArg,
+}
+
+impl ModelArgs {
+    fn params(&self) -> Result<BallParams> {
+        match &self.params {
+            Some(p) => BallParams::from_toml_file(p).context("reading --params"),
+            None => Ok(BallParams::default()),
+        }
+    }
+    fn predictor(&self, params: BallParams) -> Result<Predictor> {
+        let settings = match self.integrator {
+            IntegratorArg::Euler => PredictorSettings::euler(),
+            IntegratorArg::Rk4 => PredictorSettings {
+                integrator: Integrator::Rk4,
+                ..Default::default()
+            },
+        };
+        Ok(Predictor::new(params, Table::default(), settings)?)
+    }
+}
+
+#[derive(Args)]
+pub struct PredictArgs {
+    /// Input samples, header `t,x,y,z`.
+    #[arg(long, value_name = "IN.csv")]
+    input: PathBuf,
+    /// The hit plane x = X (m, table frame).
+    #[arg(long, value_name = "X", allow_hyphen_values = true)]
+    plane_x: f64,
+    /// Output predictions, one row per input row.
+    #[arg(long, value_name = "OUT.csv")]
+    output: PathBuf,
+    #[command(flatten)]
+    model: ModelArgs,
+}
+
+#[derive(Args)]
+pub struct DataArgs {
+    /// Recording files or directories (every .csv in a directory).
+    #[arg(required_unless_present = "synthetic", value_name = "FILES")]
+    files: Vec<PathBuf>,
+    /// Format of the files (detected from the header when left out).
+    #[arg(long, value_parser = parse_format)]
+    format: Option<Format>,
+    /// Use a built-in synthetic data set (model flights seen through 1 mm noisy
+    /// 360 Hz mocap with dropouts and ghost markers) instead of files.
+    #[arg(long, conflicts_with = "files")]
+    synthetic: bool,
+    /// Seed of the synthetic data set.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+}
+
+fn parse_format(s: &str) -> Result<Format, String> {
+    s.parse()
+}
+
+impl DataArgs {
+    fn load(&self, params: &BallParams) -> Result<Vec<Trajectory>> {
+        if self.synthetic {
+            let settings = SyntheticSettings {
+                seed: self.seed,
+                ..Default::default()
+            };
+            return Ok(synthetic::shots(params, &settings)?);
+        }
+        let trajs = ball_data::read_paths(&self.files, self.format)?;
+        if trajs.is_empty() {
+            bail!("no trajectories in the given files");
+        }
+        Ok(trajs)
+    }
+}
+
+#[derive(Args)]
+pub struct FitArgs {
+    #[command(flatten)]
+    data: DataArgs,
+    /// Where to write the fitted parameters (TOML).
+    #[arg(long, value_name = "P.toml")]
+    output: PathBuf,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    data: DataArgs,
+    /// A fixed hit plane x = X for every trajectory. Default: 3 cm short of each
+    /// trajectory's last recorded x, never beyond -1.37.
+    #[arg(long, value_name = "X", allow_hyphen_values = true)]
+    plane_x: Option<f64>,
+    #[command(flatten)]
+    model: ModelArgs,
+    /// Where to save the figure (SVG).
+    #[arg(long, value_name = "FIG.svg", default_value = "hitter_ball_eval.svg")]
+    plot: PathBuf,
+    /// Print the summary as JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(cmd: BallCommand) -> Result<()> {
+    match cmd {
+        BallCommand::Predict(a) => predict(a),
+        BallCommand::Fit(a) => fit(a),
+        BallCommand::Eval(a) => eval(a),
+    }
+}
+
+fn fmt_f(x: f64) -> String {
+    if x == 0.0 {
+        "0".to_string()
+    } else {
+        format!("{x}")
+    }
+}
+
+fn predict(a: PredictArgs) -> Result<()> {
+    if !a.plane_x.is_finite() {
+        bail!("--plane-x must be a finite number");
+    }
+    let params = a.model.params()?;
+    let predictor = a.model.predictor(params)?;
+    let traj = ball_data::read_tcsv(&a.input)?;
+    let mut est = Estimator::new(EstimatorSettings::default(), params, Table::default())?;
+    let file = std::fs::File::create(&a.output).with_context(|| format!("cannot create {}", a.output.display()))?;
+    let mut out = std::io::BufWriter::new(file);
+    writeln!(out, "t,valid,t_hit,y_hit,z_hit,vx_hit,vy_hit,vz_hit")?;
+    for s in &traj.samples {
+        let update = est.push(s.t, s.p.into());
+        let hit = update
+            .estimate
+            .filter(|e| e.is_usable())
+            .and_then(|e| predictor.predict_to_plane(&e.state, a.plane_x).ok())
+            .filter(|h| h.reached_plane());
+        match hit {
+            Some(h) => {
+                let (p, v) = (h.state.p, h.state.v);
+                let row = [h.state.t, p.y, p.z, v.x, v.y, v.z].map(fmt_f).join(",");
+                writeln!(out, "{},1,{row}", fmt_f(s.t))?;
+            }
+            None => writeln!(out, "{},0,0,0,0,0,0,0", fmt_f(s.t))?,
+        }
+    }
+    out.flush().with_context(|| format!("cannot write {}", a.output.display()))?;
+    Ok(())
+}
+
+fn fit(a: FitArgs) -> Result<()> {
+    let settings = IdentifySettings::default();
+    let trajs = a.data.load(&settings.base)?;
+    let report = identify(&trajs, &settings)?;
+    std::fs::write(&a.output, report.params.to_toml_string())
+        .with_context(|| format!("cannot write {}", a.output.display()))?;
+    if a.json {
+        let mut v = serde_json::to_value(&report)?;
+        v["params"] = serde_json::to_value(report.params)?;
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    let p = &report.params;
+    println!("fitted on {} trajectories ({} bounces), solver: {}", report.trajectories_used, report.bounces_used, report.status);
+    println!("  drag_k        = {:.4} 1/m   rows {:5} (trimmed {:4}), rms residual {:.3} m/s^2{}", p.drag_k, report.drag.rows, report.drag.trimmed, report.drag.rms, bound_note(report.at_bound[0]));
+    println!("  restitution_h = {:.4}       rows {:5} (trimmed {:4}), rms residual {:.3} m/s{}", p.restitution_h, report.bounce_h.rows, report.bounce_h.trimmed, report.bounce_h.rms, bound_note(report.at_bound[1]));
+    println!("  restitution_v = {:.4}       rows {:5} (trimmed {:4}), rms residual {:.3} m/s{}", p.restitution_v, report.bounce_v.rows, report.bounce_v.trimmed, report.bounce_v.rms, bound_note(report.at_bound[2]));
+    println!("wrote {}", a.output.display());
+    Ok(())
+}
+
+fn bound_note(active: bool) -> &'static str {
+    if active {
+        "  (at its bound)"
+    } else {
+        ""
+    }
+}
+
+fn eval(a: EvalArgs) -> Result<()> {
+    let params = a.model.params()?;
+    let predictor = a.model.predictor(params)?;
+    let trajs = a.data.load(&params)?;
+    let rule = match a.plane_x {
+        Some(x) if x.is_finite() => PlaneRule::Fixed(x),
+        Some(_) => bail!("--plane-x must be a finite number"),
+        None => PlaneRule::default(),
+    };
+    let (_, summary) = evaluate_set(&trajs, &predictor, &EstimatorSettings::default(), rule)?;
+    crate::plot::eval_figure(&summary, &a.plot, &source_label(&a.data))
+        .with_context(|| format!("cannot write the figure {}", a.plot.display()))?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print_summary(&summary);
+        println!("figure: {}", a.plot.display());
+    }
+    Ok(())
+}
+
+fn source_label(d: &DataArgs) -> String {
+    if d.synthetic {
+        return format!("synthetic data set (seed {})", d.seed);
+    }
+    let names: Vec<String> = d.files.iter().map(|p| short(p)).collect();
+    names.join(", ")
+}
+
+fn short(p: &Path) -> String {
+    let parts: Vec<_> = p.components().rev().take(2).collect();
+    parts.iter().rev().map(|c| c.as_os_str().to_string_lossy()).collect::<Vec<_>>().join("/")
+}
+
+pub fn print_summary(s: &EvalSummary) {
+    println!(
+        "{} trajectories ({} never cross their plane), {} frames before the crossing, valid predictions on {:.1}%",
+        s.trajectories,
+        s.skipped,
+        s.frames,
+        100.0 * s.coverage
+    );
+    println!("t_before[s]  frames  valid   pos_med[cm] pos_mean[cm] pos_std[cm]   t_med[ms] t_mean[ms] t_std[ms]");
+    for b in &s.bins {
+        println!(
+            "{:>10.1} {:>7} {:>6} {:>13.2} {:>12.2} {:>11.2} {:>11.1} {:>10.1} {:>9.1}",
+            b.t_before,
+            b.frames,
+            b.valid,
+            100.0 * b.pos_median,
+            100.0 * b.pos_mean,
+            100.0 * b.pos_std,
+            1e3 * b.time_median,
+            1e3 * b.time_mean,
+            1e3 * b.time_std
+        );
+    }
+}
