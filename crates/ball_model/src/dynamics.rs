@@ -67,9 +67,18 @@ impl Integrator {
     /// Advances `s` by `dt` seconds of free flight (no events).
     #[inline]
     pub fn step(self, params: &BallParams, s: &BallState, dt: f64) -> BallState {
+        self.step_biased(params, s, dt, &Vector3::zeros())
+    }
+
+    /// Like [`Integrator::step`] with a constant extra acceleration `bias`
+    /// (m/s²) added to the flight model, e.g. the unexplained part of a fitted
+    /// acceleration (spin).
+    #[inline]
+    pub fn step_biased(self, params: &BallParams, s: &BallState, dt: f64, bias: &Vector3<f64>) -> BallState {
+        let accel = |v: &Vector3<f64>| acceleration(params, v) + bias;
         match self {
             Integrator::Euler => {
-                let a = acceleration(params, &s.v);
+                let a = accel(&s.v);
                 BallState {
                     t: s.t + dt,
                     p: s.p + s.v * dt,
@@ -78,14 +87,14 @@ impl Integrator {
             }
             Integrator::Rk4 => {
                 // y' = (v, a(v)); position stages follow from the velocity stages.
-                let k1v = acceleration(params, &s.v);
+                let k1v = accel(&s.v);
                 let k1p = s.v;
                 let v2 = s.v + k1v * (0.5 * dt);
-                let k2v = acceleration(params, &v2);
+                let k2v = accel(&v2);
                 let v3 = s.v + k2v * (0.5 * dt);
-                let k3v = acceleration(params, &v3);
+                let k3v = accel(&v3);
                 let v4 = s.v + k3v * dt;
-                let k4v = acceleration(params, &v4);
+                let k4v = accel(&v4);
                 let sixth = dt / 6.0;
                 BallState {
                     t: s.t + dt,

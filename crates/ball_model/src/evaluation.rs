@@ -100,7 +100,7 @@ pub fn evaluate_trajectory(
             time_err: 0.0,
         };
         if let Some(e) = update.estimate.filter(|e| e.is_usable()) {
-            if let Ok(hit) = predictor.predict_to_plane(&e.state, plane_x) {
+            if let Ok(hit) = predictor.predict_estimate(&e, plane_x) {
                 if hit.reached_plane() {
                     frame.valid = true;
                     frame.pos_err = ((hit.state.p.y - yz[0]).powi(2) + (hit.state.p.z - yz[1]).powi(2)).sqrt();

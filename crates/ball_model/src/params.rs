@@ -35,11 +35,14 @@ pub enum ParamsError {
 /// Flight: `a = -drag_k |v| v + (0, 0, -gravity)`.
 /// Table bounce: `v+ = diag(restitution_h, restitution_h, -restitution_v) v-`.
 ///
-/// Defaults: `drag_k`, `restitution_h` and `restitution_v` are the values that
-/// `hitter ball fit` identifies on the recordings in `shared/data/ball` (human
-/// play, launcher shots and a G1 lab's Vicon; see the README's table). They sit
-/// inside the range other labs report (k 0.10–0.14 1/m, Cv 0.86–0.92,
-/// Ch 0.68–0.96). `racket_restitution` 0.85 is the G1 lab's identified value
+/// Defaults: `drag_k`, `restitution_h` and `restitution_v` are what
+/// `hitter ball fit` identifies on the G1 lab's Vicon recordings
+/// (`shared/data/ball/pingpong-g1-vicon`, thrown balls with little spin, the
+/// set-up closest to a HITTER deployment), rounded to 4 digits. They agree with
+/// that lab's own identification (k ≈ 0.099, Cv ≈ 0.90) and lie inside the range
+/// other labs report (k 0.10–0.14 1/m, Cv 0.86–0.92, Ch 0.68–0.96). Fits on the
+/// spinning data sets give a larger `drag_k` (0.14–0.15) because Magnus
+/// acceleration leaks into the drag rows; the README compares them. `racket_restitution` 0.85 is the G1 lab's identified value
 /// used by HITTER. `radius` is the ITTF 40 mm ball.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -61,9 +64,9 @@ pub struct BallParams {
 impl Default for BallParams {
     fn default() -> Self {
         Self {
-            drag_k: 0.1107,
-            restitution_h: 0.7451,
-            restitution_v: 0.9095,
+            drag_k: 0.1086,
+            restitution_h: 0.8239,
+            restitution_v: 0.8995,
             gravity: 9.81,
             radius: 0.02,
             racket_restitution: 0.85,

@@ -10,7 +10,8 @@
 //!
 //! [`Predictor::predict_to_plane`] allocates nothing.
 
-use crate::dynamics::{bounce_velocity, BallState, Integrator};
+use crate::dynamics::{acceleration, bounce_velocity, BallState, Integrator};
+use crate::estimator::BallEstimate;
 use crate::params::{BallParams, ParamsError, Table};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -31,6 +32,11 @@ pub struct PredictorSettings {
     pub horizon: f64,
     /// Stop after this many table bounces (at most [`MAX_BOUNCES`]). Default 3.
     pub max_bounces: usize,
+    /// Fraction of an estimate's unexplained acceleration (fitted minus drag
+    /// and gravity: mostly spin) that [`Predictor::predict_estimate`] carries
+    /// on as a constant extra acceleration until the first bounce. 0 is
+    /// HITTER's plain model. Default 0.25 (chosen on the recordings, see the README).
+    pub residual_accel_gain: f64,
 }
 
 impl Default for PredictorSettings {
@@ -40,6 +46,7 @@ impl Default for PredictorSettings {
             dt: 0.005,
             horizon: 3.0,
             max_bounces: 3,
+            residual_accel_gain: 0.25,
         }
     }
 }
@@ -208,6 +215,9 @@ impl Predictor {
         if !(settings.horizon.is_finite() && settings.horizon > 0.0) {
             return bad("horizon", settings.horizon, "must be positive");
         }
+        if !(settings.residual_accel_gain.is_finite() && (0.0..=2.0).contains(&settings.residual_accel_gain)) {
+            return bad("residual_accel_gain", settings.residual_accel_gain, "must be in [0, 2]");
+        }
         if settings.max_bounces > MAX_BOUNCES {
             return bad("max_bounces", settings.max_bounces as f64, "must be <= 4");
         }
@@ -254,21 +264,64 @@ impl Predictor {
                 steps: 0,
             });
         }
-        Ok(self.propagate(start, Some(plane_x), start.t + self.settings.horizon, |_| {}))
+        Ok(self.propagate(start, Some(plane_x), start.t + self.settings.horizon, &Vector3::zeros(), |_| {}))
+    }
+
+    /// Predicts from a state estimate to the plane, carrying
+    /// `residual_accel_gain` of its unexplained acceleration until the first
+    /// bounce (see [`PredictorSettings::residual_accel_gain`]).
+    pub fn predict_estimate(&self, estimate: &BallEstimate, plane_x: f64) -> Result<Prediction, PredictError> {
+        let gain = self.settings.residual_accel_gain;
+        if gain == 0.0 {
+            return self.predict_to_plane(&estimate.state, plane_x);
+        }
+        // Magnus lift is perpendicular to the velocity: keep only that part, the
+        // parallel part is drag-model error and noise in the fitted deceleration.
+        let v = estimate.state.v;
+        let mut residual = estimate.accel - acceleration(&self.params, &v);
+        let speed2 = v.norm_squared();
+        if speed2 > 0.0 {
+            residual -= v * (residual.dot(&v) / speed2);
+        }
+        self.predict_to_plane_biased(&estimate.state, plane_x, &(residual * gain))
+    }
+
+    /// [`Predictor::predict_to_plane`] with a constant extra acceleration
+    /// `bias` (m/s²) acting until the first bounce: the part of a fitted
+    /// acceleration that drag and gravity do not explain (mostly spin).
+    pub fn predict_to_plane_biased(
+        &self,
+        start: &BallState,
+        plane_x: f64,
+        bias: &Vector3<f64>,
+    ) -> Result<Prediction, PredictError> {
+        if !bias.iter().all(|b| b.is_finite()) {
+            return Err(PredictError::NonFinite {
+                t: start.t,
+                p: start.p.into(),
+                v: start.v.into(),
+                plane_x,
+            });
+        }
+        let plain = self.predict_to_plane(start, plane_x)?;
+        if plain.steps == 0 {
+            return Ok(plain);
+        }
+        Ok(self.propagate(start, Some(plane_x), start.t + self.settings.horizon, bias, |_| {}))
     }
 
     /// The state at time `t` (≥ `start.t`), through bounces; stops early at the
     /// net or the floor (see the returned [`StopReason`]; `Horizon` means `t` was reached).
     pub fn predict_until(&self, start: &BallState, t: f64) -> Result<Prediction, PredictError> {
         self.check_finite(start, t)?;
-        Ok(self.propagate(start, None, t.max(start.t), |_| {}))
+        Ok(self.propagate(start, None, t.max(start.t), &Vector3::zeros(), |_| {}))
     }
 
     /// Like [`Predictor::predict_until`], calling `visit` with the state after
     /// every step and at every event (for drawing predicted paths).
     pub fn rollout(&self, start: &BallState, t: f64, visit: impl FnMut(&BallState)) -> Result<Prediction, PredictError> {
         self.check_finite(start, t)?;
-        Ok(self.propagate(start, None, t.max(start.t), visit))
+        Ok(self.propagate(start, None, t.max(start.t), &Vector3::zeros(), visit))
     }
 
     fn check_finite(&self, s: &BallState, x: f64) -> Result<(), PredictError> {
@@ -284,8 +337,8 @@ impl Predictor {
         }
     }
 
-    fn step(&self, s: &BallState, dt: f64) -> BallState {
-        self.settings.integrator.step(&self.params, s, dt)
+    fn step(&self, s: &BallState, dt: f64, bias: &Vector3<f64>) -> BallState {
+        self.settings.integrator.step_biased(&self.params, s, dt, bias)
     }
 
     fn event_value(&self, event: Event, s: &BallState, plane_x: f64) -> f64 {
@@ -322,15 +375,25 @@ impl Predictor {
 
     /// Finds `tau` in `(0, dt]` where the event function is zero (Illinois
     /// variant of regula falsi on the integrator's own sub-step).
-    fn locate(&self, event: Event, s: &BallState, dt: f64, f0: f64, f1: f64, plane_x: f64) -> (f64, BallState) {
+    #[allow(clippy::too_many_arguments)]
+    fn locate(
+        &self,
+        event: Event,
+        s: &BallState,
+        dt: f64,
+        f0: f64,
+        f1: f64,
+        plane_x: f64,
+        bias: &Vector3<f64>,
+    ) -> (f64, BallState) {
         let (mut a, mut fa, mut b, mut fb) = (0.0, f0, dt, f1);
-        let mut best = (dt, self.step(s, dt));
+        let mut best = (dt, self.step(s, dt, bias));
         if fb == 0.0 {
             return best;
         }
         for _ in 0..64 {
             let c = (b - fb * (b - a) / (fb - fa)).clamp(a.min(b), a.max(b));
-            let sc = self.step(s, c);
+            let sc = self.step(s, c, bias);
             let fc = self.event_value(event, &sc, plane_x);
             best = (c, sc);
             if fc.abs() <= EVENT_TOLERANCE_M || (b - a).abs() <= EVENT_TOLERANCE_S {
@@ -353,8 +416,11 @@ impl Predictor {
         start: &BallState,
         plane_x: Option<f64>,
         t_end: f64,
+        bias: &Vector3<f64>,
         mut visit: impl FnMut(&BallState),
     ) -> Prediction {
+        let zero = Vector3::zeros();
+        let mut bias = bias;
         const EVENTS: [Event; 4] = [Event::Plane, Event::Table, Event::Net, Event::Floor];
         let px = plane_x.unwrap_or(f64::NAN);
         let mut s = *start;
@@ -372,7 +438,7 @@ impl Predictor {
                 return finish(StopReason::Horizon, s, bounces, steps);
             }
             let dt = self.settings.dt.min(remaining);
-            let next = self.step(&s, dt);
+            let next = self.step(&s, dt, bias);
             steps += 1;
             let mut first: Option<(f64, Event, BallState)> = None;
             for event in EVENTS {
@@ -383,7 +449,7 @@ impl Predictor {
                 if !Self::fires(event, f0, f1) {
                     continue;
                 }
-                let (tau, at) = self.locate(event, &s, dt, f0, f1, px);
+                let (tau, at) = self.locate(event, &s, dt, f0, f1, px, bias);
                 if self.applies(event, &at) && first.is_none_or(|(t0, _, _)| tau < t0) {
                     first = Some((tau, event, at));
                 }
@@ -409,6 +475,7 @@ impl Predictor {
                         v_out,
                     });
                     s = BallState { t: at.t, p, v: v_out };
+                    bias = &zero;
                     if bounces.len() > self.settings.max_bounces {
                         return finish(StopReason::MaxBounces, s, bounces, steps);
                     }
