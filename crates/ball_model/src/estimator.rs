@@ -36,6 +36,9 @@ pub struct EstimatorSettings {
     pub window: usize,
     /// Samples needed before a fresh fit is reported. Default 6.
     pub min_samples: usize,
+    /// Report the last pre-bounce estimate after a bounce until the new fit is
+    /// ready (see the module docs). Default true.
+    pub hold_through_bounce: bool,
     /// Samples a post-bounce fit needs before it replaces the held pre-bounce
     /// estimate. Default 10.
     pub post_bounce_samples: usize,
@@ -71,6 +74,7 @@ impl Default for EstimatorSettings {
         Self {
             window: 31,
             min_samples: 6,
+            hold_through_bounce: true,
             post_bounce_samples: 10,
             max_gap: 0.1,
             outlier_gate: 0.05,
@@ -83,6 +87,19 @@ impl Default for EstimatorSettings {
             min_flight_speed: 1.0,
             max_rms_residual: 0.01,
             max_accel_error: 20.0,
+        }
+    }
+}
+
+impl EstimatorSettings {
+    /// HITTER's plain estimator for comparison: 31-sample quadratic fits with
+    /// no prior and no estimate held through the bounce (the robustness
+    /// checks stay on).
+    pub fn hitter_baseline() -> Self {
+        Self {
+            accel_prior_sigma: None,
+            hold_through_bounce: false,
+            ..Self::default()
         }
     }
 }
@@ -258,6 +275,19 @@ impl Fit {
     }
     fn accel(&self) -> Vector3<f64> {
         self.c[2] * 2.0
+    }
+    /// The last time at or before `t_max` where the fitted height is `z`
+    /// (descending branch), if any.
+    fn descending_time_at(&self, z: f64, t_max: f64) -> Option<f64> {
+        let (a, b, c) = (self.c[2].z, self.c[1].z, self.c[0].z - z);
+        let disc = b * b - 4.0 * a * c;
+        if a >= 0.0 || disc < 0.0 {
+            return None;
+        }
+        // With a < 0 the later root is on the descending branch.
+        let late = (-b - disc.sqrt()) / (2.0 * a);
+        let t = self.t_ref + late;
+        (t <= t_max).then_some(t)
     }
 }
 
@@ -493,15 +523,36 @@ impl Estimator {
     }
 
     fn start_after_bounce(&mut self, s: Sample) {
+        // Samples after the fitted contact time were already post-bounce (the
+        // bounce showed too little in them to be seen): move them to the new fit.
+        let mut carried = [s; PENDING_CAP];
+        let mut n_carried = 0;
+        if let Some(t_c) = self.fit.and_then(|f| f.descending_time_at(self.params.radius, s.t)) {
+            while n_carried + 1 < PENDING_CAP && self.ring.len > 3 && self.ring.last().is_some_and(|l| l.t > t_c) {
+                carried[n_carried] = *self.ring.last().expect("checked");
+                self.ring.len -= 1;
+                n_carried += 1;
+            }
+            if n_carried > 0 {
+                self.fit = self.refit();
+            }
+        }
         // Hold the last pre-bounce estimate (if it was a good one) for the predictor.
-        let before = self.fit.map(|f| self.estimate_from(&f)).filter(|e| e.quality.in_flight);
-        self.held = before.or(self.held).map(|mut e| {
+        let before = self
+            .fit
+            .filter(|_| self.settings.hold_through_bounce)
+            .map(|f| self.estimate_from(&f))
+            .filter(|e| e.quality.in_flight);
+        self.held = before.or(self.held.filter(|_| self.settings.hold_through_bounce)).map(|mut e| {
             e.quality.source = EstimateSource::HeldBeforeBounce;
             e
         });
         self.ring.clear();
         self.pending_len = 0;
         self.fit = None;
+        for c in carried[..n_carried].iter().rev() {
+            self.accept(*c);
+        }
         self.accept(s);
     }
 

@@ -43,6 +43,14 @@ pub struct ModelArgs {
     /// Integration scheme of the predictor.
     #[arg(long, value_enum, default_value = "rk4")]
     integrator: IntegratorArg,
+    /// Fraction of the estimate's unexplained (spin) acceleration carried into
+    /// the prediction until the first bounce; 0 is HITTER's plain model.
+    #[arg(long, value_name = "G", default_value_t = PredictorSettings::default().residual_accel_gain)]
+    residual_accel_gain: f64,
+    /// HITTER's plain method for comparison: forward Euler at 1 ms, plain
+    /// quadratic fits, no held pre-bounce estimate, no spin term.
+    #[arg(long, conflicts_with_all = ["integrator", "residual_accel_gain"])]
+    hitter_baseline: bool,
 }
 
 impl ModelArgs {
@@ -53,14 +61,29 @@ impl ModelArgs {
         }
     }
     fn predictor(&self, params: BallParams) -> Result<Predictor> {
-        let settings = match self.integrator {
+        let mut settings = match self.integrator {
             IntegratorArg::Euler => PredictorSettings::euler(),
             IntegratorArg::Rk4 => PredictorSettings {
                 integrator: Integrator::Rk4,
                 ..Default::default()
             },
         };
+        settings.residual_accel_gain = self.residual_accel_gain;
+        if self.hitter_baseline {
+            settings = PredictorSettings {
+                residual_accel_gain: 0.0,
+                ..PredictorSettings::euler()
+            };
+        }
         Ok(Predictor::new(params, Table::default(), settings)?)
+    }
+
+    fn estimator_settings(&self) -> EstimatorSettings {
+        if self.hitter_baseline {
+            EstimatorSettings::hitter_baseline()
+        } else {
+            EstimatorSettings::default()
+        }
     }
 }
 
@@ -170,7 +193,7 @@ fn predict(a: PredictArgs) -> Result<()> {
     let params = a.model.params()?;
     let predictor = a.model.predictor(params)?;
     let traj = ball_data::read_tcsv(&a.input)?;
-    let mut est = Estimator::new(EstimatorSettings::default(), params, Table::default())?;
+    let mut est = Estimator::new(a.model.estimator_settings(), params, Table::default())?;
     let file = std::fs::File::create(&a.output).with_context(|| format!("cannot create {}", a.output.display()))?;
     let mut out = std::io::BufWriter::new(file);
     writeln!(out, "t,valid,t_hit,y_hit,z_hit,vx_hit,vy_hit,vz_hit")?;
@@ -179,7 +202,7 @@ fn predict(a: PredictArgs) -> Result<()> {
         let hit = update
             .estimate
             .filter(|e| e.is_usable())
-            .and_then(|e| predictor.predict_to_plane(&e.state, a.plane_x).ok())
+            .and_then(|e| predictor.predict_estimate(&e, a.plane_x).ok())
             .filter(|h| h.reached_plane());
         match hit {
             Some(h) => {
@@ -232,7 +255,7 @@ fn eval(a: EvalArgs) -> Result<()> {
         Some(_) => bail!("--plane-x must be a finite number"),
         None => PlaneRule::default(),
     };
-    let (_, summary) = evaluate_set(&trajs, &predictor, &EstimatorSettings::default(), rule)?;
+    let (_, summary) = evaluate_set(&trajs, &predictor, &a.model.estimator_settings(), rule)?;
     crate::plot::eval_figure(&summary, &a.plot, &source_label(&a.data))
         .with_context(|| format!("cannot write the figure {}", a.plot.display()))?;
     if a.json {
