@@ -1,1 +1,61 @@
+//! Cross-crate tests of hitter-rs. What each file covers:
+//!
+//! | file | covers |
+//! |---|---|
+//! | `real_data.rs` | every recording in `../shared/data/ball`: readers and frame conversion, estimator never NaN, per-data-set prediction accuracy (HITTER Fig. 3 at 0.3 s), identification |
+//!
+//! Tests that need `../shared` skip with a message when it is absent, unless
+//! `HITTER_REQUIRE_SHARED=1` (set by `.ci/run`), which turns the skip into a failure.
 
+use std::path::PathBuf;
+
+/// The shared data folder beside the repository, if present.
+pub fn shared_dir() -> Option<PathBuf> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join("..").join("shared");
+    let dir = std::env::var_os("HITTER_SHARED").map(PathBuf::from).unwrap_or(root);
+    if dir.join("data").join("ball").is_dir() {
+        return Some(dir);
+    }
+    if std::env::var("HITTER_REQUIRE_SHARED").is_ok_and(|v| v == "1") {
+        panic!("HITTER_REQUIRE_SHARED=1 but {} has no data/ball folder", dir.display());
+    }
+    eprintln!("SKIPPED: {} not found (set HITTER_SHARED to the shared/ folder to run this test)", dir.display());
+    None
+}
+
+/// A data set of `shared/data/ball`: its folder or file, and the expected trajectory count.
+pub struct DataSet {
+    pub name: &'static str,
+    pub path: &'static str,
+    pub min_trajectories: usize,
+}
+
+/// Every recorded data set.
+pub const DATA_SETS: [DataSet; 4] = [
+    DataSet {
+        name: "tt3d",
+        path: "cogsys-tt3d/3D_gt",
+        min_trajectories: 99,
+    },
+    DataSet {
+        name: "spindoe",
+        path: "cogsys-spindoe/trajectories",
+        min_trajectories: 129,
+    },
+    DataSet {
+        name: "mpi",
+        path: "mpi-isr-ball-prediction/all_trajectories.csv",
+        min_trajectories: 88,
+    },
+    DataSet {
+        name: "vicon",
+        path: "pingpong-g1-vicon/raw",
+        min_trajectories: 9,
+    },
+];
+
+/// Reads one data set.
+pub fn load(shared: &std::path::Path, set: &DataSet) -> Vec<ball_model::Trajectory> {
+    let path = shared.join("data").join("ball").join(set.path);
+    ball_data::read_path(&path, None).unwrap_or_else(|e| panic!("{}: {e}", set.name))
+}

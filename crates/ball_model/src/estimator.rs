@@ -428,14 +428,13 @@ impl Estimator {
         let accel = fit.accel();
         let accel_error = (accel - acceleration(&self.params, &v)).norm();
         let s = &self.settings;
-        let in_flight =
-            v.norm() >= s.min_flight_speed && fit.rms <= s.max_rms_residual && accel_error <= s.max_accel_error;
+        let p = fit.position(t);
+        let in_flight = v.norm() >= s.min_flight_speed
+            && fit.rms <= s.max_rms_residual
+            && accel_error <= s.max_accel_error
+            && !self.is_resting_or_rolling(&p, &v);
         BallEstimate {
-            state: BallState {
-                t,
-                p: fit.position(t),
-                v,
-            },
+            state: BallState { t, p, v },
             accel,
             quality: EstimateQuality {
                 samples: fit.n as u32,
@@ -446,6 +445,17 @@ impl Estimator {
                 source: EstimateSource::Fit,
             },
         }
+    }
+
+    /// A ball at table-top height with little vertical speed (rolling, held
+    /// on the table) or at floor height is not in flight.
+    fn is_resting_or_rolling(&self, p: &Vector3<f64>, v: &Vector3<f64>) -> bool {
+        const HEIGHT_TOL: f64 = 0.015;
+        const VZ_TOL: f64 = 0.5;
+        let r = self.params.radius;
+        let on_table = self.table.contains_xy(p.x, p.y) && (p.z - r).abs() < HEIGHT_TOL && v.z.abs() < VZ_TOL;
+        let on_floor = p.z < self.table.floor_z() + r + 0.05;
+        on_table || on_floor
     }
 
     fn ingest(&mut self, t: f64, p: Vector3<f64>) -> SampleEvent {

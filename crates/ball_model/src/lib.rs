@@ -13,7 +13,7 @@
 //! use ball_model::{BallParams, BallState, Predictor, StopReason};
 //!
 //! let predictor = Predictor::with_params(BallParams::default()).unwrap();
-//! let ball = BallState::new(0.0, [1.2, 0.1, 0.25], [-5.5, -0.2, 0.8]);
+//! let ball = BallState::new(0.0, [1.4, 0.1, 0.3], [-5.5, -0.2, 1.2]);
 //! let hit = predictor.predict_to_plane(&ball, -1.37).unwrap();
 //! assert_eq!(hit.stop, StopReason::ReachedPlane);
 //! assert_eq!(hit.bounces.len(), 1);

@@ -1,0 +1,63 @@
+//! Identification on synthetic recordings with known parameters.
+//!
+//! Expectation: 40 model shots seen at 360 Hz with 0.5 mm noise give back
+//! `drag_k` within 0.01 1/m and both restitutions within 0.03; a bound that
+//! excludes the true value is active at the solution.
+
+use ball_model::identify::{identify, IdentifySettings};
+use ball_model::synthetic::{shots, SyntheticSettings};
+use ball_model::BallParams;
+
+fn truth() -> BallParams {
+    BallParams {
+        drag_k: 0.13,
+        restitution_h: 0.7,
+        restitution_v: 0.88,
+        ..Default::default()
+    }
+}
+
+fn data() -> Vec<ball_model::Trajectory> {
+    let settings = SyntheticSettings {
+        shots: 40,
+        noise: 0.0005,
+        dropout: 0.0,
+        ghost: 0.0,
+        seed: 11,
+        ..Default::default()
+    };
+    shots(&truth(), &settings).unwrap()
+}
+
+#[test]
+fn recovers_known_parameters() {
+    let report = identify(&data(), &IdentifySettings::default()).unwrap();
+    let (p, t) = (report.params, truth());
+    assert!((p.drag_k - t.drag_k).abs() < 0.01, "drag_k {}", p.drag_k);
+    assert!((p.restitution_h - t.restitution_h).abs() < 0.03, "Ch {}", p.restitution_h);
+    assert!((p.restitution_v - t.restitution_v).abs() < 0.03, "Cv {}", p.restitution_v);
+    assert_eq!(report.bounces_used, 40);
+    assert_eq!(report.at_bound, [false; 3]);
+    // A 15-sample quadratic over 39 ms with 0.5 mm noise has σ(a) ≈ 2.3 m/s².
+    assert!(report.drag.rms < 3.0, "flight residual {} m/s^2", report.drag.rms);
+}
+
+#[test]
+fn bounds_bind_when_the_data_lie_outside() {
+    let settings = IdentifySettings {
+        bounds: [[0.0, 0.08], [0.3, 1.2], [0.3, 1.0]],
+        ..Default::default()
+    };
+    let report = identify(&data(), &settings).unwrap();
+    assert!((report.params.drag_k - 0.08).abs() < 1e-6, "{}", report.params.drag_k);
+    assert!(report.at_bound[0]);
+}
+
+#[test]
+fn too_little_data_is_a_clear_error() {
+    let mut few = data();
+    few.truncate(1);
+    few[0].samples.truncate(10);
+    let err = identify(&few, &IdentifySettings::default()).unwrap_err();
+    assert!(err.to_string().contains("not enough data"), "{err}");
+}

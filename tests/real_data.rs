@@ -1,0 +1,98 @@
+//! Every recording in `../shared/data/ball`.
+//!
+//! Expectations (figures measured here are in the README):
+//! - every file reads, converts to the table frame with the ball flying toward
+//!   -x, and bounces at ball-centre height ≈ radius (±1 cm);
+//! - the estimator never emits NaN, on any sample of any file;
+//! - prediction accuracy 0.3 s before the crossing (plane 3 cm short of the last
+//!   sample, never beyond -1.37, ±25 ms bins): on TT3D human play the issue's
+//!   target, median ≤ 3.5 cm and ≤ 15 ms with ≥ 85% coverage; on the other sets
+//!   regression bounds a little above today's figures;
+//! - identification gives parameters inside the physical range on every set.
+
+use ball_model::evaluation::{evaluate_set, PlaneRule};
+use ball_model::identify::{detect_bounces, identify, IdentifySettings};
+use ball_model::{BallParams, Estimator, EstimatorSettings, Predictor, Table};
+use hitter_tests::{load, shared_dir, DATA_SETS};
+
+#[test]
+fn every_file_reads_into_the_table_frame() {
+    let Some(shared) = shared_dir() else { return };
+    let table = Table::default();
+    for set in &DATA_SETS {
+        let trajs = load(&shared, set);
+        assert!(trajs.len() >= set.min_trajectories, "{}: {} trajectories", set.name, trajs.len());
+        let mut bounce_z = vec![];
+        for t in &trajs {
+            let clean = t.clean_samples();
+            assert!(clean.len() >= 10, "{}: {} has {} samples", set.name, t.name, clean.len());
+            assert!(clean.last().unwrap().p.x < clean[0].p.x, "{} does not fly toward -x", t.name);
+            bounce_z.extend(detect_bounces(&clean, &table, 0.02).iter().map(|&i| clean[i].p.z));
+        }
+        bounce_z.sort_by(f64::total_cmp);
+        let median = bounce_z[bounce_z.len() / 2];
+        println!("{}: {} trajectories, {} bounces, median bounce z {:.4} m", set.name, trajs.len(), bounce_z.len(), median);
+        assert!((median - 0.02).abs() < 0.01, "{}: bounce height {median}", set.name);
+    }
+}
+
+#[test]
+fn the_estimator_never_emits_nan() {
+    let Some(shared) = shared_dir() else { return };
+    for set in &DATA_SETS {
+        for t in load(&shared, set) {
+            let mut est = Estimator::with_params(BallParams::default()).unwrap();
+            for s in &t.samples {
+                if let Some(e) = est.push(s.t, s.p.into()).estimate {
+                    assert!(e.state.is_finite() && e.accel.iter().all(|a| a.is_finite()), "{}: NaN at t={}", t.name, s.t);
+                    assert!(e.quality.rms_residual.is_finite() && e.quality.accel_error.is_finite());
+                }
+            }
+        }
+    }
+}
+
+/// (data set, max median position error m, max median time error s, min coverage) at 0.3 s.
+const ACCURACY: [(&str, f64, f64, f64); 4] = [
+    ("tt3d", 0.035, 0.015, 0.85),
+    ("spindoe", 0.080, 0.025, 0.70),
+    ("mpi", 0.030, 0.020, 0.90),
+    ("vicon", 0.030, 0.015, 0.65),
+];
+
+#[test]
+fn prediction_accuracy_on_every_data_set() {
+    let Some(shared) = shared_dir() else { return };
+    let predictor = Predictor::with_params(BallParams::default()).unwrap();
+    for (set, (name, max_pos, max_time, min_cov)) in DATA_SETS.iter().zip(ACCURACY) {
+        assert_eq!(set.name, name);
+        let trajs = load(&shared, set);
+        let (_, summary) = evaluate_set(&trajs, &predictor, &EstimatorSettings::default(), PlaneRule::default()).unwrap();
+        let b = summary.bin(0.3).unwrap();
+        println!(
+            "{name}: 0.3 s before crossing: median {:.2} cm, {:.1} ms ({} of {} frames valid); coverage {:.1}%",
+            100.0 * b.pos_median,
+            1e3 * b.time_median,
+            b.valid,
+            b.frames,
+            100.0 * summary.coverage
+        );
+        assert!(b.pos_median <= max_pos, "{name}: median position error {} m", b.pos_median);
+        assert!(b.time_median <= max_time, "{name}: median time error {} s", b.time_median);
+        assert!(summary.coverage >= min_cov, "{name}: coverage {}", summary.coverage);
+    }
+}
+
+#[test]
+fn identification_is_physical_on_every_data_set() {
+    let Some(shared) = shared_dir() else { return };
+    for set in &DATA_SETS {
+        let report = identify(&load(&shared, set), &IdentifySettings::default()).unwrap();
+        let p = report.params;
+        println!("{}: k={:.4} Ch={:.4} Cv={:.4}, {} bounces", set.name, p.drag_k, p.restitution_h, p.restitution_v, report.bounces_used);
+        assert!((0.08..0.2).contains(&p.drag_k), "{}: drag_k {}", set.name, p.drag_k);
+        assert!((0.5..1.0).contains(&p.restitution_h), "{}: Ch {}", set.name, p.restitution_h);
+        assert!((0.8..1.0).contains(&p.restitution_v), "{}: Cv {}", set.name, p.restitution_v);
+        assert!(report.bounces_used >= 9);
+    }
+}
