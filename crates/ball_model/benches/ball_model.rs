@@ -1,1 +1,80 @@
-fn main(){}
+//! `cargo bench -p ball_model`: estimator update and prediction to the hit plane.
+
+use ball_model::{BallParams, BallState, Estimator, Predictor, PredictorSettings, Table};
+use criterion::{criterion_group, criterion_main, Criterion};
+use std::hint::black_box;
+
+/// A typical incoming ball just past the net: one bounce, then the plane x = -1.37.
+fn incoming() -> BallState {
+    BallState::new(0.0, [1.4, 0.1, 0.3], [-5.5, -0.2, 1.2])
+}
+
+/// 360 Hz samples of repeated incoming shots (0.1 mm noise-free jitter in time).
+fn stream(model: &Predictor, n: usize) -> Vec<(f64, [f64; 3])> {
+    let hit = model.predict_to_plane(&incoming(), -1.37).unwrap();
+    let per_shot = (hit.state.t * 360.0) as usize;
+    (0..n)
+        .map(|i| {
+            let (shot, k) = (i / per_shot, i % per_shot);
+            let t_local = k as f64 / 360.0;
+            let p = model.predict_until(&incoming(), t_local).unwrap().state.p;
+            (shot as f64 * 1.0 + t_local, p.into())
+        })
+        .collect()
+}
+
+fn benches(c: &mut Criterion) {
+    let params = BallParams::default();
+    let rk4 = Predictor::with_params(params).unwrap();
+    let euler = Predictor::new(params, Table::default(), PredictorSettings::euler()).unwrap();
+    let samples = stream(&rk4, 3600);
+
+    c.bench_function("estimator/push (31-sample window)", |b| {
+        let mut est = Estimator::with_params(params).unwrap();
+        let mut i = 0usize;
+        let mut offset = 0.0;
+        b.iter(|| {
+            let (t, p) = samples[i];
+            let u = est.push(t + offset, p);
+            i += 1;
+            if i == samples.len() {
+                i = 0;
+                offset += samples.last().unwrap().0 + 1.0;
+            }
+            black_box(u)
+        })
+    });
+
+    let s = incoming();
+    c.bench_function("predict/rk4 5 ms to plane (1 bounce)", |b| {
+        b.iter(|| rk4.predict_to_plane(black_box(&s), black_box(-1.37)).unwrap())
+    });
+    c.bench_function("predict/euler 1 ms to plane (HITTER, 1 bounce)", |b| {
+        b.iter(|| euler.predict_to_plane(black_box(&s), black_box(-1.37)).unwrap())
+    });
+
+    let mut est = Estimator::with_params(params).unwrap();
+    let estimate = samples[..40].iter().filter_map(|(t, p)| est.push(*t, *p).estimate).last().unwrap();
+    c.bench_function("predict/estimate with spin term", |b| {
+        b.iter(|| rk4.predict_estimate(black_box(&estimate), black_box(-1.37)).unwrap())
+    });
+
+    c.bench_function("frame/estimator push + prediction", |b| {
+        let mut est = Estimator::with_params(params).unwrap();
+        let mut i = 0usize;
+        let mut offset = 0.0;
+        b.iter(|| {
+            let (t, p) = samples[i];
+            let u = est.push(t + offset, p);
+            i += 1;
+            if i == samples.len() {
+                i = 0;
+                offset += samples.last().unwrap().0 + 1.0;
+            }
+            u.estimate.filter(|e| e.is_usable()).map(|e| rk4.predict_estimate(&e, -1.37).unwrap())
+        })
+    });
+}
+
+criterion_group!(ball_model, benches);
+criterion_main!(ball_model);

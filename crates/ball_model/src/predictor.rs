@@ -25,8 +25,9 @@ pub const MAX_BOUNCES: usize = 4;
 pub struct PredictorSettings {
     /// Integration scheme. Default: RK4.
     pub integrator: Integrator,
-    /// Fixed step, s. Default 5 ms (RK4's error is then below 1 µm over a
-    /// 1 s flight; HITTER's Euler needs ≈1 ms for millimetre accuracy).
+    /// Fixed step, s. Default 10 ms (RK4 then stays within 1 µm of a 0.5 ms
+    /// solution, see the property tests; HITTER's Euler needs ≈1 ms for
+    /// millimetre accuracy).
     pub dt: f64,
     /// Longest prediction, s. Default 3 s.
     pub horizon: f64,
@@ -43,7 +44,7 @@ impl Default for PredictorSettings {
     fn default() -> Self {
         Self {
             integrator: Integrator::Rk4,
-            dt: 0.005,
+            dt: 0.01,
             horizon: 3.0,
             max_bounces: 3,
             residual_accel_gain: 0.25,
@@ -245,26 +246,26 @@ impl Predictor {
     /// Predicts the flight from `start` until the ball centre reaches the plane
     /// `x = plane_x` (or another stop). Allocation-free.
     pub fn predict_to_plane(&self, start: &BallState, plane_x: f64) -> Result<Prediction, PredictError> {
-        self.check_finite(start, plane_x)?;
+        self.predict_to_plane_biased(start, plane_x, &Vector3::zeros())
+    }
+
+    /// The answer when no integration is needed: the ball is on the plane, or
+    /// moves away from it (drag and bounces never reverse v.x, so it never arrives).
+    fn trivial(start: &BallState, plane_x: f64) -> Option<Prediction> {
         let gap = plane_x - start.p.x;
-        if gap == 0.0 {
-            return Ok(Prediction {
-                stop: StopReason::ReachedPlane,
-                state: *start,
-                bounces: Bounces::default(),
-                steps: 0,
-            });
-        }
-        // Drag and bounces never reverse v.x, so a ball moving away never arrives.
-        if gap * start.v.x <= 0.0 {
-            return Ok(Prediction {
-                stop: StopReason::Receding,
-                state: *start,
-                bounces: Bounces::default(),
-                steps: 0,
-            });
-        }
-        Ok(self.propagate(start, Some(plane_x), start.t + self.settings.horizon, &Vector3::zeros(), |_| {}))
+        let stop = if gap == 0.0 {
+            StopReason::ReachedPlane
+        } else if gap * start.v.x <= 0.0 {
+            StopReason::Receding
+        } else {
+            return None;
+        };
+        Some(Prediction {
+            stop,
+            state: *start,
+            bounces: Bounces::default(),
+            steps: 0,
+        })
     }
 
     /// Predicts from a state estimate to the plane, carrying
@@ -303,9 +304,9 @@ impl Predictor {
                 plane_x,
             });
         }
-        let plain = self.predict_to_plane(start, plane_x)?;
-        if plain.steps == 0 {
-            return Ok(plain);
+        self.check_finite(start, plane_x)?;
+        if let Some(done) = Self::trivial(start, plane_x) {
+            return Ok(done);
         }
         Ok(self.propagate(start, Some(plane_x), start.t + self.settings.horizon, bias, |_| {}))
     }
@@ -371,6 +372,17 @@ impl Predictor {
                     && s.p.y.abs() <= 0.5 * self.table.width + self.table.net_overhang
             }
         }
+    }
+
+    /// True when the ball is surely above the net over a whole step: a path
+    /// with acceleration below `a_max` sags at most `a_max dt² / 8` under its
+    /// chord (`a_max` bounds gravity, drag and a spin term of up to 30 m/s²).
+    fn clears_net(&self, a: &BallState, b: &BallState) -> bool {
+        let dt = b.t - a.t;
+        let v_max = a.v.norm().max(b.v.norm());
+        let a_max = self.params.gravity + 1.5 * self.params.drag_k * v_max * v_max + 30.0;
+        let sag = 0.125 * a_max * dt * dt;
+        a.p.z.min(b.p.z) - sag > self.table.net_height + self.params.radius
     }
 
     /// Finds `tau` in `(0, dt]` where the event function is zero (Illinois
@@ -446,7 +458,7 @@ impl Predictor {
                     continue;
                 }
                 let (f0, f1) = (self.event_value(event, &s, px), self.event_value(event, &next, px));
-                if !Self::fires(event, f0, f1) {
+                if !Self::fires(event, f0, f1) || (event == Event::Net && self.clears_net(&s, &next)) {
                     continue;
                 }
                 let (tau, at) = self.locate(event, &s, dt, f0, f1, px, bias);

@@ -117,16 +117,17 @@ proptest! {
         };
         let (coarse, fine) = (err(2e-3), err(2e-4));
         prop_assert!(fine < 2e-3, "Euler at 0.2 ms is {fine} m off");
-        prop_assert!(fine <= coarse, "no convergence: {coarse} -> {fine}");
+        // Below 10 µm the two errors can cancel by chance; above, the finer step must win.
+        prop_assert!(fine <= coarse.max(1e-5), "no convergence: {coarse} -> {fine}");
     }
 
     #[test]
     fn rk4_step_size_barely_matters_with_drag((s, plane) in incoming()) {
         let params = BallParams::default();
         let a = predictor(params, Integrator::Rk4, 0.0005).predict_to_plane(&s, plane).unwrap();
-        let b = predictor(params, Integrator::Rk4, 0.005).predict_to_plane(&s, plane).unwrap();
+        let b = predictor(params, Integrator::Rk4, 0.01).predict_to_plane(&s, plane).unwrap();
         prop_assume!(a.reached_plane() && b.reached_plane() && a.bounces.len() == b.bounces.len());
-        prop_assert!((a.state.p - b.state.p).norm() < 1e-6);
+        prop_assert!((a.state.p - b.state.p).norm() < 1e-6, "{}", (a.state.p - b.state.p).norm());
         prop_assert!((a.state.t - b.state.t).abs() < 1e-7);
     }
 }
