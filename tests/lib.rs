@@ -11,15 +11,26 @@ use std::path::PathBuf;
 
 /// The shared data folder beside the repository, if present.
 pub fn shared_dir() -> Option<PathBuf> {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join("..").join("shared");
-    let dir = std::env::var_os("HITTER_SHARED").map(PathBuf::from).unwrap_or(root);
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join("..")
+        .join("shared");
+    let dir = std::env::var_os("HITTER_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or(root);
     if dir.join("data").join("ball").is_dir() {
         return Some(dir);
     }
     if std::env::var("HITTER_REQUIRE_SHARED").is_ok_and(|v| v == "1") {
-        panic!("HITTER_REQUIRE_SHARED=1 but {} has no data/ball folder", dir.display());
+        panic!(
+            "HITTER_REQUIRE_SHARED=1 but {} has no data/ball folder",
+            dir.display()
+        );
     }
-    eprintln!("SKIPPED: {} not found (set HITTER_SHARED to the shared/ folder to run this test)", dir.display());
+    eprintln!(
+        "SKIPPED: {} not found (set HITTER_SHARED to the shared/ folder to run this test)",
+        dir.display()
+    );
     None
 }
 

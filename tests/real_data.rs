@@ -21,18 +21,47 @@ fn every_file_reads_into_the_table_frame() {
     let table = Table::default();
     for set in &DATA_SETS {
         let trajs = load(&shared, set);
-        assert!(trajs.len() >= set.min_trajectories, "{}: {} trajectories", set.name, trajs.len());
+        assert!(
+            trajs.len() >= set.min_trajectories,
+            "{}: {} trajectories",
+            set.name,
+            trajs.len()
+        );
         let mut bounce_z = vec![];
         for t in &trajs {
             let clean = t.clean_samples();
-            assert!(clean.len() >= 10, "{}: {} has {} samples", set.name, t.name, clean.len());
-            assert!(clean.last().unwrap().p.x < clean[0].p.x, "{} does not fly toward -x", t.name);
-            bounce_z.extend(detect_bounces(&clean, &table, 0.02).iter().map(|&i| clean[i].p.z));
+            assert!(
+                clean.len() >= 10,
+                "{}: {} has {} samples",
+                set.name,
+                t.name,
+                clean.len()
+            );
+            assert!(
+                clean.last().unwrap().p.x < clean[0].p.x,
+                "{} does not fly toward -x",
+                t.name
+            );
+            bounce_z.extend(
+                detect_bounces(&clean, &table, 0.02)
+                    .iter()
+                    .map(|&i| clean[i].p.z),
+            );
         }
         bounce_z.sort_by(f64::total_cmp);
         let median = bounce_z[bounce_z.len() / 2];
-        println!("{}: {} trajectories, {} bounces, median bounce z {:.4} m", set.name, trajs.len(), bounce_z.len(), median);
-        assert!((median - 0.02).abs() < 0.01, "{}: bounce height {median}", set.name);
+        println!(
+            "{}: {} trajectories, {} bounces, median bounce z {:.4} m",
+            set.name,
+            trajs.len(),
+            bounce_z.len(),
+            median
+        );
+        assert!(
+            (median - 0.02).abs() < 0.01,
+            "{}: bounce height {median}",
+            set.name
+        );
     }
 }
 
@@ -44,8 +73,15 @@ fn the_estimator_never_emits_nan() {
             let mut est = Estimator::with_params(BallParams::default()).unwrap();
             for s in &t.samples {
                 if let Some(e) = est.push(s.t, s.p.into()).estimate {
-                    assert!(e.state.is_finite() && e.accel.iter().all(|a| a.is_finite()), "{}: NaN at t={}", t.name, s.t);
-                    assert!(e.quality.rms_residual.is_finite() && e.quality.accel_error.is_finite());
+                    assert!(
+                        e.state.is_finite() && e.accel.iter().all(|a| a.is_finite()),
+                        "{}: NaN at t={}",
+                        t.name,
+                        s.t
+                    );
+                    assert!(
+                        e.quality.rms_residual.is_finite() && e.quality.accel_error.is_finite()
+                    );
                 }
             }
         }
@@ -67,7 +103,13 @@ fn prediction_accuracy_on_every_data_set() {
     for (set, (name, max_pos, max_time, min_cov)) in DATA_SETS.iter().zip(ACCURACY) {
         assert_eq!(set.name, name);
         let trajs = load(&shared, set);
-        let (_, summary) = evaluate_set(&trajs, &predictor, &EstimatorSettings::default(), PlaneRule::default()).unwrap();
+        let (_, summary) = evaluate_set(
+            &trajs,
+            &predictor,
+            &EstimatorSettings::default(),
+            PlaneRule::default(),
+        )
+        .unwrap();
         let b = summary.bin(0.3).unwrap();
         println!(
             "{name}: 0.3 s before crossing: median {:.2} cm, {:.1} ms ({} of {} frames valid); coverage {:.1}%",
@@ -77,9 +119,21 @@ fn prediction_accuracy_on_every_data_set() {
             b.frames,
             100.0 * summary.coverage
         );
-        assert!(b.pos_median <= max_pos, "{name}: median position error {} m", b.pos_median);
-        assert!(b.time_median <= max_time, "{name}: median time error {} s", b.time_median);
-        assert!(summary.coverage >= min_cov, "{name}: coverage {}", summary.coverage);
+        assert!(
+            b.pos_median <= max_pos,
+            "{name}: median position error {} m",
+            b.pos_median
+        );
+        assert!(
+            b.time_median <= max_time,
+            "{name}: median time error {} s",
+            b.time_median
+        );
+        assert!(
+            summary.coverage >= min_cov,
+            "{name}: coverage {}",
+            summary.coverage
+        );
     }
 }
 
@@ -89,10 +143,28 @@ fn identification_is_physical_on_every_data_set() {
     for set in &DATA_SETS {
         let report = identify(&load(&shared, set), &IdentifySettings::default()).unwrap();
         let p = report.params;
-        println!("{}: k={:.4} Ch={:.4} Cv={:.4}, {} bounces", set.name, p.drag_k, p.restitution_h, p.restitution_v, report.bounces_used);
-        assert!((0.08..0.2).contains(&p.drag_k), "{}: drag_k {}", set.name, p.drag_k);
-        assert!((0.5..1.0).contains(&p.restitution_h), "{}: Ch {}", set.name, p.restitution_h);
-        assert!((0.8..1.0).contains(&p.restitution_v), "{}: Cv {}", set.name, p.restitution_v);
+        println!(
+            "{}: k={:.4} Ch={:.4} Cv={:.4}, {} bounces",
+            set.name, p.drag_k, p.restitution_h, p.restitution_v, report.bounces_used
+        );
+        assert!(
+            (0.08..0.2).contains(&p.drag_k),
+            "{}: drag_k {}",
+            set.name,
+            p.drag_k
+        );
+        assert!(
+            (0.5..1.0).contains(&p.restitution_h),
+            "{}: Ch {}",
+            set.name,
+            p.restitution_h
+        );
+        assert!(
+            (0.8..1.0).contains(&p.restitution_v),
+            "{}: Cv {}",
+            set.name,
+            p.restitution_v
+        );
         assert!(report.bounces_used >= 9);
     }
 }

@@ -7,15 +7,42 @@ use std::path::PathBuf;
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let trajs = ball_data::read_path(&PathBuf::from(&args[1]), None).unwrap();
-    let params = args.get(2).map_or(BallParams::default(), |p| BallParams::from_toml_file(p.as_ref()).unwrap());
-    let windows: Vec<usize> = std::env::var("W").unwrap_or("31".into()).split(',').map(|s| s.parse().unwrap()).collect();
-    let priors: Vec<Option<f64>> = std::env::var("PR").unwrap_or("4".into()).split(',').map(|s| s.parse().ok()).collect();
-    let gains: Vec<f64> = std::env::var("G").unwrap_or("0,0.5,1".into()).split(',').map(|s| s.parse().unwrap()).collect();
+    let params = args.get(2).map_or(BallParams::default(), |p| {
+        BallParams::from_toml_file(p.as_ref()).unwrap()
+    });
+    let windows: Vec<usize> = std::env::var("W")
+        .unwrap_or("31".into())
+        .split(',')
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let priors: Vec<Option<f64>> = std::env::var("PR")
+        .unwrap_or("4".into())
+        .split(',')
+        .map(|s| s.parse().ok())
+        .collect();
+    let gains: Vec<f64> = std::env::var("G")
+        .unwrap_or("0,0.5,1".into())
+        .split(',')
+        .map(|s| s.parse().unwrap())
+        .collect();
     for &w in &windows {
         for &pr in &priors {
             for &g in &gains {
-                let predictor = Predictor::new(params, Table::default(), PredictorSettings { residual_accel_gain: g, ..Default::default() }).unwrap();
-                let s = EstimatorSettings { window: w, accel_prior_sigma: pr, post_bounce_samples: 10.min(w), ..Default::default() };
+                let predictor = Predictor::new(
+                    params,
+                    Table::default(),
+                    PredictorSettings {
+                        residual_accel_gain: g,
+                        ..Default::default()
+                    },
+                )
+                .unwrap();
+                let s = EstimatorSettings {
+                    window: w,
+                    accel_prior_sigma: pr,
+                    post_bounce_samples: 10.min(w),
+                    ..Default::default()
+                };
                 let (_, sum) = evaluate_set(&trajs, &predictor, &s, PlaneRule::default()).unwrap();
                 let b3 = sum.bin(0.3).unwrap();
                 let b2 = sum.bin(0.2).unwrap();

@@ -28,7 +28,9 @@ impl std::str::FromStr for Format {
             "spindoe" => Ok(Self::Spindoe),
             "mpi" => Ok(Self::Mpi),
             "vicon" => Ok(Self::Vicon),
-            other => Err(format!("unknown format {other:?}: use tt3d, spindoe, mpi, vicon or csv")),
+            other => Err(format!(
+                "unknown format {other:?}: use tt3d, spindoe, mpi, vicon or csv"
+            )),
         }
     }
 }
@@ -46,7 +48,9 @@ impl Format {
             Some(Self::Mpi)
         } else if header.contains(&"ball_x_m") || header.contains(&"vicon_time_s") {
             Some(Self::Vicon)
-        } else if first.split(';').count() == 4 && first.split(';').all(|f| f.trim().parse::<f64>().is_ok()) {
+        } else if first.split(';').count() == 4
+            && first.split(';').all(|f| f.trim().parse::<f64>().is_ok())
+        {
             Some(Self::Spindoe)
         } else {
             None
@@ -92,8 +96,16 @@ fn records<'a>(
 }
 
 fn check_header(text: &str, path: &Path, expected: &'static str) -> Result<(), DataError> {
-    let first = text.lines().next().unwrap_or("").trim().trim_start_matches('\u{feff}');
-    let norm: Vec<String> = first.split(',').map(|s| s.trim().to_ascii_lowercase()).collect();
+    let first = text
+        .lines()
+        .next()
+        .unwrap_or("")
+        .trim()
+        .trim_start_matches('\u{feff}');
+    let norm: Vec<String> = first
+        .split(',')
+        .map(|s| s.trim().to_ascii_lowercase())
+        .collect();
     let want: Vec<&str> = expected.split(',').collect();
     if norm.iter().map(String::as_str).eq(want.iter().copied()) {
         Ok(())
@@ -120,7 +132,8 @@ pub(crate) fn parse_tcsv(text: &str, path: &Path) -> Result<Trajectory, DataErro
     for rec in records(&mut rdr, path, 4) {
         let (line, r) = rec?;
         let v = |i: usize, c: &str| number(&r[i], path, line, c);
-        traj.samples.push(sample(v(0, "t")?, [v(1, "x")?, v(2, "y")?, v(3, "z")?]));
+        traj.samples
+            .push(sample(v(0, "t")?, [v(1, "x")?, v(2, "y")?, v(3, "z")?]));
     }
     Ok(traj)
 }
@@ -163,7 +176,8 @@ pub(crate) fn parse_tt3d(text: &str, path: &Path) -> Result<Trajectory, DataErro
         let v = |i: usize, c: &str| number(&r[i], path, line, c);
         let t = v(0, "Timestamp")?;
         let t0 = *t0.get_or_insert(t);
-        traj.samples.push(sample(t - t0, [v(1, "X")?, v(2, "Y")?, v(3, "Z")?]));
+        traj.samples
+            .push(sample(t - t0, [v(1, "X")?, v(2, "Y")?, v(3, "Z")?]));
     }
     along_y_to_table(&mut traj);
     Ok(traj)
@@ -183,7 +197,10 @@ pub(crate) fn parse_spindoe(text: &str, path: &Path) -> Result<Trajectory, DataE
     for rec in records(&mut rdr, path, 4) {
         let (line, r) = rec?;
         let v = |i: usize, c: &str| number(&r[i], path, line, c);
-        traj.samples.push(sample(v(0, "t")?, [v(1, "x")?, v(2, "y")?, v(3, "z")? + SPINDOE_Z_OFFSET]));
+        traj.samples.push(sample(
+            v(0, "t")?,
+            [v(1, "x")?, v(2, "y")?, v(3, "z")? + SPINDOE_Z_OFFSET],
+        ));
     }
     along_y_to_table(&mut traj);
     Ok(traj)
@@ -191,7 +208,11 @@ pub(crate) fn parse_spindoe(text: &str, path: &Path) -> Result<Trajectory, DataE
 
 /// The spin label of a SpinDOE file `NNN.csv` from `index.csv` beside it.
 fn spindoe_spin(path: &Path) -> Result<Option<Vector3<f64>>, DataError> {
-    let Some(number_in_name) = path.file_stem().and_then(|s| s.to_str()).and_then(|s| s.parse::<u32>().ok()) else {
+    let Some(number_in_name) = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .and_then(|s| s.parse::<u32>().ok())
+    else {
         return Ok(None);
     };
     let index = path.with_file_name("index.csv");
@@ -203,7 +224,11 @@ fn spindoe_spin(path: &Path) -> Result<Option<Vector3<f64>>, DataError> {
         let (line, r) = rec?;
         if r[0].trim().parse::<u32>().ok() == Some(number_in_name) {
             let v = |i: usize, c: &str| number(&r[i], &index, line, c);
-            return Ok(Some(Vector3::new(v(1, "x_spin")?, v(2, "y_spin")?, v(3, "z_spin")?)));
+            return Ok(Some(Vector3::new(
+                v(1, "x_spin")?,
+                v(2, "y_spin")?,
+                v(3, "z_spin")?,
+            )));
         }
     }
     Ok(None)
@@ -231,7 +256,8 @@ pub(crate) fn parse_mpi(text: &str, path: &Path) -> Result<Vec<Trajectory>, Data
             name: format!("{}#{}/{}", name(path), key.0, key.1),
             ..Default::default()
         });
-        traj.samples.push(sample(t, [MPI_HALF_LENGTH - x, -y, z - MPI_TABLE_Z]));
+        traj.samples
+            .push(sample(t, [MPI_HALF_LENGTH - x, -y, z - MPI_TABLE_Z]));
     }
     Ok(groups.into_values().collect())
 }
@@ -245,7 +271,11 @@ const VICON_RATE_HZ: f64 = 300.0;
 pub(crate) fn parse_vicon(text: &str, path: &Path) -> Result<Trajectory, DataError> {
     let mut rdr = reader(text, b',', true);
     let headers = rdr.headers().map_err(|e| csv_err(path, e))?.clone();
-    let col = |names: &[&str]| names.iter().find_map(|n| headers.iter().position(|h| h == *n));
+    let col = |names: &[&str]| {
+        names
+            .iter()
+            .find_map(|n| headers.iter().position(|h| h == *n))
+    };
     let missing = |what: &'static str| DataError::Header {
         path: path.to_path_buf(),
         found: headers.iter().collect::<Vec<_>>().join(","),
@@ -277,10 +307,16 @@ pub(crate) fn parse_vicon(text: &str, path: &Path) -> Result<Trajectory, DataErr
             None => v(frame_col.expect("checked above"))? / VICON_RATE_HZ,
         };
         let t = t_abs - *t0.get_or_insert(t_abs);
-        let flag = |c: Option<usize>, good: f64| -> Result<bool, DataError> { Ok(c.map_or(Ok(good), v)? == good) };
+        let flag = |c: Option<usize>, good: f64| -> Result<bool, DataError> {
+            Ok(c.map_or(Ok(good), v)? == good)
+        };
         let ok = flag(valid_col, 1.0)? && flag(occluded_col, 0.0)?;
         let p = if ok {
-            [v(xyz[0])? - VICON_TABLE_X, v(xyz[1])?, v(xyz[2])? - VICON_TABLE_Z]
+            [
+                v(xyz[0])? - VICON_TABLE_X,
+                v(xyz[1])?,
+                v(xyz[2])? - VICON_TABLE_Z,
+            ]
         } else {
             [f64::NAN; 3]
         };
@@ -302,7 +338,9 @@ fn cut_at_first_contact(traj: &mut Trajectory) {
     let mut flying = false;
     for (i, s) in traj.samples.iter().enumerate() {
         let up = est.push(s.t, s.p.into());
-        flying |= up.estimate.is_some_and(|e| e.quality.in_flight && e.state.v.norm() > 2.0);
+        flying |= up
+            .estimate
+            .is_some_and(|e| e.quality.in_flight && e.state.v.norm() > 2.0);
         match up.event {
             SampleEvent::Outlier if run_start.is_none() => run_start = Some(i),
             SampleEvent::Accepted | SampleEvent::Bounce => run_start = None,
@@ -323,7 +361,11 @@ mod tests {
 
     #[test]
     fn tcsv_empty_and_nan_fields_are_invalid_samples() {
-        let t = parse_tcsv("t,x,y,z\n0,1,2,3\n0.1,,2,3\n0.2,nan,NaN,1\n", &PathBuf::from("a.csv")).unwrap();
+        let t = parse_tcsv(
+            "t,x,y,z\n0,1,2,3\n0.1,,2,3\n0.2,nan,NaN,1\n",
+            &PathBuf::from("a.csv"),
+        )
+        .unwrap();
         assert_eq!(t.samples.len(), 3);
         assert!(t.samples[0].is_valid());
         assert!(!t.samples[1].is_valid() && !t.samples[2].is_valid());
@@ -331,7 +373,8 @@ mod tests {
 
     #[test]
     fn tcsv_bad_number_names_file_and_line() {
-        let err = parse_tcsv("t,x,y,z\n0,1,2,3\n0.1,abc,2,3\n", &PathBuf::from("in.csv")).unwrap_err();
+        let err =
+            parse_tcsv("t,x,y,z\n0,1,2,3\n0.1,abc,2,3\n", &PathBuf::from("in.csv")).unwrap_err();
         let msg = err.to_string();
         assert!(msg.starts_with("in.csv:3:"), "{msg}");
         assert!(msg.contains("abc"), "{msg}");
@@ -363,9 +406,15 @@ mod tests {
     fn formats_are_detected() {
         assert_eq!(Format::detect("t,x,y,z\n"), Some(Format::Csv));
         assert_eq!(Format::detect("Timestamp,X,Y,Z\n"), Some(Format::Tt3d));
-        assert_eq!(Format::detect("0.000;0.006;0.946;0.241\n"), Some(Format::Spindoe));
+        assert_eq!(
+            Format::detect("0.000;0.006;0.946;0.241\n"),
+            Some(Format::Spindoe)
+        );
         assert_eq!(Format::detect("file,traj,t_s,x_m\n"), Some(Format::Mpi));
-        assert_eq!(Format::detect("host_time_s,elapsed_s,frame_number,ball_x_m\n"), Some(Format::Vicon));
+        assert_eq!(
+            Format::detect("host_time_s,elapsed_s,frame_number,ball_x_m\n"),
+            Some(Format::Vicon)
+        );
         assert_eq!(Format::detect("hello\n"), None);
     }
 }

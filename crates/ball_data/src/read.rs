@@ -12,7 +12,11 @@ pub enum DataError {
         source: std::io::Error,
     },
     #[error("{path}:{line}: {message}")]
-    Parse { path: PathBuf, line: u64, message: String },
+    Parse {
+        path: PathBuf,
+        line: u64,
+        message: String,
+    },
     #[error("{path}: unexpected header {found:?}; expected {expected}")]
     Header {
         path: PathBuf,
@@ -59,7 +63,10 @@ pub fn read_path(path: &Path, format: Option<Format>) -> Result<Vec<Trajectory>,
         let mut files: Vec<PathBuf> = std::fs::read_dir(path)
             .map_err(io_err(path))?
             .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|e| e == "csv") && p.file_name().is_some_and(|n| n != "index.csv"))
+            .filter(|p| {
+                p.extension().is_some_and(|e| e == "csv")
+                    && p.file_name().is_some_and(|n| n != "index.csv")
+            })
             .collect();
         files.sort();
         let mut out = Vec::new();

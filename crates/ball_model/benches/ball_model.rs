@@ -46,17 +46,31 @@ fn benches(c: &mut Criterion) {
     });
 
     let s = incoming();
-    c.bench_function("predict/rk4 5 ms to plane (1 bounce)", |b| {
-        b.iter(|| rk4.predict_to_plane(black_box(&s), black_box(-1.37)).unwrap())
+    c.bench_function("predict/rk4 10 ms to plane (1 bounce)", |b| {
+        b.iter(|| {
+            rk4.predict_to_plane(black_box(&s), black_box(-1.37))
+                .unwrap()
+        })
     });
     c.bench_function("predict/euler 1 ms to plane (HITTER, 1 bounce)", |b| {
-        b.iter(|| euler.predict_to_plane(black_box(&s), black_box(-1.37)).unwrap())
+        b.iter(|| {
+            euler
+                .predict_to_plane(black_box(&s), black_box(-1.37))
+                .unwrap()
+        })
     });
 
     let mut est = Estimator::with_params(params).unwrap();
-    let estimate = samples[..40].iter().filter_map(|(t, p)| est.push(*t, *p).estimate).last().unwrap();
+    let estimate = samples[..40]
+        .iter()
+        .filter_map(|(t, p)| est.push(*t, *p).estimate)
+        .last()
+        .unwrap();
     c.bench_function("predict/estimate with spin term", |b| {
-        b.iter(|| rk4.predict_estimate(black_box(&estimate), black_box(-1.37)).unwrap())
+        b.iter(|| {
+            rk4.predict_estimate(black_box(&estimate), black_box(-1.37))
+                .unwrap()
+        })
     });
 
     c.bench_function("frame/estimator push + prediction", |b| {
@@ -71,7 +85,9 @@ fn benches(c: &mut Criterion) {
                 i = 0;
                 offset += samples.last().unwrap().0 + 1.0;
             }
-            u.estimate.filter(|e| e.is_usable()).map(|e| rk4.predict_estimate(&e, -1.37).unwrap())
+            u.estimate
+                .filter(|e| e.is_usable())
+                .map(|e| rk4.predict_estimate(&e, -1.37).unwrap())
         })
     });
 }

@@ -27,7 +27,9 @@ impl BallState {
 
     /// True when every component is finite.
     pub fn is_finite(&self) -> bool {
-        self.t.is_finite() && self.p.iter().all(|x| x.is_finite()) && self.v.iter().all(|x| x.is_finite())
+        self.t.is_finite()
+            && self.p.iter().all(|x| x.is_finite())
+            && self.v.iter().all(|x| x.is_finite())
     }
 }
 
@@ -73,8 +75,14 @@ impl Integrator {
     /// Like [`Integrator::step`] with a constant extra acceleration `bias`
     /// (m/s²) added to the flight model, e.g. the unexplained part of a fitted
     /// acceleration (spin).
-    #[inline]
-    pub fn step_biased(self, params: &BallParams, s: &BallState, dt: f64, bias: &Vector3<f64>) -> BallState {
+    #[inline(always)]
+    pub fn step_biased(
+        self,
+        params: &BallParams,
+        s: &BallState,
+        dt: f64,
+        bias: &Vector3<f64>,
+    ) -> BallState {
         let accel = |v: &Vector3<f64>| acceleration(params, v) + bias;
         match self {
             Integrator::Euler => {

@@ -110,7 +110,10 @@ pub enum EstimatorError {
     #[error(transparent)]
     Params(#[from] ParamsError),
     #[error("estimator setting `{name}` is invalid: {reason}")]
-    Settings { name: &'static str, reason: &'static str },
+    Settings {
+        name: &'static str,
+        reason: &'static str,
+    },
 }
 
 /// What happened to one pushed sample.
@@ -311,7 +314,11 @@ pub struct Estimator {
 
 impl Estimator {
     /// Builds an estimator; all buffers are allocated here.
-    pub fn new(settings: EstimatorSettings, params: BallParams, table: Table) -> Result<Self, EstimatorError> {
+    pub fn new(
+        settings: EstimatorSettings,
+        params: BallParams,
+        table: Table,
+    ) -> Result<Self, EstimatorError> {
         params.validate()?;
         table.validate()?;
         let bad = |name, reason| Err(EstimatorError::Settings { name, reason });
@@ -413,7 +420,9 @@ impl Estimator {
     pub fn estimate(&self) -> Option<BallEstimate> {
         let from_fit = self.fit.and_then(|fit| {
             let needed = if self.held.is_some() {
-                self.settings.post_bounce_samples.max(self.settings.min_samples)
+                self.settings
+                    .post_bounce_samples
+                    .max(self.settings.min_samples)
             } else {
                 self.settings.min_samples
             };
@@ -453,7 +462,8 @@ impl Estimator {
         const HEIGHT_TOL: f64 = 0.015;
         const VZ_TOL: f64 = 0.5;
         let r = self.params.radius;
-        let on_table = self.table.contains_xy(p.x, p.y) && (p.z - r).abs() < HEIGHT_TOL && v.z.abs() < VZ_TOL;
+        let on_table =
+            self.table.contains_xy(p.x, p.y) && (p.z - r).abs() < HEIGHT_TOL && v.z.abs() < VZ_TOL;
         let on_floor = p.z < self.table.floor_z() + r + 0.05;
         on_table || on_floor
     }
@@ -496,7 +506,8 @@ impl Estimator {
         };
         let r = self.params.radius;
         let margin = 0.05;
-        let over_table = s.p.x.abs() <= 0.5 * self.table.length + margin && s.p.y.abs() <= 0.5 * self.table.width + margin;
+        let over_table = s.p.x.abs() <= 0.5 * self.table.length + margin
+            && s.p.y.abs() <= 0.5 * self.table.width + margin;
         let predicted = fit.position(s.t);
         let last_t = self.ring.last().map_or(s.t, |l| l.t);
         over_table
@@ -537,8 +548,14 @@ impl Estimator {
         // bounce showed too little in them to be seen): move them to the new fit.
         let mut carried = [s; PENDING_CAP];
         let mut n_carried = 0;
-        if let Some(t_c) = self.fit.and_then(|f| f.descending_time_at(self.params.radius, s.t)) {
-            while n_carried + 1 < PENDING_CAP && self.ring.len > 3 && self.ring.last().is_some_and(|l| l.t > t_c) {
+        if let Some(t_c) = self
+            .fit
+            .and_then(|f| f.descending_time_at(self.params.radius, s.t))
+        {
+            while n_carried + 1 < PENDING_CAP
+                && self.ring.len > 3
+                && self.ring.last().is_some_and(|l| l.t > t_c)
+            {
                 carried[n_carried] = *self.ring.last().expect("checked");
                 self.ring.len -= 1;
                 n_carried += 1;
@@ -553,10 +570,12 @@ impl Estimator {
             .filter(|_| self.settings.hold_through_bounce)
             .map(|f| self.estimate_from(&f))
             .filter(|e| e.quality.in_flight);
-        self.held = before.or(self.held.filter(|_| self.settings.hold_through_bounce)).map(|mut e| {
-            e.quality.source = EstimateSource::HeldBeforeBounce;
-            e
-        });
+        self.held = before
+            .or(self.held.filter(|_| self.settings.hold_through_bounce))
+            .map(|mut e| {
+                e.quality.source = EstimateSource::HeldBeforeBounce;
+                e
+            });
         self.ring.clear();
         self.pending_len = 0;
         self.fit = None;
@@ -570,7 +589,12 @@ impl Estimator {
         self.last_time = Some(s.t);
         self.ring.push(s);
         self.fit = self.refit();
-        let enough = self.fit.is_some_and(|f| f.n >= self.settings.post_bounce_samples.max(self.settings.min_samples));
+        let enough = self.fit.is_some_and(|f| {
+            f.n >= self
+                .settings
+                .post_bounce_samples
+                .max(self.settings.min_samples)
+        });
         if enough {
             self.held = None;
         }
@@ -626,7 +650,11 @@ impl Estimator {
         let first = self.ring.iter().next().map_or(t_ref, |s| s.t);
         let last = self.ring.last().map_or(t_ref, |s| s.t);
         fit.span = last - first;
-        let sq: f64 = self.ring.iter().map(|smp| (smp.p - fit.position(smp.t)).norm_squared()).sum();
+        let sq: f64 = self
+            .ring
+            .iter()
+            .map(|smp| (smp.p - fit.position(smp.t)).norm_squared())
+            .sum();
         fit.rms = (sq / (3 * n) as f64).sqrt();
         Some(fit)
     }

@@ -90,7 +90,11 @@ pub fn evaluate_trajectory(
     };
     let mut est = Estimator::new(*estimator_settings, *predictor.params(), *predictor.table())?;
     let mut frames = Vec::new();
-    for s in traj.samples.iter().filter(|s| s.t.is_finite() && s.t < t_cross) {
+    for s in traj
+        .samples
+        .iter()
+        .filter(|s| s.t.is_finite() && s.t < t_cross)
+    {
         let update = est.push(s.t, s.p.into());
         let mut frame = FrameResult {
             t: s.t,
@@ -103,7 +107,8 @@ pub fn evaluate_trajectory(
             if let Ok(hit) = predictor.predict_estimate(&e, plane_x) {
                 if hit.reached_plane() {
                     frame.valid = true;
-                    frame.pos_err = ((hit.state.p.y - yz[0]).powi(2) + (hit.state.p.z - yz[1]).powi(2)).sqrt();
+                    frame.pos_err =
+                        ((hit.state.p.y - yz[0]).powi(2) + (hit.state.p.z - yz[1]).powi(2)).sqrt();
                     frame.time_err = (hit.state.t - t_cross).abs();
                 }
             }
@@ -178,7 +183,13 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
 
 /// Bins frames at `0, step, 2 step, ... max` seconds before the crossing, each
 /// bin `± half_width`.
-pub fn summarize(evals: &[TrajectoryEval], skipped: usize, step: f64, half_width: f64, max: f64) -> EvalSummary {
+pub fn summarize(
+    evals: &[TrajectoryEval],
+    skipped: usize,
+    step: f64,
+    half_width: f64,
+    max: f64,
+) -> EvalSummary {
     let all = || evals.iter().flat_map(|e| e.frames.iter());
     let frames = all().count();
     let valid_frames = all().filter(|f| f.valid).count();
@@ -186,9 +197,19 @@ pub fn summarize(evals: &[TrajectoryEval], skipped: usize, step: f64, half_width
     let bins = (0..n_bins)
         .map(|i| {
             let c = i as f64 * step;
-            let in_bin: Vec<&FrameResult> = all().filter(|f| (f.time_to_cross - c).abs() <= half_width).collect();
-            let mut pos: Vec<f64> = in_bin.iter().filter(|f| f.valid).map(|f| f.pos_err).collect();
-            let mut time: Vec<f64> = in_bin.iter().filter(|f| f.valid).map(|f| f.time_err).collect();
+            let in_bin: Vec<&FrameResult> = all()
+                .filter(|f| (f.time_to_cross - c).abs() <= half_width)
+                .collect();
+            let mut pos: Vec<f64> = in_bin
+                .iter()
+                .filter(|f| f.valid)
+                .map(|f| f.pos_err)
+                .collect();
+            let mut time: Vec<f64> = in_bin
+                .iter()
+                .filter(|f| f.valid)
+                .map(|f| f.time_err)
+                .collect();
             let (pos_mean, pos_std) = mean_std(&pos);
             let (time_mean, time_std) = mean_std(&time);
             BinStats {
@@ -209,7 +230,11 @@ pub fn summarize(evals: &[TrajectoryEval], skipped: usize, step: f64, half_width
         skipped,
         frames,
         valid_frames,
-        coverage: if frames == 0 { 0.0 } else { valid_frames as f64 / frames as f64 },
+        coverage: if frames == 0 {
+            0.0
+        } else {
+            valid_frames as f64 / frames as f64
+        },
         bin_half_width: half_width,
         bins,
     }
@@ -237,8 +262,10 @@ pub fn evaluate_set(
 impl EvalSummary {
     /// The bin whose centre is closest to `t_before`.
     pub fn bin(&self, t_before: f64) -> Option<&BinStats> {
-        self.bins
-            .iter()
-            .min_by(|a, b| (a.t_before - t_before).abs().total_cmp(&(b.t_before - t_before).abs()))
+        self.bins.iter().min_by(|a, b| {
+            (a.t_before - t_before)
+                .abs()
+                .total_cmp(&(b.t_before - t_before).abs())
+        })
     }
 }

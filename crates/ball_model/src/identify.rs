@@ -17,7 +17,9 @@
 use crate::params::{BallParams, Table};
 use crate::trajectory::{Sample, Trajectory};
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
+};
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 
@@ -122,7 +124,8 @@ impl LocalFit {
                 pw *= tau;
             }
         }
-        let inv = Matrix3::new(s[0], s[1], s[2], s[1], s[2], s[3], s[2], s[3], s[4]).try_inverse()?;
+        let inv =
+            Matrix3::new(s[0], s[1], s[2], s[1], s[2], s[3], s[2], s[3], s[4]).try_inverse()?;
         let mut c = [Vector3::zeros(); 3];
         for axis in 0..3 {
             let sol = inv * Vector3::new(rhs[0][axis], rhs[1][axis], rhs[2][axis]);
@@ -131,7 +134,10 @@ impl LocalFit {
             }
         }
         let mut fit = Self { t_ref, c, rms: 0.0 };
-        let sq: f64 = samples.iter().map(|x| (x.p - fit.position(x.t)).norm_squared()).sum();
+        let sq: f64 = samples
+            .iter()
+            .map(|x| (x.p - fit.position(x.t)).norm_squared())
+            .sum();
         fit.rms = (sq / (3 * samples.len()) as f64).sqrt();
         fit.rms.is_finite().then_some(fit)
     }
@@ -224,7 +230,8 @@ fn bounce_rows(pre: &[Sample], post: &[Sample], s: &IdentifySettings, rows: &mut
         return false;
     }
     let t_mid = 0.5 * (pre[pre.len() - 1].t + post[0].t);
-    let (Some(before), Some(after)) = (LocalFit::new(pre, t_mid), LocalFit::new(post, t_mid)) else {
+    let (Some(before), Some(after)) = (LocalFit::new(pre, t_mid), LocalFit::new(post, t_mid))
+    else {
         return false;
     };
     if before.rms > s.max_fit_rms || after.rms > s.max_fit_rms {
@@ -277,7 +284,9 @@ fn collect(trajectories: &[Trajectory], s: &IdentifySettings) -> (Rows, usize, u
 /// Least-squares slope through the origin of rows (A, b), then trimmed once.
 fn trim(rows: &[(f64, f64)]) -> Vec<(f64, f64)> {
     let slope = |r: &[(f64, f64)]| {
-        let (num, den) = r.iter().fold((0.0, 0.0), |(n, d), (a, b)| (n + a * b, d + a * a));
+        let (num, den) = r
+            .iter()
+            .fold((0.0, 0.0), |(n, d), (a, b)| (n + a * b, d + a * a));
         if den > 0.0 {
             num / den
         } else {
@@ -289,7 +298,10 @@ fn trim(rows: &[(f64, f64)]) -> Vec<(f64, f64)> {
     res.sort_by(f64::total_cmp);
     let mad = res.get(res.len() / 2).copied().unwrap_or(0.0);
     let limit = 3.5 * 1.4826 * mad.max(1e-9);
-    rows.iter().copied().filter(|(a, b)| (a * x - b).abs() <= limit).collect()
+    rows.iter()
+        .copied()
+        .filter(|(a, b)| (a * x - b).abs() <= limit)
+        .collect()
 }
 
 fn stats(rows: &[(f64, f64)], total: usize, x: f64) -> RowStats {
@@ -297,18 +309,29 @@ fn stats(rows: &[(f64, f64)], total: usize, x: f64) -> RowStats {
     RowStats {
         rows: rows.len(),
         trimmed: total - rows.len(),
-        rms: if rows.is_empty() { 0.0 } else { (sq / rows.len() as f64).sqrt() },
+        rms: if rows.is_empty() {
+            0.0
+        } else {
+            (sq / rows.len() as f64).sqrt()
+        },
     }
 }
 
 /// Fits `drag_k`, `restitution_h`, `restitution_v` to the trajectories.
-pub fn identify(trajectories: &[Trajectory], settings: &IdentifySettings) -> Result<IdentifyReport, IdentifyError> {
+pub fn identify(
+    trajectories: &[Trajectory],
+    settings: &IdentifySettings,
+) -> Result<IdentifyReport, IdentifyError> {
     let (rows, used, bounces) = collect(trajectories, settings);
     if rows.drag.len() < 30 {
-        return Err(IdentifyError::NotEnoughData("fewer than 10 in-flight samples with a clean local fit"));
+        return Err(IdentifyError::NotEnoughData(
+            "fewer than 10 in-flight samples with a clean local fit",
+        ));
     }
     if rows.bounce_h.is_empty() {
-        return Err(IdentifyError::NotEnoughData("no table bounce with clean fits on both sides"));
+        return Err(IdentifyError::NotEnoughData(
+            "no table bounce with clean fits on both sides",
+        ));
     }
     let groups = [trim(&rows.drag), trim(&rows.bounce_h), trim(&rows.bounce_v)];
     let x = solve_bounded(&groups, &settings.bounds)?;
@@ -334,7 +357,10 @@ pub fn identify(trajectories: &[Trajectory], settings: &IdentifySettings) -> Res
 
 /// `min Σ_i Σ_rows (A x_i - b)²` with box bounds on x, as a QP for clarabel.
 #[allow(non_snake_case)]
-fn solve_bounded(groups: &[Vec<(f64, f64)>; 3], bounds: &[[f64; 2]; 3]) -> Result<[f64; 3], IdentifyError> {
+fn solve_bounded(
+    groups: &[Vec<(f64, f64)>; 3],
+    bounds: &[[f64; 2]; 3],
+) -> Result<[f64; 3], IdentifyError> {
     // Scale each group by its row count so the three blocks are equally conditioned.
     let mut p = [0.0; 3];
     let mut q = [0.0; 3];
@@ -343,7 +369,9 @@ fn solve_bounded(groups: &[Vec<(f64, f64)>; 3], bounds: &[[f64; 2]; 3]) -> Resul
         p[i] = 2.0 * g.iter().map(|(a, _)| a * a).sum::<f64>() / n;
         q[i] = -2.0 * g.iter().map(|(a, b)| a * b).sum::<f64>() / n;
         if p[i] <= 0.0 {
-            return Err(IdentifyError::NotEnoughData("a parameter has no informative rows"));
+            return Err(IdentifyError::NotEnoughData(
+                "a parameter has no informative rows",
+            ));
         }
     }
     let P = CscMatrix::from(&[[p[0], 0.0, 0.0], [0.0, p[1], 0.0], [0.0, 0.0, p[2]]]);
@@ -356,14 +384,21 @@ fn solve_bounded(groups: &[Vec<(f64, f64)>; 3], bounds: &[[f64; 2]; 3]) -> Resul
         [0.0, -1.0, 0.0],
         [0.0, 0.0, -1.0],
     ]);
-    let b = [bounds[0][1], bounds[1][1], bounds[2][1], -bounds[0][0], -bounds[1][0], -bounds[2][0]];
+    let b = [
+        bounds[0][1],
+        bounds[1][1],
+        bounds[2][1],
+        -bounds[0][0],
+        -bounds[1][0],
+        -bounds[2][0],
+    ];
     let cones = [NonnegativeConeT(6)];
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
         .build()
         .map_err(|e| IdentifyError::Solver(format!("{e:?}")))?;
-    let mut solver =
-        DefaultSolver::new(&P, &q, &A, &b, &cones, settings).map_err(|e| IdentifyError::Solver(format!("{e:?}")))?;
+    let mut solver = DefaultSolver::new(&P, &q, &A, &b, &cones, settings)
+        .map_err(|e| IdentifyError::Solver(format!("{e:?}")))?;
     solver.solve();
     match solver.solution.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => {

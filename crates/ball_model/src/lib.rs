@@ -31,11 +31,12 @@ pub mod trajectory;
 
 pub use dynamics::{acceleration, bounce_velocity, BallState, Integrator};
 pub use estimator::{
-    BallEstimate, EstimateQuality, EstimateSource, Estimator, EstimatorError, EstimatorSettings, EstimatorStats,
-    SampleEvent, Update,
+    BallEstimate, EstimateQuality, EstimateSource, Estimator, EstimatorError, EstimatorSettings,
+    EstimatorStats, SampleEvent, Update,
 };
 pub use params::{BallParams, ParamsError, Table};
 pub use predictor::{
-    Bounce, Bounces, PredictError, Prediction, Predictor, PredictorError, PredictorSettings, StopReason, MAX_BOUNCES,
+    Bounce, Bounces, PredictError, Prediction, Predictor, PredictorError, PredictorSettings,
+    StopReason, MAX_BOUNCES,
 };
 pub use trajectory::{Sample, Trajectory};

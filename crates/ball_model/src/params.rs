@@ -74,28 +74,62 @@ impl Default for BallParams {
     }
 }
 
-fn check(name: &'static str, value: f64, ok: bool, reason: &'static str) -> Result<(), ParamsError> {
+fn check(
+    name: &'static str,
+    value: f64,
+    ok: bool,
+    reason: &'static str,
+) -> Result<(), ParamsError> {
     if value.is_finite() && ok {
         Ok(())
     } else {
-        Err(ParamsError::Invalid { name, value, reason })
+        Err(ParamsError::Invalid {
+            name,
+            value,
+            reason,
+        })
     }
 }
 
 impl BallParams {
     /// Checks every field is finite and physically meaningful.
     pub fn validate(&self) -> Result<(), ParamsError> {
-        check("drag_k", self.drag_k, (0.0..=2.0).contains(&self.drag_k), "must be in [0, 2] 1/m")?;
+        check(
+            "drag_k",
+            self.drag_k,
+            (0.0..=2.0).contains(&self.drag_k),
+            "must be in [0, 2] 1/m",
+        )?;
         let h = self.restitution_h;
-        check("restitution_h", h, (0.0..=1.5).contains(&h), "must be in [0, 1.5]")?;
+        check(
+            "restitution_h",
+            h,
+            (0.0..=1.5).contains(&h),
+            "must be in [0, 1.5]",
+        )?;
         let v = self.restitution_v;
-        check("restitution_v", v, (0.0..=1.0).contains(&v), "must be in [0, 1]")?;
+        check(
+            "restitution_v",
+            v,
+            (0.0..=1.0).contains(&v),
+            "must be in [0, 1]",
+        )?;
         let g = self.gravity;
-        check("gravity", g, g > 0.0 && g < 100.0, "must be in (0, 100) m/s^2")?;
+        check(
+            "gravity",
+            g,
+            g > 0.0 && g < 100.0,
+            "must be in (0, 100) m/s^2",
+        )?;
         let r = self.radius;
         check("radius", r, r > 0.0 && r < 0.5, "must be in (0, 0.5) m")?;
         let c = self.racket_restitution;
-        check("racket_restitution", c, (0.0..=1.0).contains(&c), "must be in [0, 1]")
+        check(
+            "racket_restitution",
+            c,
+            (0.0..=1.0).contains(&c),
+            "must be in [0, 1]",
+        )
     }
 
     /// Parses and validates the TOML form. `origin` names the source in errors.
@@ -183,7 +217,12 @@ impl Table {
         ] {
             check(name, value, value > 0.0, "must be positive")?;
         }
-        check("net_overhang", self.net_overhang, self.net_overhang >= 0.0, "must be >= 0")
+        check(
+            "net_overhang",
+            self.net_overhang,
+            self.net_overhang >= 0.0,
+            "must be >= 0",
+        )
     }
 }
 
@@ -218,7 +257,13 @@ mod tests {
     #[test]
     fn out_of_range_is_an_error() {
         let err = BallParams::from_toml_str("restitution_v = 1.7\n", "p.toml").unwrap_err();
-        assert!(matches!(err, ParamsError::Invalid { name: "restitution_v", .. }));
+        assert!(matches!(
+            err,
+            ParamsError::Invalid {
+                name: "restitution_v",
+                ..
+            }
+        ));
         assert!(BallParams::from_toml_str("gravity = nan\n", "p.toml").is_err());
     }
 }

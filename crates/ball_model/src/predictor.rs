@@ -206,23 +206,43 @@ const EVENT_TOLERANCE_S: f64 = 1e-13;
 
 impl Predictor {
     /// Builds a predictor after validating every input.
-    pub fn new(params: BallParams, table: Table, settings: PredictorSettings) -> Result<Self, PredictorError> {
+    pub fn new(
+        params: BallParams,
+        table: Table,
+        settings: PredictorSettings,
+    ) -> Result<Self, PredictorError> {
         params.validate()?;
         table.validate()?;
-        let bad = |name, value, reason| Err(PredictorError::Settings { name, value, reason });
+        let bad = |name, value, reason| {
+            Err(PredictorError::Settings {
+                name,
+                value,
+                reason,
+            })
+        };
         if !(settings.dt.is_finite() && settings.dt > 0.0 && settings.dt <= 0.1) {
             return bad("dt", settings.dt, "must be in (0, 0.1] s");
         }
         if !(settings.horizon.is_finite() && settings.horizon > 0.0) {
             return bad("horizon", settings.horizon, "must be positive");
         }
-        if !(settings.residual_accel_gain.is_finite() && (0.0..=2.0).contains(&settings.residual_accel_gain)) {
-            return bad("residual_accel_gain", settings.residual_accel_gain, "must be in [0, 2]");
+        if !(settings.residual_accel_gain.is_finite()
+            && (0.0..=2.0).contains(&settings.residual_accel_gain))
+        {
+            return bad(
+                "residual_accel_gain",
+                settings.residual_accel_gain,
+                "must be in [0, 2]",
+            );
         }
         if settings.max_bounces > MAX_BOUNCES {
             return bad("max_bounces", settings.max_bounces as f64, "must be <= 4");
         }
-        Ok(Self { params, table, settings })
+        Ok(Self {
+            params,
+            table,
+            settings,
+        })
     }
 
     /// A predictor with default table and settings.
@@ -245,7 +265,11 @@ impl Predictor {
 
     /// Predicts the flight from `start` until the ball centre reaches the plane
     /// `x = plane_x` (or another stop). Allocation-free.
-    pub fn predict_to_plane(&self, start: &BallState, plane_x: f64) -> Result<Prediction, PredictError> {
+    pub fn predict_to_plane(
+        &self,
+        start: &BallState,
+        plane_x: f64,
+    ) -> Result<Prediction, PredictError> {
         self.predict_to_plane_biased(start, plane_x, &Vector3::zeros())
     }
 
@@ -271,7 +295,11 @@ impl Predictor {
     /// Predicts from a state estimate to the plane, carrying
     /// `residual_accel_gain` of its unexplained acceleration until the first
     /// bounce (see [`PredictorSettings::residual_accel_gain`]).
-    pub fn predict_estimate(&self, estimate: &BallEstimate, plane_x: f64) -> Result<Prediction, PredictError> {
+    pub fn predict_estimate(
+        &self,
+        estimate: &BallEstimate,
+        plane_x: f64,
+    ) -> Result<Prediction, PredictError> {
         let gain = self.settings.residual_accel_gain;
         if gain == 0.0 {
             return self.predict_to_plane(&estimate.state, plane_x);
@@ -308,7 +336,13 @@ impl Predictor {
         if let Some(done) = Self::trivial(start, plane_x) {
             return Ok(done);
         }
-        Ok(self.propagate(start, Some(plane_x), start.t + self.settings.horizon, bias, |_| {}))
+        Ok(self.propagate(
+            start,
+            Some(plane_x),
+            start.t + self.settings.horizon,
+            bias,
+            |_| {},
+        ))
     }
 
     /// The state at time `t` (≥ `start.t`), through bounces; stops early at the
@@ -320,7 +354,12 @@ impl Predictor {
 
     /// Like [`Predictor::predict_until`], calling `visit` with the state after
     /// every step and at every event (for drawing predicted paths).
-    pub fn rollout(&self, start: &BallState, t: f64, visit: impl FnMut(&BallState)) -> Result<Prediction, PredictError> {
+    pub fn rollout(
+        &self,
+        start: &BallState,
+        t: f64,
+        visit: impl FnMut(&BallState),
+    ) -> Result<Prediction, PredictError> {
         self.check_finite(start, t)?;
         Ok(self.propagate(start, None, t.max(start.t), &Vector3::zeros(), visit))
     }
@@ -338,8 +377,11 @@ impl Predictor {
         }
     }
 
+    #[inline(always)]
     fn step(&self, s: &BallState, dt: f64, bias: &Vector3<f64>) -> BallState {
-        self.settings.integrator.step_biased(&self.params, s, dt, bias)
+        self.settings
+            .integrator
+            .step_biased(&self.params, s, dt, bias)
     }
 
     fn event_value(&self, event: Event, s: &BallState, plane_x: f64) -> f64 {
@@ -457,8 +499,13 @@ impl Predictor {
                 if event == Event::Plane && plane_x.is_none() {
                     continue;
                 }
-                let (f0, f1) = (self.event_value(event, &s, px), self.event_value(event, &next, px));
-                if !Self::fires(event, f0, f1) || (event == Event::Net && self.clears_net(&s, &next)) {
+                let (f0, f1) = (
+                    self.event_value(event, &s, px),
+                    self.event_value(event, &next, px),
+                );
+                if !Self::fires(event, f0, f1)
+                    || (event == Event::Net && self.clears_net(&s, &next))
+                {
                     continue;
                 }
                 let (tau, at) = self.locate(event, &s, dt, f0, f1, px, bias);
@@ -486,7 +533,11 @@ impl Predictor {
                         v_in: at.v,
                         v_out,
                     });
-                    s = BallState { t: at.t, p, v: v_out };
+                    s = BallState {
+                        t: at.t,
+                        p,
+                        v: v_out,
+                    };
                     bias = &zero;
                     if bounces.len() > self.settings.max_bounces {
                         return finish(StopReason::MaxBounces, s, bounces, steps);
@@ -516,7 +567,11 @@ mod tests {
         let out = pred.predict_to_plane(&s, -0.3).unwrap();
         assert_eq!(out.stop, StopReason::ReachedPlane);
         let t = 1.3 / 5.0;
-        assert!((out.state.t - (0.25 + t)).abs() < 1e-12, "{}", out.state.t - 0.25 - t);
+        assert!(
+            (out.state.t - (0.25 + t)).abs() < 1e-12,
+            "{}",
+            out.state.t - 0.25 - t
+        );
         let z = 0.3 + t - 0.5 * 9.81 * t * t;
         assert!((out.state.p.z - z).abs() < 1e-12);
     }
@@ -525,7 +580,10 @@ mod tests {
     fn receding_ball_stops_at_once() {
         let pred = no_drag();
         let s = BallState::new(0.0, [0.0, 0.0, 0.3], [3.0, 0.0, 1.0]);
-        assert_eq!(pred.predict_to_plane(&s, -1.37).unwrap().stop, StopReason::Receding);
+        assert_eq!(
+            pred.predict_to_plane(&s, -1.37).unwrap().stop,
+            StopReason::Receding
+        );
     }
 
     #[test]
@@ -541,7 +599,10 @@ mod tests {
     fn low_ball_hits_the_net() {
         let pred = no_drag();
         let s = BallState::new(0.0, [0.5, 0.0, 0.1], [-6.0, 0.0, 0.0]);
-        assert_eq!(pred.predict_to_plane(&s, -1.37).unwrap().stop, StopReason::Net);
+        assert_eq!(
+            pred.predict_to_plane(&s, -1.37).unwrap().stop,
+            StopReason::Net
+        );
     }
 
     #[test]

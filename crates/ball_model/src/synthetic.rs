@@ -42,7 +42,10 @@ impl Default for SyntheticSettings {
 
 /// Draws shots from the opponent's side (x ≈ 1.4–1.6 m) that bounce once on our
 /// half and fly on past our end line, as in human play.
-pub fn shots(params: &BallParams, settings: &SyntheticSettings) -> Result<Vec<Trajectory>, PredictorError> {
+pub fn shots(
+    params: &BallParams,
+    settings: &SyntheticSettings,
+) -> Result<Vec<Trajectory>, PredictorError> {
     let fine = Predictor::new(
         *params,
         Default::default(),
@@ -58,25 +61,36 @@ pub fn shots(params: &BallParams, settings: &SyntheticSettings) -> Result<Vec<Tr
     while out.len() < settings.shots {
         let start = BallState::new(
             0.0,
-            [rng.random_range(1.4..1.6), rng.random_range(-0.5..0.5), rng.random_range(0.15..0.4)],
-            [rng.random_range(-7.5..-4.5), rng.random_range(-0.6..0.6), rng.random_range(-0.5..1.5)],
+            [
+                rng.random_range(1.4..1.6),
+                rng.random_range(-0.5..0.5),
+                rng.random_range(0.15..0.4),
+            ],
+            [
+                rng.random_range(-7.5..-4.5),
+                rng.random_range(-0.6..0.6),
+                rng.random_range(-0.5..1.5),
+            ],
         );
         // Keep shots that bounce once on our half and reach the end line.
         let Ok(hit) = fine.predict_to_plane(&start, -1.6) else {
             continue;
         };
-        let ok = hit.reached_plane() && hit.bounces.len() == 1 && hit.bounces.as_slice()[0].p.x < -0.1;
+        let ok =
+            hit.reached_plane() && hit.bounces.len() == 1 && hit.bounces.as_slice()[0].p.x < -0.1;
         if !ok {
             continue;
         }
         let mut samples = Vec::new();
         let mut t = rng.random_range(0.0..frame_dt);
         while t <= hit.state.t {
-            let truth = fine.predict_until(&start, t).map_err(|_| PredictorError::Settings {
-                name: "start",
-                value: f64::NAN,
-                reason: "non-finite",
-            })?;
+            let truth = fine
+                .predict_until(&start, t)
+                .map_err(|_| PredictorError::Settings {
+                    name: "start",
+                    value: f64::NAN,
+                    reason: "non-finite",
+                })?;
             let mut p: [f64; 3] = truth.state.p.into();
             if rng.random_bool(settings.dropout.clamp(0.0, 1.0)) {
                 p = [f64::NAN; 3];

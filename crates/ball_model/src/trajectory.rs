@@ -12,7 +12,10 @@ pub struct Sample {
 
 impl Sample {
     pub fn new(t: f64, p: [f64; 3]) -> Self {
-        Self { t, p: Vector3::from(p) }
+        Self {
+            t,
+            p: Vector3::from(p),
+        }
     }
     /// True when time and position are finite.
     pub fn is_valid(&self) -> bool {

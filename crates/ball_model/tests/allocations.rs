@@ -56,16 +56,28 @@ fn hot_paths_do_not_allocate() {
         let mut hits = 0;
         for (i, (t, p)) in samples.iter().enumerate() {
             // Include invalid, duplicate and outlier paths.
-            let p = if i % 50 == 7 { [f64::NAN; 3] } else if i % 50 == 9 { [p[0], p[1] + 0.4, p[2]] } else { *p };
+            let p = if i % 50 == 7 {
+                [f64::NAN; 3]
+            } else if i % 50 == 9 {
+                [p[0], p[1] + 0.4, p[2]]
+            } else {
+                *p
+            };
             let u = est.push(*t, p);
             est.push(*t, p);
             if let Some(e) = u.estimate.filter(|e| e.is_usable()) {
                 hits += rk4.predict_estimate(&e, -1.37).unwrap().reached_plane() as usize;
-                hits += euler.predict_to_plane(&e.state, -1.37).unwrap().reached_plane() as usize;
+                hits += euler
+                    .predict_to_plane(&e.state, -1.37)
+                    .unwrap()
+                    .reached_plane() as usize;
             }
         }
         hits
     });
     assert_eq!(n, 0, "{n} allocations on the hot path");
-    assert!(est.stats().bounces >= 1, "the stream should include the bounce path");
+    assert!(
+        est.stats().bounces >= 1,
+        "the stream should include the bounce path"
+    );
 }

@@ -2,8 +2,8 @@
 //! bounce handling, and each kind of bad input.
 
 use ball_model::{
-    BallParams, BallState, EstimateSource, Estimator, EstimatorSettings, Predictor, PredictorSettings, SampleEvent,
-    Table,
+    BallParams, BallState, EstimateSource, Estimator, EstimatorSettings, Predictor,
+    PredictorSettings, SampleEvent, Table,
 };
 use proptest::prelude::*;
 use rand::rngs::StdRng;
@@ -79,7 +79,14 @@ fn bouncing_shot() -> (BallState, Vec<(f64, [f64; 3])>, f64) {
         .map(|i| {
             let t = i as f64 / RATE;
             let s = truth(&start, t);
-            (t, [s.p.x + noise.sample(&mut rng), s.p.y + noise.sample(&mut rng), s.p.z + noise.sample(&mut rng)])
+            (
+                t,
+                [
+                    s.p.x + noise.sample(&mut rng),
+                    s.p.y + noise.sample(&mut rng),
+                    s.p.z + noise.sample(&mut rng),
+                ],
+            )
         })
         .collect();
     (start, samples, t_bounce)
@@ -106,22 +113,36 @@ fn a_bounce_clears_the_buffer_and_holds_the_pre_bounce_estimate() {
             let since = i - b + 1;
             if e.quality.source == EstimateSource::HeldBeforeBounce {
                 held_seen += 1;
-                assert!(e.state.t < t_bounce, "held estimate is from after the bounce");
+                assert!(
+                    e.state.t < t_bounce,
+                    "held estimate is from after the bounce"
+                );
                 assert!(e.state.v.z < 0.0);
             } else {
                 // The new fit holds only post-bounce samples.
-                assert!(e.quality.samples as usize <= since + 1, "{} samples {since} after", e.quality.samples);
+                assert!(
+                    e.quality.samples as usize <= since + 1,
+                    "{} samples {since} after",
+                    e.quality.samples
+                );
                 if e.state.t < t_bounce + 0.1 {
                     assert!(e.state.v.z > 0.0, "post-bounce fit must rise");
                 }
                 let s = truth(&start, e.state.t);
-                assert!((e.state.v - s.v).norm() < 0.5, "post-bounce v error {}", (e.state.v - s.v).norm());
+                assert!(
+                    (e.state.v - s.v).norm() < 0.5,
+                    "post-bounce v error {}",
+                    (e.state.v - s.v).norm()
+                );
             }
         }
     }
     let b = bounce_at.expect("bounce not detected");
     let t_detect = samples[b].0;
-    assert!(t_detect > t_bounce && t_detect < t_bounce + 3.0 / RATE, "detected at {t_detect}, bounce {t_bounce}");
+    assert!(
+        t_detect > t_bounce && t_detect < t_bounce + 3.0 / RATE,
+        "detected at {t_detect}, bounce {t_bounce}"
+    );
     assert!(held_seen >= 5, "held estimate used on {held_seen} frames");
     assert_eq!(est.stats().bounces, 1);
 }
@@ -146,12 +167,25 @@ fn invalid_duplicate_and_out_of_order_samples_are_ignored() {
     let before = est.estimate().unwrap();
     let (t15, p15) = samples[15];
     assert_eq!(est.push(f64::NAN, p15).event, SampleEvent::Invalid);
-    assert_eq!(est.push(t15, [f64::NAN, 0.0, 0.0]).event, SampleEvent::Invalid);
-    assert_eq!(est.push(t15, [f64::INFINITY, 0.0, 0.0]).event, SampleEvent::Invalid);
+    assert_eq!(
+        est.push(t15, [f64::NAN, 0.0, 0.0]).event,
+        SampleEvent::Invalid
+    );
+    assert_eq!(
+        est.push(t15, [f64::INFINITY, 0.0, 0.0]).event,
+        SampleEvent::Invalid
+    );
     let (t14, p14) = samples[14];
     assert_eq!(est.push(t14, p14).event, SampleEvent::Duplicate);
-    assert_eq!(est.push(samples[10].0, samples[10].1).event, SampleEvent::OutOfOrder);
-    assert_eq!(est.estimate().unwrap(), before, "ignored samples changed the estimate");
+    assert_eq!(
+        est.push(samples[10].0, samples[10].1).event,
+        SampleEvent::OutOfOrder
+    );
+    assert_eq!(
+        est.estimate().unwrap(),
+        before,
+        "ignored samples changed the estimate"
+    );
     assert_eq!(est.push(t15, p15).event, SampleEvent::Accepted);
     let s = est.stats();
     assert_eq!((s.invalid, s.duplicate, s.out_of_order), (3, 1, 1));
@@ -197,7 +231,11 @@ fn a_run_of_outliers_restarts_the_fit_on_the_new_motion() {
     }
     assert!(events.contains(&SampleEvent::OutlierReset), "{events:?}");
     let e = est.estimate().unwrap();
-    assert!(e.state.v.x > 5.0, "fit did not follow the hit: {:?}", e.state.v);
+    assert!(
+        e.state.v.x > 5.0,
+        "fit did not follow the hit: {:?}",
+        e.state.v
+    );
 }
 
 #[test]
@@ -209,7 +247,10 @@ fn a_long_gap_restarts_the_fit() {
     }
     let (t, p) = samples[59];
     assert_eq!(est.push(t, p).event, SampleEvent::GapReset);
-    assert!(est.estimate().is_none(), "one sample cannot give an estimate");
+    assert!(
+        est.estimate().is_none(),
+        "one sample cannot give an estimate"
+    );
 }
 
 fn still_or_rolling(v: [f64; 3], z: f64) -> Estimator {
@@ -222,7 +263,10 @@ fn still_or_rolling(v: [f64; 3], z: f64) -> Estimator {
         let u = est.push(t, p.map(|x| x + noise.sample(&mut rng)));
         if let Some(e) = u.estimate {
             assert!(e.state.is_finite());
-            assert!(!e.quality.in_flight, "flagged in flight at sample {i}: {e:?}");
+            assert!(
+                !e.quality.in_flight,
+                "flagged in flight at sample {i}: {e:?}"
+            );
         }
     }
     est
@@ -236,7 +280,11 @@ fn a_held_ball_is_not_in_flight() {
 #[test]
 fn a_ball_rolling_on_the_table_is_not_in_flight() {
     let est = still_or_rolling([-1.5, 0.2, 0.0], 0.02);
-    assert!(est.stats().bounces <= 2, "rolling ball gave {} bounces", est.stats().bounces);
+    assert!(
+        est.stats().bounces <= 2,
+        "rolling ball gave {} bounces",
+        est.stats().bounces
+    );
 }
 
 #[test]
@@ -247,13 +295,31 @@ fn a_ball_on_the_floor_is_not_in_flight() {
 #[test]
 fn bad_settings_are_rejected() {
     let bad = [
-        EstimatorSettings { window: 2, ..Default::default() },
-        EstimatorSettings { min_samples: 40, ..Default::default() },
-        EstimatorSettings { max_gap: f64::NAN, ..Default::default() },
-        EstimatorSettings { outlier_run: 0, ..Default::default() },
-        EstimatorSettings { accel_prior_sigma: Some(-1.0), ..Default::default() },
+        EstimatorSettings {
+            window: 2,
+            ..Default::default()
+        },
+        EstimatorSettings {
+            min_samples: 40,
+            ..Default::default()
+        },
+        EstimatorSettings {
+            max_gap: f64::NAN,
+            ..Default::default()
+        },
+        EstimatorSettings {
+            outlier_run: 0,
+            ..Default::default()
+        },
+        EstimatorSettings {
+            accel_prior_sigma: Some(-1.0),
+            ..Default::default()
+        },
     ];
     for s in bad {
-        assert!(Estimator::new(s, BallParams::default(), Table::default()).is_err(), "{s:?}");
+        assert!(
+            Estimator::new(s, BallParams::default(), Table::default()).is_err(),
+            "{s:?}"
+        );
     }
 }

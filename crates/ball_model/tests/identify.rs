@@ -34,12 +34,24 @@ fn recovers_known_parameters() {
     let report = identify(&data(), &IdentifySettings::default()).unwrap();
     let (p, t) = (report.params, truth());
     assert!((p.drag_k - t.drag_k).abs() < 0.01, "drag_k {}", p.drag_k);
-    assert!((p.restitution_h - t.restitution_h).abs() < 0.03, "Ch {}", p.restitution_h);
-    assert!((p.restitution_v - t.restitution_v).abs() < 0.03, "Cv {}", p.restitution_v);
+    assert!(
+        (p.restitution_h - t.restitution_h).abs() < 0.03,
+        "Ch {}",
+        p.restitution_h
+    );
+    assert!(
+        (p.restitution_v - t.restitution_v).abs() < 0.03,
+        "Cv {}",
+        p.restitution_v
+    );
     assert_eq!(report.bounces_used, 40);
     assert_eq!(report.at_bound, [false; 3]);
     // A 15-sample quadratic over 39 ms with 0.5 mm noise has σ(a) ≈ 2.3 m/s².
-    assert!(report.drag.rms < 3.0, "flight residual {} m/s^2", report.drag.rms);
+    assert!(
+        report.drag.rms < 3.0,
+        "flight residual {} m/s^2",
+        report.drag.rms
+    );
 }
 
 #[test]
@@ -49,7 +61,11 @@ fn bounds_bind_when_the_data_lie_outside() {
         ..Default::default()
     };
     let report = identify(&data(), &settings).unwrap();
-    assert!((report.params.drag_k - 0.08).abs() < 1e-6, "{}", report.params.drag_k);
+    assert!(
+        (report.params.drag_k - 0.08).abs() < 1e-6,
+        "{}",
+        report.params.drag_k
+    );
     assert!(report.at_bound[0]);
 }
 

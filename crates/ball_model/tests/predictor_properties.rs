@@ -7,7 +7,9 @@
 //! (`|v|²/2 + g z`) never increases in flight or at a bounce (Ch, Cv ≤ 1); and
 //! HITTER's forward Euler converges to the RK4 answer as its step shrinks.
 
-use ball_model::{BallParams, BallState, Integrator, Predictor, PredictorSettings, StopReason, Table};
+use ball_model::{
+    BallParams, BallState, Integrator, Predictor, PredictorSettings, StopReason, Table,
+};
 use proptest::prelude::*;
 
 fn predictor(params: BallParams, integrator: Integrator, dt: f64) -> Predictor {
@@ -20,7 +22,12 @@ fn predictor(params: BallParams, integrator: Integrator, dt: f64) -> Predictor {
 }
 
 /// Analytic drag-free flight to the plane with table bounces: (t_cross, z, bounce times).
-fn analytic(params: &BallParams, table: &Table, s: &BallState, plane_x: f64) -> Option<(f64, f64, Vec<f64>)> {
+fn analytic(
+    params: &BallParams,
+    table: &Table,
+    s: &BallState,
+    plane_x: f64,
+) -> Option<(f64, f64, Vec<f64>)> {
     let g = params.gravity;
     let r = params.radius;
     let (mut t, mut p, mut v) = (s.t, s.p, s.v);
@@ -29,9 +36,14 @@ fn analytic(params: &BallParams, table: &Table, s: &BallState, plane_x: f64) -> 
         let t_plane = (plane_x - p.x) / v.x;
         // z(t) = p.z + v.z t - g t²/2 = r, descending root.
         let disc = v.z * v.z + 2.0 * g * (p.z - r);
-        let t_table = if disc >= 0.0 && v.z + disc.sqrt() > 0.0 { (v.z + disc.sqrt()) / g } else { f64::INFINITY };
+        let t_table = if disc >= 0.0 && v.z + disc.sqrt() > 0.0 {
+            (v.z + disc.sqrt()) / g
+        } else {
+            f64::INFINITY
+        };
         let at_table = p + v * t_table;
-        let bounce = t_table.is_finite() && table.contains_xy(at_table.x, at_table.y) && t_table < t_plane;
+        let bounce =
+            t_table.is_finite() && table.contains_xy(at_table.x, at_table.y) && t_table < t_plane;
         if !bounce {
             let z = p.z + v.z * t_plane - 0.5 * g * t_plane * t_plane;
             return (z > -table.height).then_some((t + t_plane, z, bounces));
@@ -40,7 +52,11 @@ fn analytic(params: &BallParams, table: &Table, s: &BallState, plane_x: f64) -> 
         p = at_table;
         p.z = r;
         let vz = v.z - g * t_table;
-        v = nalgebra::Vector3::new(params.restitution_h * v.x, params.restitution_h * v.y, -params.restitution_v * vz);
+        v = nalgebra::Vector3::new(
+            params.restitution_h * v.x,
+            params.restitution_h * v.y,
+            -params.restitution_v * vz,
+        );
         bounces.push(t);
     }
     None
@@ -57,14 +73,26 @@ fn incoming() -> impl Strategy<Value = (BallState, f64)> {
         -1.37f64..-0.8,
         0.0f64..10.0,
     )
-        .prop_map(|(x, y, z, vx, vy, vz, plane, t0)| (BallState::new(t0, [x, y, z], [vx, vy, vz]), plane))
+        .prop_map(|(x, y, z, vx, vy, vz, plane, t0)| {
+            (BallState::new(t0, [x, y, z], [vx, vy, vz]), plane)
+        })
 }
 
 /// Balls that bounce well inside the table (no grazing of an edge, where the
 /// bounce count is discontinuous in the initial state).
 fn central() -> impl Strategy<Value = (BallState, f64)> {
-    (-0.6f64..-0.05, -0.3f64..0.3, 0.1f64..0.5, -7.0f64..-3.0, -0.3f64..0.3, -1.0f64..2.0, -1.37f64..-1.0)
-        .prop_map(|(x, y, z, vx, vy, vz, plane)| (BallState::new(0.0, [x, y, z], [vx, vy, vz]), plane))
+    (
+        -0.6f64..-0.05,
+        -0.3f64..0.3,
+        0.1f64..0.5,
+        -7.0f64..-3.0,
+        -0.3f64..0.3,
+        -1.0f64..2.0,
+        -1.37f64..-1.0,
+    )
+        .prop_map(|(x, y, z, vx, vy, vz, plane)| {
+            (BallState::new(0.0, [x, y, z], [vx, vy, vz]), plane)
+        })
 }
 
 proptest! {

@@ -6,7 +6,8 @@ use ball_model::evaluation::{evaluate_set, EvalSummary, PlaneRule};
 use ball_model::identify::{identify, IdentifySettings};
 use ball_model::synthetic::{self, SyntheticSettings};
 use ball_model::{
-    BallParams, Estimator, EstimatorSettings, Integrator, Predictor, PredictorSettings, Table, Trajectory,
+    BallParams, Estimator, EstimatorSettings, Integrator, Predictor, PredictorSettings, Table,
+    Trajectory,
 };
 use clap::{Args, Subcommand, ValueEnum};
 use std::io::Write;
@@ -194,7 +195,8 @@ fn predict(a: PredictArgs) -> Result<()> {
     let predictor = a.model.predictor(params)?;
     let traj = ball_data::read_tcsv(&a.input)?;
     let mut est = Estimator::new(a.model.estimator_settings(), params, Table::default())?;
-    let file = std::fs::File::create(&a.output).with_context(|| format!("cannot create {}", a.output.display()))?;
+    let file = std::fs::File::create(&a.output)
+        .with_context(|| format!("cannot create {}", a.output.display()))?;
     let mut out = std::io::BufWriter::new(file);
     writeln!(out, "t,valid,t_hit,y_hit,z_hit,vx_hit,vy_hit,vz_hit")?;
     for s in &traj.samples {
@@ -213,7 +215,8 @@ fn predict(a: PredictArgs) -> Result<()> {
             None => writeln!(out, "{},0,0,0,0,0,0,0", fmt_f(s.t))?,
         }
     }
-    out.flush().with_context(|| format!("cannot write {}", a.output.display()))?;
+    out.flush()
+        .with_context(|| format!("cannot write {}", a.output.display()))?;
     Ok(())
 }
 
@@ -230,10 +233,34 @@ fn fit(a: FitArgs) -> Result<()> {
         return Ok(());
     }
     let p = &report.params;
-    println!("fitted on {} trajectories ({} bounces), solver: {}", report.trajectories_used, report.bounces_used, report.status);
-    println!("  drag_k        = {:.4} 1/m   rows {:5} (trimmed {:4}), rms residual {:.3} m/s^2{}", p.drag_k, report.drag.rows, report.drag.trimmed, report.drag.rms, bound_note(report.at_bound[0]));
-    println!("  restitution_h = {:.4}       rows {:5} (trimmed {:4}), rms residual {:.3} m/s{}", p.restitution_h, report.bounce_h.rows, report.bounce_h.trimmed, report.bounce_h.rms, bound_note(report.at_bound[1]));
-    println!("  restitution_v = {:.4}       rows {:5} (trimmed {:4}), rms residual {:.3} m/s{}", p.restitution_v, report.bounce_v.rows, report.bounce_v.trimmed, report.bounce_v.rms, bound_note(report.at_bound[2]));
+    println!(
+        "fitted on {} trajectories ({} bounces), solver: {}",
+        report.trajectories_used, report.bounces_used, report.status
+    );
+    println!(
+        "  drag_k        = {:.4} 1/m   rows {:5} (trimmed {:4}), rms residual {:.3} m/s^2{}",
+        p.drag_k,
+        report.drag.rows,
+        report.drag.trimmed,
+        report.drag.rms,
+        bound_note(report.at_bound[0])
+    );
+    println!(
+        "  restitution_h = {:.4}       rows {:5} (trimmed {:4}), rms residual {:.3} m/s{}",
+        p.restitution_h,
+        report.bounce_h.rows,
+        report.bounce_h.trimmed,
+        report.bounce_h.rms,
+        bound_note(report.at_bound[1])
+    );
+    println!(
+        "  restitution_v = {:.4}       rows {:5} (trimmed {:4}), rms residual {:.3} m/s{}",
+        p.restitution_v,
+        report.bounce_v.rows,
+        report.bounce_v.trimmed,
+        report.bounce_v.rms,
+        bound_note(report.at_bound[2])
+    );
     println!("wrote {}", a.output.display());
     Ok(())
 }
@@ -277,7 +304,12 @@ fn source_label(d: &DataArgs) -> String {
 
 fn short(p: &Path) -> String {
     let parts: Vec<_> = p.components().rev().take(2).collect();
-    parts.iter().rev().map(|c| c.as_os_str().to_string_lossy()).collect::<Vec<_>>().join("/")
+    parts
+        .iter()
+        .rev()
+        .map(|c| c.as_os_str().to_string_lossy())
+        .collect::<Vec<_>>()
+        .join("/")
 }
 
 pub fn print_summary(s: &EvalSummary) {
@@ -290,6 +322,13 @@ pub fn print_summary(s: &EvalSummary) {
     );
     println!("t_before[s]  frames  valid   pos_med[cm] pos_mean[cm] pos_std[cm]   t_med[ms] t_mean[ms] t_std[ms]");
     for b in &s.bins {
+        if b.valid == 0 {
+            println!(
+                "{:>10.1} {:>7} {:>6} {:>13} {:>12} {:>11} {:>11} {:>10} {:>9}",
+                b.t_before, b.frames, 0, "-", "-", "-", "-", "-", "-"
+            );
+            continue;
+        }
         println!(
             "{:>10.1} {:>7} {:>6} {:>13.2} {:>12.2} {:>11.2} {:>11.1} {:>10.1} {:>9.1}",
             b.t_before,

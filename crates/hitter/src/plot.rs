@@ -10,7 +10,10 @@ use std::path::Path;
 pub fn eval_figure(s: &EvalSummary, path: &Path, label: &str) -> Result<()> {
     let root = SVGBackend::new(path, (1100, 450)).into_drawing_area();
     root.fill(&WHITE)?;
-    let root = root.titled(&format!("Prediction error vs time before crossing: {label}"), ("sans-serif", 18))?;
+    let root = root.titled(
+        &format!("Prediction error vs time before crossing: {label}"),
+        ("sans-serif", 18),
+    )?;
     let (left, right) = root.split_horizontally(550);
     let bins: Vec<_> = s.bins.iter().filter(|b| b.valid > 0).collect();
     let t_max = s.bins.last().map_or(1.0, |b| b.t_before) + 0.05;
@@ -44,10 +47,20 @@ pub fn eval_figure(s: &EvalSummary, path: &Path, label: &str) -> Result<()> {
         let blue = RGBColor(31, 119, 180);
         chart.draw_series(bins.iter().map(|b| {
             let (_, m, sd) = pick(b);
-            ErrorBar::new_vertical(b.t_before, ((m - sd) * scale).max(0.0), m * scale, (m + sd) * scale, blue.filled(), 8)
+            ErrorBar::new_vertical(
+                b.t_before,
+                ((m - sd) * scale).max(0.0),
+                m * scale,
+                (m + sd) * scale,
+                blue.filled(),
+                8,
+            )
         }))?;
         chart
-            .draw_series(LineSeries::new(bins.iter().map(|b| (b.t_before, pick(b).1 * scale)), blue))?
+            .draw_series(LineSeries::new(
+                bins.iter().map(|b| (b.t_before, pick(b).1 * scale)),
+                blue,
+            ))?
             .label("mean ± std")
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], blue));
         let orange = RGBColor(255, 127, 14);

@@ -51,7 +51,10 @@ fn shot() -> BallState {
 
 /// The true crossing of x = -1.37 (t, y, z) of [`shot`] under the default model.
 fn shot_truth() -> (f64, f64, f64) {
-    let h = Predictor::with_params(BallParams::default()).unwrap().predict_to_plane(&shot(), -1.37).unwrap();
+    let h = Predictor::with_params(BallParams::default())
+        .unwrap()
+        .predict_to_plane(&shot(), -1.37)
+        .unwrap();
     (h.state.t, h.state.p.y, h.state.p.z)
 }
 
@@ -79,22 +82,44 @@ fn predict_writes_one_row_per_input_row() {
     let d = setup();
     let input = d.write("in.csv", &shot_csv());
     let output = d.path("out.csv");
-    let out = d.hitter(&["ball", "predict", "--input", s(&input), "--plane-x", "-1.37", "--output", s(&output)]);
+    let out = d.hitter(&[
+        "ball",
+        "predict",
+        "--input",
+        s(&input),
+        "--plane-x",
+        "-1.37",
+        "--output",
+        s(&output),
+    ]);
     assert!(out.status.success());
     let text = std::fs::read_to_string(&output).unwrap();
     let mut lines = text.lines();
-    assert_eq!(lines.next().unwrap(), "t,valid,t_hit,y_hit,z_hit,vx_hit,vy_hit,vz_hit");
-    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|f| f.parse().unwrap()).collect()).collect();
+    assert_eq!(
+        lines.next().unwrap(),
+        "t,valid,t_hit,y_hit,z_hit,vx_hit,vy_hit,vz_hit"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
+        .collect();
     assert_eq!(rows.len(), 120);
     assert!(rows.iter().all(|r| r.len() == 8));
-    assert!(rows[..3].iter().all(|r| r[1] == 0.0 && r[2..].iter().all(|x| *x == 0.0)), "too few samples must be invalid");
+    assert!(
+        rows[..3]
+            .iter()
+            .all(|r| r[1] == 0.0 && r[2..].iter().all(|x| *x == 0.0)),
+        "too few samples must be invalid"
+    );
     let valid: Vec<_> = rows.iter().filter(|r| r[1] == 1.0).collect();
     assert!(valid.len() > 100, "{} valid rows", valid.len());
     // Valid predictions from the second half of the record hit the true crossing.
     let (t_hit, y_hit, z_hit) = shot_truth();
     for r in &valid[valid.len() / 2..] {
         assert!((r[2] - t_hit).abs() < 0.002, "t_hit {} vs {t_hit}", r[2]);
-        assert!((r[3] - y_hit).abs() < 0.005 && (r[4] - z_hit).abs() < 0.005, "{r:?} vs ({y_hit}, {z_hit})");
+        assert!(
+            (r[3] - y_hit).abs() < 0.005 && (r[4] - z_hit).abs() < 0.005,
+            "{r:?} vs ({y_hit}, {z_hit})"
+        );
         assert!(r[5] < 0.0, "vx at the plane must be toward -x");
     }
     // Rows keep the input order and times.
@@ -108,13 +133,34 @@ fn fit_writes_params_that_predict_reads() {
     let out = d.hitter(&["ball", "fit", "--synthetic", "--output", s(&params)]);
     assert!(out.status.success());
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("drag_k") && stdout.contains("rms residual"), "{stdout}");
+    assert!(
+        stdout.contains("drag_k") && stdout.contains("rms residual"),
+        "{stdout}"
+    );
     let text = std::fs::read_to_string(&params).unwrap();
-    for key in ["drag_k", "restitution_h", "restitution_v", "gravity", "radius", "racket_restitution"] {
+    for key in [
+        "drag_k",
+        "restitution_h",
+        "restitution_v",
+        "gravity",
+        "radius",
+        "racket_restitution",
+    ] {
         assert!(text.contains(key), "{key} missing from\n{text}");
     }
     let input = d.write("in.csv", &shot_csv());
-    let out = d.hitter(&["ball", "predict", "--input", s(&input), "--plane-x", "-1.37", "--params", s(&params), "--output", s(&d.path("o.csv"))]);
+    let out = d.hitter(&[
+        "ball",
+        "predict",
+        "--input",
+        s(&input),
+        "--plane-x",
+        "-1.37",
+        "--params",
+        s(&params),
+        "--output",
+        s(&d.path("o.csv")),
+    ]);
     assert!(out.status.success());
 }
 
@@ -125,7 +171,10 @@ fn eval_prints_the_table_and_saves_the_figure() {
     let out = d.hitter(&["ball", "eval", "--synthetic", "--plot", s(&fig)]);
     assert!(out.status.success());
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("t_before[s]") && stdout.lines().count() >= 13, "{stdout}");
+    assert!(
+        stdout.contains("t_before[s]") && stdout.lines().count() >= 13,
+        "{stdout}"
+    );
     let svg = std::fs::read_to_string(&fig).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("time before crossing"));
     let out = d.hitter(&["ball", "eval", "--synthetic", "--json", "--plot", s(&fig)]);
@@ -146,20 +195,64 @@ fn assert_fails_with(out: &Output, needles: &[&str]) {
 fn bad_input_exits_non_zero_naming_file_and_line() {
     let d = setup();
     let o = d.path("o.csv");
-    let missing = d.hitter(&["ball", "predict", "--input", "nope.csv", "--plane-x", "-1.37", "--output", s(&o)]);
+    let missing = d.hitter(&[
+        "ball",
+        "predict",
+        "--input",
+        "nope.csv",
+        "--plane-x",
+        "-1.37",
+        "--output",
+        s(&o),
+    ]);
     assert_fails_with(&missing, &["nope.csv"]);
     let header = d.write("h.csv", "time,x,y,z\n0,1,2,3\n");
-    let out = d.hitter(&["ball", "predict", "--input", s(&header), "--plane-x", "-1.37", "--output", s(&o)]);
+    let out = d.hitter(&[
+        "ball",
+        "predict",
+        "--input",
+        s(&header),
+        "--plane-x",
+        "-1.37",
+        "--output",
+        s(&o),
+    ]);
     assert_fails_with(&out, &["h.csv", "header"]);
     let number = d.write("n.csv", "t,x,y,z\n0,1,2,3\n0.1,1,zwei,3\n");
-    let out = d.hitter(&["ball", "predict", "--input", s(&number), "--plane-x", "-1.37", "--output", s(&o)]);
+    let out = d.hitter(&[
+        "ball",
+        "predict",
+        "--input",
+        s(&number),
+        "--plane-x",
+        "-1.37",
+        "--output",
+        s(&o),
+    ]);
     assert_fails_with(&out, &["n.csv:3", "zwei"]);
     let params = d.write("p.toml", "drag_k = 0.1\nspin = 2\n");
     let good = d.write("g.csv", &shot_csv());
-    let out = d.hitter(&["ball", "predict", "--input", s(&good), "--plane-x", "-1.37", "--params", s(&params), "--output", s(&o)]);
+    let out = d.hitter(&[
+        "ball",
+        "predict",
+        "--input",
+        s(&good),
+        "--plane-x",
+        "-1.37",
+        "--params",
+        s(&params),
+        "--output",
+        s(&o),
+    ]);
     assert_fails_with(&out, &["p.toml", "spin"]);
     let out = d.hitter(&["ball", "eval", s(&number)]);
     assert_fails_with(&out, &["n.csv:3"]);
-    let out = d.hitter(&["ball", "fit", s(&d.path("absent")), "--output", s(&d.path("p2.toml"))]);
+    let out = d.hitter(&[
+        "ball",
+        "fit",
+        s(&d.path("absent")),
+        "--output",
+        s(&d.path("p2.toml")),
+    ]);
     assert_fails_with(&out, &["absent"]);
 }
