@@ -345,6 +345,20 @@ impl Predictor {
         ))
     }
 
+    /// Free flight for `duration` seconds: drag and gravity only, no table,
+    /// net or floor (for shooting problems such as aiming a return).
+    /// Allocation-free; a non-finite input gives a non-finite output.
+    pub fn fly(&self, start: &BallState, duration: f64) -> BallState {
+        let zero = Vector3::zeros();
+        let mut s = *start;
+        let end = start.t + duration;
+        while s.t < end {
+            let dt = self.settings.dt.min(end - s.t);
+            s = self.step(&s, dt, &zero);
+        }
+        s
+    }
+
     /// The state at time `t` (≥ `start.t`), through bounces; stops early at the
     /// net or the floor (see the returned [`StopReason`]; `Horizon` means `t` was reached).
     pub fn predict_until(&self, start: &BallState, t: f64) -> Result<Prediction, PredictError> {

@@ -1,9 +1,11 @@
 //! `hitter`: the command-line program of hitter-rs.
 //!
 //! Exit codes: 0 success; 1 an error (bad input file, bad parameters, I/O);
-//! 2 a usage error (unknown flag, missing argument), as printed by clap.
+//! 2 a usage error (unknown flag, missing argument), as printed by clap, and
+//! `hitter plan --state` when no strike is possible.
 
 mod ball_cmd;
+mod plan_cmd;
 mod plot;
 
 use clap::{Parser, Subcommand};
@@ -22,18 +24,21 @@ enum Command {
     /// Ball flight model: predict, fit parameters, evaluate on recordings.
     #[command(subcommand)]
     Ball(ball_cmd::BallCommand),
+    /// Strike planning: one ball state, or the rally state machine over a recording.
+    Plan(plan_cmd::PlanArgs),
 }
 
-fn run(cli: Cli) -> anyhow::Result<()> {
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
-        Command::Ball(cmd) => ball_cmd::run(cmd),
+        Command::Ball(cmd) => ball_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
+        Command::Plan(args) => plan_cmd::run(args),
     }
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(err) => {
             eprintln!("error: {err:#}");
             ExitCode::from(1)
