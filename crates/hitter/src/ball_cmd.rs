@@ -57,7 +57,8 @@ pub struct ModelArgs {
 impl ModelArgs {
     fn params(&self) -> Result<BallParams> {
         match &self.params {
-            Some(p) => BallParams::from_toml_file(p).context("reading --params"),
+            Some(p) => BallParams::from_toml_file(p)
+                .with_context(|| format!("reading --params {}", p.display())),
             None => Ok(BallParams::default()),
         }
     }

@@ -14,7 +14,12 @@ use std::process::ExitCode;
 #[command(group(ArgGroup::new("source").required(true).args(["state", "input"])))]
 pub struct PlanArgs {
     /// Ball state `x,y,z,vx,vy,vz` (m, m/s, table frame) at t = 0.
-    #[arg(long, value_name = "x,y,z,vx,vy,vz", allow_hyphen_values = true, requires = "json")]
+    #[arg(
+        long,
+        value_name = "x,y,z,vx,vy,vz",
+        allow_hyphen_values = true,
+        requires = "json"
+    )]
     state: Option<String>,
     /// Print one JSON object (with --state). Times are seconds from the state.
     #[arg(long)]
@@ -32,13 +37,17 @@ pub struct PlanArgs {
 
 pub fn run(a: PlanArgs) -> Result<ExitCode> {
     let config = match &a.config {
-        Some(p) => PlannerConfig::from_toml_file(p).context("reading --config")?,
+        Some(p) => PlannerConfig::from_toml_file(p)
+            .with_context(|| format!("reading --config {}", p.display()))?,
         None => PlannerConfig::default(),
     };
     if let Some(state) = &a.state {
         return plan_state(state, config);
     }
-    let (input, output) = (a.input.expect("clap group"), a.output.expect("clap requires"));
+    let (input, output) = (
+        a.input.expect("clap group"),
+        a.output.expect("clap requires"),
+    );
     plan_recording(&input, &output, config)?;
     Ok(ExitCode::SUCCESS)
 }
@@ -46,7 +55,11 @@ pub fn run(a: PlanArgs) -> Result<ExitCode> {
 fn parse_state(text: &str) -> Result<BallState> {
     let v: Vec<f64> = text
         .split(',')
-        .map(|f| f.trim().parse::<f64>().with_context(|| format!("--state: cannot parse {f:?} as a number")))
+        .map(|f| {
+            f.trim()
+                .parse::<f64>()
+                .with_context(|| format!("--state: cannot parse {f:?} as a number"))
+        })
         .collect::<Result<_>>()?;
     if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
         bail!("--state needs six finite numbers x,y,z,vx,vy,vz, got {text:?}");
@@ -95,35 +108,74 @@ fn plan_state(text: &str, config: PlannerConfig) -> Result<ExitCode> {
 const HEADER: &str = "t,state,valid,t_strike,racket_x,racket_y,racket_z,racket_vx,racket_vy,racket_vz,\
 normal_x,normal_y,normal_z,quat_w,quat_x,quat_y,quat_z,base_x,base_y,swing,landing_x,landing_y,landing_z,strikes,reason";
 
-fn plan_recording(input: &std::path::Path, output: &std::path::Path, config: PlannerConfig) -> Result<()> {
+fn plan_recording(
+    input: &std::path::Path,
+    output: &std::path::Path,
+    config: PlannerConfig,
+) -> Result<()> {
     let traj = ball_data::read_tcsv(input)?;
     let mut rally = Rally::new(config, EstimatorSettings::default())?;
-    let file = std::fs::File::create(output).with_context(|| format!("cannot create {}", output.display()))?;
+    let file = std::fs::File::create(output)
+        .with_context(|| format!("cannot create {}", output.display()))?;
     let mut out = std::io::BufWriter::new(file);
     writeln!(out, "{HEADER}")?;
     for s in &traj.samples {
         let ball = s.is_valid().then(|| s.p.into());
-        let o = rally.step(&Frame { t: s.t, ball, base: None });
+        let o = rally.step(&Frame {
+            t: s.t,
+            ball,
+            base: None,
+        });
         match o.command {
             Ok(c) => {
                 let q = c.racket_quat.into_inner();
                 let nums = [
-                    c.t_strike, c.racket_pos.x, c.racket_pos.y, c.racket_pos.z, c.racket_vel.x, c.racket_vel.y,
-                    c.racket_vel.z, c.racket_normal.x, c.racket_normal.y, c.racket_normal.z, q.w, q.i, q.j, q.k,
-                    c.base_target[0], c.base_target[1],
+                    c.t_strike,
+                    c.racket_pos.x,
+                    c.racket_pos.y,
+                    c.racket_pos.z,
+                    c.racket_vel.x,
+                    c.racket_vel.y,
+                    c.racket_vel.z,
+                    c.racket_normal.x,
+                    c.racket_normal.y,
+                    c.racket_normal.z,
+                    q.w,
+                    q.i,
+                    q.j,
+                    q.k,
+                    c.base_target[0],
+                    c.base_target[1],
                 ]
                 .map(|x| x.to_string())
                 .join(",");
-                let land = [c.landing.x, c.landing.y, c.landing.z].map(|x| x.to_string()).join(",");
-                writeln!(out, "{},{},1,{nums},{},{land},{},", s.t, o.state.as_str(), c.swing.as_str(), o.strikes)?;
+                let land = [c.landing.x, c.landing.y, c.landing.z]
+                    .map(|x| x.to_string())
+                    .join(",");
+                writeln!(
+                    out,
+                    "{},{},1,{nums},{},{land},{},",
+                    s.t,
+                    o.state.as_str(),
+                    c.swing.as_str(),
+                    o.strikes
+                )?;
             }
             Err(reason) => {
                 let zeros = ["0"; 16].join(",");
-                writeln!(out, "{},{},0,{zeros},,0,0,0,{},{}", s.t, o.state.as_str(), o.strikes, csv_text(&reason.to_string()))?;
+                writeln!(
+                    out,
+                    "{},{},0,{zeros},,0,0,0,{},{}",
+                    s.t,
+                    o.state.as_str(),
+                    o.strikes,
+                    csv_text(&reason.to_string())
+                )?;
             }
         }
     }
-    out.flush().with_context(|| format!("cannot write {}", output.display()))?;
+    out.flush()
+        .with_context(|| format!("cannot write {}", output.display()))?;
     Ok(())
 }
 

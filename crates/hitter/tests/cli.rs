@@ -256,3 +256,74 @@ fn bad_input_exits_non_zero_naming_file_and_line() {
     ]);
     assert_fails_with(&out, &["absent"]);
 }
+
+const PLAN_KEYS: [&str; 10] = [
+    "t_strike",
+    "racket_pos",
+    "racket_vel",
+    "racket_normal",
+    "racket_quat_wxyz",
+    "base_target",
+    "swing",
+    "v_in",
+    "v_out",
+    "landing",
+];
+
+#[test]
+fn plan_state_prints_one_json_object() {
+    let d = setup();
+    let out = d.hitter(&["plan", "--state", "1.4,0.1,0.3,-5.5,-0.2,1.2", "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in PLAN_KEYS {
+        assert!(v.get(key).is_some(), "{key} missing: {v}");
+    }
+    assert_eq!(v["racket_quat_wxyz"].as_array().unwrap().len(), 4);
+    assert_eq!(v["landing"].as_array().unwrap().len(), 3);
+    assert!((v["racket_pos"][0].as_f64().unwrap() + 1.37).abs() < 1e-9);
+    let t = v["t_strike"].as_f64().unwrap();
+    assert!(t > 0.3 && t < 1.0, "t_strike {t} is relative to the state");
+    assert!(["forehand", "backhand"].contains(&v["swing"].as_str().unwrap()));
+}
+
+#[test]
+fn plan_state_without_a_strike_exits_2_with_an_error_object() {
+    let d = setup();
+    let out = d.hitter(&["plan", "--state", "1.4,0.1,0.3,5.5,-0.2,1.2", "--json"]);
+    assert_eq!(out.status.code(), Some(2));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["error"].as_str().unwrap().contains("not coming"), "{v}");
+    let out = d.hitter(&["plan", "--state", "1,2,3", "--json"]);
+    assert!(!out.status.success());
+}
+
+#[test]
+fn plan_over_a_recording_writes_one_row_per_frame() {
+    let d = setup();
+    let input = d.write("in.csv", &shot_csv());
+    let output = d.path("plan.csv");
+    let out = d.hitter(&["plan", "--input", s(&input), "--output", s(&output)]);
+    assert!(out.status.success());
+    let text = std::fs::read_to_string(&output).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header[..3], ["t", "state", "valid"]);
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 120);
+    assert!(
+        rows.iter().any(|r| r.contains(",tracking,1,")),
+        "no tracking row"
+    );
+    let cfg = d.write("c.toml", "hit_plane_x = 0.5\n");
+    let out = d.hitter(&[
+        "plan",
+        "--input",
+        s(&input),
+        "--output",
+        s(&output),
+        "--config",
+        s(&cfg),
+    ]);
+    assert_fails_with(&out, &["c.toml", "hit_plane_x"]);
+}

@@ -59,7 +59,12 @@ impl std::fmt::Display for Violation {
 
 /// The paper's gravity-only outgoing velocity (g pointing down):
 /// `p_l = p_r + v_o Δt + ½ g Δt²`, so `v_o = (p_l - p_r)/Δt - ½ g Δt` with g = (0, 0, -g).
-pub fn gravity_v_out(p_r: &Vector3<f64>, p_l: &Vector3<f64>, dt: f64, gravity: f64) -> Vector3<f64> {
+pub fn gravity_v_out(
+    p_r: &Vector3<f64>,
+    p_l: &Vector3<f64>,
+    dt: f64,
+    gravity: f64,
+) -> Vector3<f64> {
     let mut v = (p_l - p_r) / dt;
     v.z += 0.5 * gravity * dt;
     v
@@ -68,9 +73,27 @@ pub fn gravity_v_out(p_r: &Vector3<f64>, p_l: &Vector3<f64>, dt: f64, gravity: f
 /// Solves `fly(p_r, v_o, Δt) = p_l` under the drag model by Broyden's method
 /// started from the gravity solution with the Jacobian `Δt I`. Converges to
 /// `tol` metres in 3–5 flights.
-pub fn drag_v_out(flight: &Predictor, p_r: &Vector3<f64>, p_l: &Vector3<f64>, dt: f64, tol: f64) -> Option<Vector3<f64>> {
+pub fn drag_v_out(
+    flight: &Predictor,
+    p_r: &Vector3<f64>,
+    p_l: &Vector3<f64>,
+    dt: f64,
+    tol: f64,
+) -> Option<Vector3<f64>> {
     let mut v = gravity_v_out(p_r, p_l, dt, flight.params().gravity);
-    let miss = |v: &Vector3<f64>| flight.fly(&BallState { t: 0.0, p: *p_r, v: *v }, dt).p - p_l;
+    let miss = |v: &Vector3<f64>| {
+        flight
+            .fly(
+                &BallState {
+                    t: 0.0,
+                    p: *p_r,
+                    v: *v,
+                },
+                dt,
+            )
+            .p
+            - p_l
+    };
     let mut f = miss(&v);
     let mut jac = Matrix3::identity() * dt;
     for _ in 0..12 {
@@ -135,9 +158,12 @@ fn try_candidate(
 ) -> Result<Aim, Violation> {
     let v_out = match config.return_model {
         ReturnModel::Gravity => gravity_v_out(p_r, p_l, dt, config.ball.gravity),
-        ReturnModel::Drag => drag_v_out(flight, p_r, p_l, dt, AIM_TOLERANCE).ok_or(Violation::NoConvergence)?,
+        ReturnModel::Drag => {
+            drag_v_out(flight, p_r, p_l, dt, AIM_TOLERANCE).ok_or(Violation::NoConvergence)?
+        }
     };
-    let (racket_vel, normal) = racket_velocity(v_in, &v_out, config.ball.racket_restitution).ok_or(Violation::Degenerate)?;
+    let (racket_vel, normal) = racket_velocity(v_in, &v_out, config.ball.racket_restitution)
+        .ok_or(Violation::Degenerate)?;
     if !config.racket_velocity.contains(&racket_vel.into()) {
         return Err(Violation::RacketVelocity);
     }
@@ -157,7 +183,12 @@ fn try_candidate(
 
 /// The return must reach x = 0 without touching our half and pass the net
 /// top with the configured clearance.
-fn check_net(config: &PlannerConfig, flight: &Predictor, p_r: &Vector3<f64>, v_out: &Vector3<f64>) -> Result<(), Violation> {
+fn check_net(
+    config: &PlannerConfig,
+    flight: &Predictor,
+    p_r: &Vector3<f64>,
+    v_out: &Vector3<f64>,
+) -> Result<(), Violation> {
     let min_z = config.table.net_height + config.ball.radius + config.net_clearance;
     match config.return_model {
         ReturnModel::Gravity => {
@@ -175,11 +206,19 @@ fn check_net(config: &PlannerConfig, flight: &Predictor, p_r: &Vector3<f64>, v_o
             if z_at(entry) < config.ball.radius {
                 return Err(Violation::BouncesOnOurSide);
             }
-            (z_at(0.0) >= min_z).then_some(()).ok_or(Violation::NetClearance)
+            (z_at(0.0) >= min_z)
+                .then_some(())
+                .ok_or(Violation::NetClearance)
         }
         ReturnModel::Drag => {
-            let start = BallState { t: 0.0, p: *p_r, v: *v_out };
-            let out = flight.predict_to_plane(&start, 0.0).map_err(|_| Violation::NetClearance)?;
+            let start = BallState {
+                t: 0.0,
+                p: *p_r,
+                v: *v_out,
+            };
+            let out = flight
+                .predict_to_plane(&start, 0.0)
+                .map_err(|_| Violation::NetClearance)?;
             if !out.bounces.is_empty() {
                 return Err(Violation::BouncesOnOurSide);
             }
@@ -229,10 +268,15 @@ pub fn search_candidates(
     for ix in 0..NX {
         for iy in 0..NY {
             for it in 0..NT {
-                let p_l = Vector3::new(lerp(b.x[0], b.x[1], ix, NX), lerp(b.y[0], b.y[1], iy, NY), r);
+                let p_l = Vector3::new(
+                    lerp(b.x[0], b.x[1], ix, NX),
+                    lerp(b.y[0], b.y[1], iy, NY),
+                    r,
+                );
                 let dt = lerp(t0, t1, it, NT);
                 let v_o = gravity_v_out(p_r, &p_l, dt, g);
-                let Some((v_r, _)) = racket_velocity(v_in, &v_o, config.ball.racket_restitution) else {
+                let Some((v_r, _)) = racket_velocity(v_in, &v_o, config.ball.racket_restitution)
+                else {
                     continue;
                 };
                 let t_net = -p_r.x / v_o.x;
@@ -240,7 +284,8 @@ pub fn search_candidates(
                 if !config.racket_velocity.contains(&v_r.into()) || v_o.x <= 0.0 || z_net < net_z {
                     continue;
                 }
-                let dx = p_l.xy() - Vector3::new(config.landing_target[0], config.landing_target[1], 0.0).xy();
+                let dx = p_l.xy()
+                    - Vector3::new(config.landing_target[0], config.landing_target[1], 0.0).xy();
                 out[n] = Candidate {
                     landing: p_l,
                     flight_time: dt,

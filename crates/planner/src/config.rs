@@ -61,7 +61,10 @@ impl Default for LandingBox {
 
 impl LandingBox {
     pub fn contains(&self, x: f64, y: f64) -> bool {
-        x >= self.x[0] - 1e-9 && x <= self.x[1] + 1e-9 && y >= self.y[0] - 1e-9 && y <= self.y[1] + 1e-9
+        x >= self.x[0] - 1e-9
+            && x <= self.x[1] + 1e-9
+            && y >= self.y[0] - 1e-9
+            && y <= self.y[1] + 1e-9
     }
 }
 
@@ -193,7 +196,10 @@ impl PlannerConfig {
         };
         let finite = [
             ("hit_plane_x", self.hit_plane_x),
-            ("landing_target", self.landing_target[0] + self.landing_target[1]),
+            (
+                "landing_target",
+                self.landing_target[0] + self.landing_target[1],
+            ),
             ("flight_time", self.flight_time),
             ("net_clearance", self.net_clearance),
             ("strike_plane_offset", self.strike_plane_offset),
@@ -220,7 +226,10 @@ impl PlannerConfig {
         }
         let b = &self.landing_box;
         if !(b.x[0] > 0.0 && b.x[1] > b.x[0] && b.y[1] > b.y[0]) {
-            return bad("landing_box", "must be a non-empty box on the opponent's half (x > 0)");
+            return bad(
+                "landing_box",
+                "must be a non-empty box on the opponent's half (x > 0)",
+            );
         }
         if !b.contains(self.landing_target[0], self.landing_target[1]) {
             return bad("landing_target", "must lie inside landing_box");
@@ -256,7 +265,10 @@ mod tests {
     #[test]
     fn toml_round_trip_and_partial_files() {
         let c = PlannerConfig::default();
-        assert_eq!(PlannerConfig::from_toml_str(&c.to_toml_string(), "t").unwrap(), c);
+        assert_eq!(
+            PlannerConfig::from_toml_str(&c.to_toml_string(), "t").unwrap(),
+            c
+        );
         let partial = "flight_time = 0.5\n[ball]\ndrag_k = 0.12\n";
         let p = PlannerConfig::from_toml_str(partial, "t").unwrap();
         assert_eq!(p.flight_time, 0.5);
@@ -270,6 +282,9 @@ mod tests {
         assert!(PlannerConfig::from_toml_str("flight_time = 2.0\n", "t").is_err());
         assert!(PlannerConfig::from_toml_str("landing_target = [2.0, 0.0]\n", "t").is_err());
         let e = PlannerConfig::from_toml_str("speed = 3\n", "c.toml").unwrap_err();
-        assert!(e.to_string().contains("c.toml") && e.to_string().contains("speed"), "{e}");
+        assert!(
+            e.to_string().contains("c.toml") && e.to_string().contains("speed"),
+            "{e}"
+        );
     }
 }

@@ -24,7 +24,12 @@ impl Swing {
 /// Ball velocity after an impact with a racket moving at `v_racket` whose face
 /// normal is `normal` (unit): the normal component of the relative velocity is
 /// reversed and scaled by `c_r`, the tangential component is kept.
-pub fn outgoing_velocity(v_in: &Vector3<f64>, v_racket: &Vector3<f64>, normal: &Vector3<f64>, c_r: f64) -> Vector3<f64> {
+pub fn outgoing_velocity(
+    v_in: &Vector3<f64>,
+    v_racket: &Vector3<f64>,
+    normal: &Vector3<f64>,
+    c_r: f64,
+) -> Vector3<f64> {
     let rel = v_in - v_racket;
     v_in - normal * ((1.0 + c_r) * rel.dot(normal))
 }
@@ -32,10 +37,14 @@ pub fn outgoing_velocity(v_in: &Vector3<f64>, v_racket: &Vector3<f64>, normal: &
 /// HITTER's racket velocity for a wanted outgoing velocity: the face normal is
 /// `u = (v_o - v_i)/|v_o - v_i|` and `v_r = ((v_o·u + C_r v_i·u) / (1 + C_r)) u`.
 /// `None` when `v_o == v_i` (no impact needed, no normal defined).
-pub fn racket_velocity(v_in: &Vector3<f64>, v_out: &Vector3<f64>, c_r: f64) -> Option<(Vector3<f64>, Vector3<f64>)> {
+pub fn racket_velocity(
+    v_in: &Vector3<f64>,
+    v_out: &Vector3<f64>,
+    c_r: f64,
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
     let d = v_out - v_in;
     let n = d.norm();
-    if !(n > 1e-9) {
+    if n.is_nan() || n <= 1e-9 {
         return None;
     }
     let u = d / n;

@@ -11,9 +11,11 @@
 //! - **Struck**: no command until the ball leaves (moves toward +x) or
 //!   `struck_timeout` passes; so one incoming ball gets at most one strike.
 //!
-//! A ball that changes course (the estimator restarts on a run of outliers or
-//! a gap: a second ball, a hit by someone else) or is lost for longer than
-//! `dropout_timeout` before the commit returns the machine to idle. Bounces on
+//! A ball that changes course (the estimator restarts on a run of outliers: a
+//! second ball, a hit by someone else) or is lost for longer than
+//! `dropout_timeout` before the commit returns the machine to idle; after the
+//! commit only a change of course aborts the strike. In **struck**, a ball
+//! seen incoming on the opponent's half is the next ball. Bounces on
 //! our side are counted from the estimator's bounce events so that a long ball
 //! (no bounce) or a double bounce gets no strike. Deterministic: the output
 //! depends only on the frames.
@@ -78,6 +80,7 @@ pub struct Rally {
     last_seen: Option<f64>,
     base_y: f64,
     bounces_ours: u32,
+    last_bounce_t: f64,
     struck_at: f64,
     strikes: u32,
 }
@@ -86,13 +89,16 @@ impl Rally {
     /// Builds the machine; all buffers are allocated here.
     pub fn new(config: PlannerConfig, estimator: EstimatorSettings) -> Result<Self, PlannerError> {
         let planner = StrikePlanner::new(config)?;
-        let estimator = Estimator::new(estimator, config.ball, config.table).map_err(|e| match e {
-            ball_model::EstimatorError::Params(p) => PlannerError::Config(p.into()),
-            ball_model::EstimatorError::Settings { name, reason } => PlannerError::Config(crate::config::ConfigError::Invalid {
-                name,
-                reason: reason.to_string(),
-            }),
-        })?;
+        let estimator =
+            Estimator::new(estimator, config.ball, config.table).map_err(|e| match e {
+                ball_model::EstimatorError::Params(p) => PlannerError::Config(p.into()),
+                ball_model::EstimatorError::Settings { name, reason } => {
+                    PlannerError::Config(crate::config::ConfigError::Invalid {
+                        name,
+                        reason: reason.to_string(),
+                    })
+                }
+            })?;
         Ok(Self {
             planner,
             estimator,
@@ -102,6 +108,7 @@ impl Rally {
             last_seen: None,
             base_y: 0.0,
             bounces_ours: 0,
+            last_bounce_t: f64::NEG_INFINITY,
             struck_at: f64::NEG_INFINITY,
             strikes: 0,
         })
@@ -141,25 +148,40 @@ impl Rally {
         }
     }
 
-    fn to_idle(&mut self, reason: NoStrike) -> Result<StrikeCommand, NoStrike> {
+    fn go_idle(&mut self, reason: NoStrike) -> Result<StrikeCommand, NoStrike> {
         self.state = RallyState::Idle;
         self.last = None;
         self.swing = None;
-        self.bounces_ours = 0;
         Err(reason)
     }
 
-    fn advance(&mut self, now: f64, event: Option<SampleEvent>, estimate: Option<&BallEstimate>) -> Result<StrikeCommand, NoStrike> {
-        let lost = self.last_seen.is_none_or(|t| now - t > self.planner.config().dropout_timeout);
-        let restarted = matches!(event, Some(SampleEvent::OutlierReset | SampleEvent::GapReset));
+    fn advance(
+        &mut self,
+        now: f64,
+        event: Option<SampleEvent>,
+        estimate: Option<&BallEstimate>,
+    ) -> Result<StrikeCommand, NoStrike> {
+        let lost = self
+            .last_seen
+            .is_none_or(|t| now - t > self.planner.config().dropout_timeout);
+        // A run of outliers means a different motion (a second ball, a hit by
+        // someone else); a gap alone does not (the lost timeout covers it).
+        let restarted = event == Some(SampleEvent::OutlierReset);
         if event == Some(SampleEvent::Bounce) && estimate.is_some_and(|e| e.state.p.x < 0.0) {
             self.bounces_ours += 1;
+            self.last_bounce_t = now;
         }
         match self.state {
             RallyState::Struck => {
                 let leaving = estimate.is_some_and(|e| e.is_usable() && e.state.v.x > 0.0);
-                if leaving || now - self.struck_at > self.planner.config().struck_timeout {
-                    return self.to_idle(NoStrike::AfterStrike);
+                // A ball coming from the opponent's half is the next one.
+                let next_ball = estimate
+                    .is_some_and(|e| e.is_usable() && e.state.p.x > 0.0 && e.state.v.x < 0.0);
+                if leaving
+                    || next_ball
+                    || now - self.struck_at > self.planner.config().struck_timeout
+                {
+                    return self.go_idle(NoStrike::AfterStrike);
                 }
                 Err(NoStrike::AfterStrike)
             }
@@ -172,7 +194,7 @@ impl Rally {
                     return Err(NoStrike::AfterStrike);
                 }
                 if restarted {
-                    return self.to_idle(NoStrike::BallChangedCourse);
+                    return self.go_idle(NoStrike::BallChangedCourse);
                 }
                 match estimate.map(|e| self.plan(e, now)) {
                     Some(Ok(cmd)) => {
@@ -185,13 +207,18 @@ impl Rally {
             }
             RallyState::Idle | RallyState::Tracking => {
                 if self.state == RallyState::Tracking && (restarted || lost) {
-                    let reason = if lost { NoStrike::BallLost } else { NoStrike::BallChangedCourse };
-                    return self.to_idle(reason);
+                    let reason = if lost {
+                        NoStrike::BallLost
+                    } else {
+                        NoStrike::BallChangedCourse
+                    };
+                    return self.go_idle(reason);
                 }
                 if self.state == RallyState::Idle {
-                    // A new ball: forget bounces seen before it crossed the net.
+                    // A ball on the opponent's half is a new one: forget old bounces.
                     if estimate.is_some_and(|e| e.state.p.x > 0.0) {
                         self.bounces_ours = 0;
+                        self.last_bounce_t = f64::NEG_INFINITY;
                     }
                 }
                 let Some(e) = estimate else {
@@ -210,7 +237,7 @@ impl Rally {
                     }
                     Err(reason) => {
                         if self.state == RallyState::Tracking {
-                            return self.to_idle(reason);
+                            return self.go_idle(reason);
                         }
                         Err(reason)
                     }
@@ -223,11 +250,16 @@ impl Rally {
         let hit = self.planner.predict(e)?;
         let swing = match self.state {
             RallyState::Committed => self.swing,
-            _ => Some(self.planner.choose_swing(hit.state.p.y, self.base_y, self.swing)),
+            _ => Some(
+                self.planner
+                    .choose_swing(hit.state.p.y, self.base_y, self.swing),
+            ),
         };
-        // Bounces already seen count only while the ball is on our side.
-        let seen = if e.state.p.x < 0.0 { self.bounces_ours } else { 0 };
+        let seen = BouncesSeen::Observed {
+            count: self.bounces_ours,
+            last_t: self.last_bounce_t,
+        };
         self.planner
-            .plan_prediction(&hit, now, swing, self.base_y, BouncesSeen::Observed(seen))
+            .plan_prediction(&hit, now, swing, self.base_y, seen)
     }
 }

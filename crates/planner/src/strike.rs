@@ -3,7 +3,9 @@
 use crate::aim::{plan_return, Violation};
 use crate::config::{ConfigError, PlannerConfig};
 use crate::racket::{racket_orientation, Swing};
-use ball_model::{BallEstimate, BallState, Prediction, Predictor, PredictorError, PredictorSettings, StopReason};
+use ball_model::{
+    BallEstimate, BallState, Prediction, Predictor, PredictorError, PredictorSettings, StopReason,
+};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 
@@ -70,10 +72,19 @@ impl std::fmt::Display for NoStrike {
             NoStrike::NoEstimate => write!(f, "no ball estimate yet"),
             NoStrike::NotInFlight => write!(f, "the ball is not in flight"),
             NoStrike::NotIncoming => write!(f, "the ball is not coming toward the robot"),
-            NoStrike::DoesNotReachPlane { stop } => write!(f, "the ball does not reach the hit plane ({stop:?})"),
-            NoStrike::DoubleBounce => write!(f, "the ball bounces twice on our side before the hit plane"),
-            NoStrike::NoBounceOnOurSide => write!(f, "the ball crosses the hit plane without bouncing on our side"),
-            NoStrike::TooLate { time_to_strike } => write!(f, "too late to strike ({time_to_strike:.3} s left)"),
+            NoStrike::DoesNotReachPlane { stop } => {
+                write!(f, "the ball does not reach the hit plane ({stop:?})")
+            }
+            NoStrike::DoubleBounce => {
+                write!(f, "the ball bounces twice on our side before the hit plane")
+            }
+            NoStrike::NoBounceOnOurSide => write!(
+                f,
+                "the ball crosses the hit plane without bouncing on our side"
+            ),
+            NoStrike::TooLate { time_to_strike } => {
+                write!(f, "too late to strike ({time_to_strike:.3} s left)")
+            }
             NoStrike::Infeasible { violation } => write!(f, "no feasible return: {violation}"),
             NoStrike::BallLost => write!(f, "the ball was lost"),
             NoStrike::BallChangedCourse => write!(f, "the ball changed course"),
@@ -92,12 +103,14 @@ pub enum PlannerError {
 }
 
 /// Bounces seen on our side since the ball crossed the net, when known.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum BouncesSeen {
     /// Not known (a single state): 0 or 1 predicted bounces are both accepted.
     Unknown,
-    /// This many were observed.
-    Observed(u32),
+    /// `count` were observed, the last one detected at time `last_t`; predicted
+    /// bounces before `last_t` are those already seen (a held pre-bounce
+    /// estimate predicts the bounce it was held across).
+    Observed { count: u32, last_t: f64 },
 }
 
 /// The strike planner (no I/O, no allocation per call).
@@ -152,7 +165,11 @@ impl StrikePlanner {
         } else if racket_y > base_y + h {
             Swing::Backhand
         } else {
-            previous.unwrap_or(if racket_y <= base_y { Swing::Forehand } else { Swing::Backhand })
+            previous.unwrap_or(if racket_y <= base_y {
+                Swing::Forehand
+            } else {
+                Swing::Backhand
+            })
         }
     }
 
@@ -174,7 +191,10 @@ impl StrikePlanner {
             return Err(NoStrike::NotInFlight);
         }
         let plane = self.config.hit_plane_x;
-        let hit = self.incoming.predict_estimate(estimate, plane).map_err(|_| NoStrike::NotInFlight)?;
+        let hit = self
+            .incoming
+            .predict_estimate(estimate, plane)
+            .map_err(|_| NoStrike::NotInFlight)?;
         match hit.stop {
             StopReason::ReachedPlane => Ok(hit),
             StopReason::Receding => Err(NoStrike::NotIncoming),
@@ -198,7 +218,10 @@ impl StrikePlanner {
 
     /// Plans a strike for a ball state (as `hitter plan --state`).
     pub fn plan_state(&self, state: &BallState) -> Result<StrikeCommand, NoStrike> {
-        let hit = self.incoming.predict_to_plane(state, self.config.hit_plane_x).map_err(|_| NoStrike::NotInFlight)?;
+        let hit = self
+            .incoming
+            .predict_to_plane(state, self.config.hit_plane_x)
+            .map_err(|_| NoStrike::NotInFlight)?;
         match hit.stop {
             StopReason::ReachedPlane => {}
             StopReason::Receding => return Err(NoStrike::NotIncoming),
@@ -215,10 +238,23 @@ impl StrikePlanner {
         base_y: f64,
         seen: BouncesSeen,
     ) -> Result<StrikeCommand, NoStrike> {
-        let ours = hit.bounces.as_slice().iter().filter(|b| b.p.x < 0.0).count() as u32;
+        let after = match seen {
+            BouncesSeen::Observed { last_t, .. } => last_t,
+            BouncesSeen::Unknown => f64::NEG_INFINITY,
+        };
+        let ours = hit
+            .bounces
+            .as_slice()
+            .iter()
+            .filter(|b| b.p.x < 0.0 && b.t > after)
+            .count() as u32;
         match seen {
-            BouncesSeen::Observed(n) if n + ours == 0 => return Err(NoStrike::NoBounceOnOurSide),
-            BouncesSeen::Observed(n) if n + ours > 1 => return Err(NoStrike::DoubleBounce),
+            BouncesSeen::Observed { count, .. } if count + ours == 0 => {
+                return Err(NoStrike::NoBounceOnOurSide)
+            }
+            BouncesSeen::Observed { count, .. } if count + ours > 1 => {
+                return Err(NoStrike::DoubleBounce)
+            }
             BouncesSeen::Unknown if ours > 1 => return Err(NoStrike::DoubleBounce),
             _ => {}
         }
@@ -228,7 +264,8 @@ impl StrikePlanner {
         }
         let p_r = hit.state.p;
         let v_in = hit.state.v;
-        let aim = plan_return(&self.config, &self.flight, &p_r, &v_in).map_err(|violation| NoStrike::Infeasible { violation })?;
+        let aim = plan_return(&self.config, &self.flight, &p_r, &v_in)
+            .map_err(|violation| NoStrike::Infeasible { violation })?;
         let swing = swing.unwrap_or_else(|| self.choose_swing(p_r.y, base_y, None));
         Ok(StrikeCommand {
             t_strike: hit.state.t,
