@@ -5,8 +5,10 @@
 //! `hitter plan --state` when no strike is possible.
 
 mod ball_cmd;
+mod bench_cmd;
 mod plan_cmd;
 mod plot;
+mod policy_cmd;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -26,12 +28,20 @@ enum Command {
     Ball(ball_cmd::BallCommand),
     /// Strike planning: one ball state, or the rally state machine over a recording.
     Plan(plan_cmd::PlanArgs),
+    /// Trained policies: inspect and validate an ONNX file, run it on observations.
+    #[command(subcommand)]
+    Policy(policy_cmd::PolicyCommand),
+    /// Benchmarks of whole components on this machine.
+    #[command(subcommand)]
+    Bench(bench_cmd::BenchCommand),
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Ball(cmd) => ball_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
         Command::Plan(args) => plan_cmd::run(args),
+        Command::Policy(cmd) => policy_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
+        Command::Bench(cmd) => bench_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
     }
 }
 

@@ -1,0 +1,234 @@
+//! Actions to joint targets, PD, and the interchangeable controllers.
+
+use crate::obs::{ObservationBuilder, RobotState, TaskCommand, ACTOR_DIM};
+use crate::{Policy, PolicyError};
+use g1_model::{JOINTS, NUM_JOINTS};
+
+/// What goes to the robot or simulator each control step (SDK order).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointCommand {
+    /// Position targets, rad.
+    pub q: [f64; NUM_JOINTS],
+    /// Stiffness, N·m/rad.
+    pub kp: [f64; NUM_JOINTS],
+    /// Damping, N·m·s/rad.
+    pub kd: [f64; NUM_JOINTS],
+    /// Feed-forward torque, N·m.
+    pub tau_ff: [f64; NUM_JOINTS],
+}
+
+impl Default for JointCommand {
+    fn default() -> Self {
+        Self {
+            q: JOINTS.map(|j| j.default_q),
+            kp: [0.0; NUM_JOINTS],
+            kd: [0.0; NUM_JOINTS],
+            tau_ff: [0.0; NUM_JOINTS],
+        }
+    }
+}
+
+/// `q* = q_default + action_scale ⊙ a`, per joint, remapped from the policy's
+/// order to the SDK order and clamped to the joint limits.
+#[derive(Debug, Clone)]
+pub struct ActionMap {
+    to_sdk: [usize; NUM_JOINTS],
+    default_q: [f64; NUM_JOINTS],
+    scale: [f64; NUM_JOINTS],
+}
+
+impl ActionMap {
+    /// `default_q` and `scale` in policy order; `to_sdk[i]` is policy joint i's motor.
+    pub fn new(
+        to_sdk: [usize; NUM_JOINTS],
+        default_q: [f64; NUM_JOINTS],
+        scale: [f64; NUM_JOINTS],
+    ) -> Self {
+        Self {
+            to_sdk,
+            default_q,
+            scale,
+        }
+    }
+
+    /// Writes SDK-order position targets for a raw action (policy order).
+    pub fn targets(&self, action: &[f32], q: &mut [f64; NUM_JOINTS]) -> Result<(), PolicyError> {
+        if action.len() != NUM_JOINTS {
+            return Err(PolicyError::Shape {
+                what: "action",
+                expected: NUM_JOINTS.to_string(),
+                found: action.len().to_string(),
+            });
+        }
+        for (i, &a) in action.iter().enumerate() {
+            if !a.is_finite() {
+                return Err(PolicyError::NonFinite("policy action"));
+            }
+            let k = self.to_sdk[i];
+            let j = &JOINTS[k];
+            q[k] = (self.default_q[i] + self.scale[i] * a as f64).clamp(j.lower, j.upper);
+        }
+        Ok(())
+    }
+}
+
+/// PD torque `τ = kp (q* − q) − kd q̇ + τ_ff`, clamped to the effort limits;
+/// usable at any rate.
+pub fn pd_torque(
+    cmd: &JointCommand,
+    q: &[f64; NUM_JOINTS],
+    dq: &[f64; NUM_JOINTS],
+    tau: &mut [f64; NUM_JOINTS],
+) {
+    for k in 0..NUM_JOINTS {
+        let t = cmd.kp[k] * (cmd.q[k] - q[k]) - cmd.kd[k] * dq[k] + cmd.tau_ff[k];
+        let limit = JOINTS[k].effort;
+        tau[k] = if t.is_finite() {
+            t.clamp(-limit, limit)
+        } else {
+            0.0
+        };
+    }
+}
+
+/// Anything that turns the robot state and the task into joint commands: the
+/// MLP policy, the damping safe stop, a model-based striking controller.
+pub trait Controller {
+    /// A short name for logs.
+    fn name(&self) -> &str;
+    /// Called before the first step and after any interruption.
+    fn reset(&mut self, state: &RobotState);
+    /// One control step (50 Hz for HITTER's policy). Allocation-free.
+    fn step(
+        &mut self,
+        state: &RobotState,
+        task: &TaskCommand,
+        out: &mut JointCommand,
+    ) -> Result<(), PolicyError>;
+}
+
+/// Safe stop: zero stiffness, damping only, targets at the current position.
+#[derive(Debug, Clone)]
+pub struct Damping {
+    kd: [f64; NUM_JOINTS],
+}
+
+impl Damping {
+    /// With BeyondMimic's damping gains scaled by `factor` (2 is a firm stop).
+    pub fn new(factor: f64) -> Self {
+        Self {
+            kd: JOINTS.map(|j| j.kd * factor),
+        }
+    }
+}
+
+impl Controller for Damping {
+    fn name(&self) -> &str {
+        "damping"
+    }
+    fn reset(&mut self, _state: &RobotState) {}
+    fn step(
+        &mut self,
+        state: &RobotState,
+        _task: &TaskCommand,
+        out: &mut JointCommand,
+    ) -> Result<(), PolicyError> {
+        out.q = state.q;
+        out.kp = [0.0; NUM_JOINTS];
+        out.kd = self.kd;
+        out.tau_ff = [0.0; NUM_JOINTS];
+        Ok(())
+    }
+}
+
+/// A trained policy as a controller: observation → MLP → joint targets, with
+/// the policy's own gains (remapped to the SDK order).
+#[derive(Debug, Clone)]
+pub struct MlpPolicy {
+    policy: Policy,
+    builder: ObservationBuilder,
+    map: ActionMap,
+    kp: [f64; NUM_JOINTS],
+    kd: [f64; NUM_JOINTS],
+    obs: Vec<f32>,
+    action: Vec<f32>,
+}
+
+impl MlpPolicy {
+    /// Checks the policy takes HITTER's 104-float actor observation (and, when
+    /// it lists `observation_names`, the same terms in the same order).
+    pub fn new(policy: Policy, config: crate::obs::ObsConfig) -> Result<Self, PolicyError> {
+        if policy.mlp().input_dim() != ACTOR_DIM {
+            return Err(PolicyError::Metadata {
+                origin: policy.metadata().source.clone(),
+                message: format!(
+                    "the policy takes {} observations; HITTER's actor layout has {ACTOR_DIM}",
+                    policy.mlp().input_dim()
+                ),
+            });
+        }
+        let m = policy.metadata();
+        let to_sdk = policy.to_sdk();
+        let default_q: [f64; NUM_JOINTS] = std::array::from_fn(|i| m.default_joint_pos[i]);
+        let builder = ObservationBuilder::new(config, to_sdk, default_q);
+        if let Some(names) = &m.observation_names {
+            let ours = builder.actor_terms();
+            if names.iter().map(String::as_str).ne(ours.iter().copied()) {
+                return Err(PolicyError::Metadata {
+                    origin: m.source.clone(),
+                    message: format!("observation layout mismatch: the policy expects {names:?}, the runtime builds {ours:?}"),
+                });
+            }
+        }
+        let scale: [f64; NUM_JOINTS] = std::array::from_fn(|i| m.action_scale[i]);
+        let mut kp = [0.0; NUM_JOINTS];
+        let mut kd = [0.0; NUM_JOINTS];
+        for i in 0..NUM_JOINTS {
+            kp[to_sdk[i]] = m.joint_stiffness[i];
+            kd[to_sdk[i]] = m.joint_damping[i];
+        }
+        Ok(Self {
+            map: ActionMap::new(to_sdk, default_q, scale),
+            builder,
+            kp,
+            kd,
+            obs: vec![0.0; ACTOR_DIM],
+            action: vec![0.0; NUM_JOINTS],
+            policy,
+        })
+    }
+
+    /// The observation builder (for printing the layout).
+    pub fn observation_builder(&self) -> &ObservationBuilder {
+        &self.builder
+    }
+
+    /// The last raw action (policy order).
+    pub fn last_action(&self) -> &[f32] {
+        &self.action
+    }
+}
+
+impl Controller for MlpPolicy {
+    fn name(&self) -> &str {
+        "mlp"
+    }
+    fn reset(&mut self, _state: &RobotState) {
+        self.action.fill(0.0);
+    }
+    fn step(
+        &mut self,
+        state: &RobotState,
+        task: &TaskCommand,
+        out: &mut JointCommand,
+    ) -> Result<(), PolicyError> {
+        self.builder
+            .actor(state, task, &self.action, &mut self.obs)?;
+        self.policy.mlp_mut().step(&self.obs, &mut self.action)?;
+        self.map.targets(&self.action, &mut out.q)?;
+        out.kp = self.kp;
+        out.kd = self.kd;
+        out.tau_ff = [0.0; NUM_JOINTS];
+        Ok(())
+    }
+}

@@ -1,0 +1,410 @@
+//! HITTER's observation vectors (Table I), built in the runtime's exact layout.
+//!
+//! Actor (104 floats), in order: base angular velocity (3, body frame),
+//! projected gravity (3, body frame), base forward vector xy (2, world), target
+//! base position minus base position xy (2, world), target racket position
+//! relative to the base (3, world axes), target racket velocity (3), time to
+//! strike (1), joint positions (29, minus the default pose unless configured
+//! otherwise), joint velocities (29), previous action (29); joints in the
+//! policy's order. The critic appends base linear velocity (3, world), body
+//! poses (7 per body: position, quaternion w x y z), time left in the episode
+//! (1), reference joint positions and velocities (29 + 29).
+//!
+//! Every term has a configurable scale and optional clip (applied as
+//! `clip(scale · value)`), and every slot a name (see
+//! [`ObservationBuilder::actor_names`]).
+
+use crate::PolicyError;
+use g1_model::NUM_JOINTS;
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Robot state as the controller sees it (SDK joint order).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotState {
+    pub q: [f64; NUM_JOINTS],
+    pub dq: [f64; NUM_JOINTS],
+    /// Base (pelvis) orientation in the world, quaternion w, x, y, z.
+    pub base_quat_wxyz: [f64; 4],
+    /// Base angular velocity in the base frame (IMU gyro), rad/s.
+    pub base_ang_vel: [f64; 3],
+    /// Base position in the world (table frame), m.
+    pub base_pos: [f64; 3],
+    /// Base linear velocity in the world, m/s (privileged: critic only).
+    pub base_lin_vel: [f64; 3],
+}
+
+impl RobotState {
+    /// Standing still in the default pose at `base_pos`, facing +x.
+    pub fn standing(base_pos: [f64; 3]) -> Self {
+        Self {
+            q: g1_model::JOINTS.map(|j| j.default_q),
+            dq: [0.0; NUM_JOINTS],
+            base_quat_wxyz: [1.0, 0.0, 0.0, 0.0],
+            base_ang_vel: [0.0; 3],
+            base_pos,
+            base_lin_vel: [0.0; 3],
+        }
+    }
+}
+
+/// The task the policy is given (HITTER's command), world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskCommand {
+    pub base_target_xy: [f64; 2],
+    pub racket_pos: [f64; 3],
+    pub racket_vel: [f64; 3],
+    pub time_to_strike: f64,
+}
+
+impl TaskCommand {
+    /// From a planner command at time `now`.
+    pub fn from_strike(c: &planner::StrikeCommand, now: f64) -> Self {
+        Self {
+            base_target_xy: c.base_target,
+            racket_pos: c.racket_pos.into(),
+            racket_vel: c.racket_vel.into(),
+            time_to_strike: c.t_strike - now,
+        }
+    }
+}
+
+/// Scale and clip of one term.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Term {
+    pub scale: f64,
+    pub clip: Option<f64>,
+}
+
+impl Default for Term {
+    fn default() -> Self {
+        Self {
+            scale: 1.0,
+            clip: None,
+        }
+    }
+}
+
+/// Per-term configuration (TOML tables named like the terms).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObsConfig {
+    pub base_ang_vel: Term,
+    pub projected_gravity: Term,
+    pub base_forward_xy: Term,
+    pub base_target_delta_xy: Term,
+    pub racket_target_pos: Term,
+    pub racket_target_vel: Term,
+    pub time_to_strike: Term,
+    pub joint_pos: Term,
+    pub joint_vel: Term,
+    pub actions: Term,
+    pub base_lin_vel: Term,
+    pub body_poses: Term,
+    pub time_left: Term,
+    pub ref_joint_pos: Term,
+    pub ref_joint_vel: Term,
+    /// Joint positions relative to the default pose (Isaac Lab's `joint_pos_rel`). Default true.
+    pub joint_pos_relative: bool,
+    /// Bodies whose poses the critic sees, in order.
+    pub critic_bodies: Vec<String>,
+}
+
+impl Default for ObsConfig {
+    fn default() -> Self {
+        let t = Term::default();
+        Self {
+            base_ang_vel: t,
+            projected_gravity: t,
+            base_forward_xy: t,
+            base_target_delta_xy: t,
+            racket_target_pos: t,
+            racket_target_vel: t,
+            time_to_strike: t,
+            joint_pos: t,
+            joint_vel: t,
+            actions: t,
+            base_lin_vel: t,
+            body_poses: t,
+            time_left: t,
+            ref_joint_pos: t,
+            ref_joint_vel: t,
+            joint_pos_relative: true,
+            critic_bodies: [
+                "pelvis",
+                "torso_link",
+                "right_wrist_yaw_link",
+                "left_wrist_yaw_link",
+                "left_ankle_roll_link",
+                "right_ankle_roll_link",
+            ]
+            .map(String::from)
+            .to_vec(),
+        }
+    }
+}
+
+/// The actor's term names in order, with their sizes.
+pub const ACTOR_TERMS: [(&str, usize); 10] = [
+    ("base_ang_vel", 3),
+    ("projected_gravity", 3),
+    ("base_forward_xy", 2),
+    ("base_target_delta_xy", 2),
+    ("racket_target_pos", 3),
+    ("racket_target_vel", 3),
+    ("time_to_strike", 1),
+    ("joint_pos", NUM_JOINTS),
+    ("joint_vel", NUM_JOINTS),
+    ("actions", NUM_JOINTS),
+];
+
+/// Size of the actor observation.
+pub const ACTOR_DIM: usize = 104;
+
+/// Privileged critic inputs beyond the robot state.
+#[derive(Debug, Clone, Copy)]
+pub struct CriticExtras<'a> {
+    /// One pose per `critic_bodies` entry: x, y, z, qw, qx, qy, qz.
+    pub body_poses: &'a [[f64; 7]],
+    pub time_left: f64,
+    /// Reference joint positions and velocities, SDK order.
+    pub ref_q: &'a [f64; NUM_JOINTS],
+    pub ref_dq: &'a [f64; NUM_JOINTS],
+}
+
+/// Builds observation vectors for one joint order.
+#[derive(Debug, Clone)]
+pub struct ObservationBuilder {
+    config: ObsConfig,
+    /// Policy joint i is SDK motor `to_sdk[i]`.
+    to_sdk: [usize; NUM_JOINTS],
+    /// Default joint positions in policy order.
+    default_q: [f64; NUM_JOINTS],
+    joint_names: [String; NUM_JOINTS],
+}
+
+struct Writer<'a> {
+    out: &'a mut [f32],
+    at: usize,
+}
+
+impl Writer<'_> {
+    fn put(&mut self, term: &Term, v: f64) {
+        let mut x = term.scale * v;
+        if let Some(c) = term.clip {
+            x = x.clamp(-c, c);
+        }
+        self.out[self.at] = x as f32;
+        self.at += 1;
+    }
+}
+
+impl ObservationBuilder {
+    /// A builder for a policy whose joint `i` is SDK motor `to_sdk[i]`, with
+    /// its default pose (policy order).
+    pub fn new(
+        config: ObsConfig,
+        to_sdk: [usize; NUM_JOINTS],
+        default_q: [f64; NUM_JOINTS],
+    ) -> Self {
+        let joint_names = std::array::from_fn(|i| g1_model::JOINTS[to_sdk[i]].name.to_string());
+        Self {
+            config,
+            to_sdk,
+            default_q,
+            joint_names,
+        }
+    }
+
+    /// The Isaac Lab joint order with the G1 defaults.
+    pub fn isaac_g1(config: ObsConfig) -> Self {
+        let to_sdk = g1_model::ISAAC_TO_SDK;
+        Self::new(
+            config,
+            to_sdk,
+            to_sdk.map(|k| g1_model::JOINTS[k].default_q),
+        )
+    }
+
+    pub fn config(&self) -> &ObsConfig {
+        &self.config
+    }
+
+    /// Size of the critic observation.
+    pub fn critic_dim(&self) -> usize {
+        ACTOR_DIM + 3 + 7 * self.config.critic_bodies.len() + 1 + 2 * NUM_JOINTS
+    }
+
+    /// The actor's term names (what a policy's `observation_names` should list).
+    pub fn actor_terms(&self) -> Vec<&'static str> {
+        ACTOR_TERMS.iter().map(|(n, _)| *n).collect()
+    }
+
+    /// A name for every actor slot, e.g. `joint_pos[right_elbow_joint]`.
+    pub fn actor_names(&self) -> Vec<String> {
+        let mut names = Vec::with_capacity(ACTOR_DIM);
+        for (term, size) in ACTOR_TERMS {
+            match size {
+                NUM_JOINTS => names.extend(self.joint_names.iter().map(|j| format!("{term}[{j}]"))),
+                1 => names.push(term.to_string()),
+                2 => names.extend(["x", "y"].map(|a| format!("{term}.{a}"))),
+                _ => names.extend(["x", "y", "z"].map(|a| format!("{term}.{a}"))),
+            }
+        }
+        names
+    }
+
+    /// A name for every critic slot.
+    pub fn critic_names(&self) -> Vec<String> {
+        let mut names = self.actor_names();
+        names.extend(["x", "y", "z"].map(|a| format!("base_lin_vel.{a}")));
+        for b in &self.config.critic_bodies {
+            names.extend(
+                ["x", "y", "z", "qw", "qx", "qy", "qz"].map(|a| format!("body_pose[{b}].{a}")),
+            );
+        }
+        names.push("time_left".into());
+        names.extend(
+            self.joint_names
+                .iter()
+                .map(|j| format!("ref_joint_pos[{j}]")),
+        );
+        names.extend(
+            self.joint_names
+                .iter()
+                .map(|j| format!("ref_joint_vel[{j}]")),
+        );
+        names
+    }
+
+    /// Writes the actor observation into `out` (104 floats). `prev_action` is
+    /// the previous raw policy output (policy order). Allocation-free.
+    pub fn actor(
+        &self,
+        state: &RobotState,
+        task: &TaskCommand,
+        prev_action: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), PolicyError> {
+        check_len("actor observation", out.len(), ACTOR_DIM)?;
+        check_len("previous action", prev_action.len(), NUM_JOINTS)?;
+        check_finite(state, task)?;
+        let c = &self.config;
+        let [w, x, y, z] = state.base_quat_wxyz;
+        let q = UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z));
+        let gravity = q.inverse_transform_vector(&Vector3::new(0.0, 0.0, -1.0));
+        let forward = q.transform_vector(&Vector3::x());
+        let bp = state.base_pos;
+        let mut wr = Writer { out, at: 0 };
+        state
+            .base_ang_vel
+            .iter()
+            .for_each(|v| wr.put(&c.base_ang_vel, *v));
+        gravity
+            .iter()
+            .for_each(|v| wr.put(&c.projected_gravity, *v));
+        wr.put(&c.base_forward_xy, forward.x);
+        wr.put(&c.base_forward_xy, forward.y);
+        wr.put(&c.base_target_delta_xy, task.base_target_xy[0] - bp[0]);
+        wr.put(&c.base_target_delta_xy, task.base_target_xy[1] - bp[1]);
+        (0..3).for_each(|i| wr.put(&c.racket_target_pos, task.racket_pos[i] - bp[i]));
+        task.racket_vel
+            .iter()
+            .for_each(|v| wr.put(&c.racket_target_vel, *v));
+        wr.put(&c.time_to_strike, task.time_to_strike);
+        for i in 0..NUM_JOINTS {
+            let offset = if c.joint_pos_relative {
+                self.default_q[i]
+            } else {
+                0.0
+            };
+            wr.put(&c.joint_pos, state.q[self.to_sdk[i]] - offset);
+        }
+        (0..NUM_JOINTS).for_each(|i| wr.put(&c.joint_vel, state.dq[self.to_sdk[i]]));
+        prev_action
+            .iter()
+            .for_each(|a| wr.put(&c.actions, *a as f64));
+        debug_assert_eq!(wr.at, ACTOR_DIM);
+        Ok(())
+    }
+
+    /// Writes the critic observation into `out` ([`Self::critic_dim`] floats).
+    pub fn critic(
+        &self,
+        state: &RobotState,
+        task: &TaskCommand,
+        prev_action: &[f32],
+        extras: &CriticExtras<'_>,
+        out: &mut [f32],
+    ) -> Result<(), PolicyError> {
+        check_len("critic observation", out.len(), self.critic_dim())?;
+        check_len(
+            "critic body poses",
+            extras.body_poses.len(),
+            self.config.critic_bodies.len(),
+        )?;
+        self.actor(state, task, prev_action, &mut out[..ACTOR_DIM])?;
+        let c = &self.config;
+        let mut wr = Writer { out, at: ACTOR_DIM };
+        state
+            .base_lin_vel
+            .iter()
+            .for_each(|v| wr.put(&c.base_lin_vel, *v));
+        extras
+            .body_poses
+            .iter()
+            .flatten()
+            .for_each(|v| wr.put(&c.body_poses, *v));
+        wr.put(&c.time_left, extras.time_left);
+        (0..NUM_JOINTS).for_each(|i| wr.put(&c.ref_joint_pos, extras.ref_q[self.to_sdk[i]]));
+        (0..NUM_JOINTS).for_each(|i| wr.put(&c.ref_joint_vel, extras.ref_dq[self.to_sdk[i]]));
+        if out.iter().any(|v| !v.is_finite()) {
+            return Err(PolicyError::NonFinite("critic inputs"));
+        }
+        Ok(())
+    }
+}
+
+fn check_len(what: &'static str, found: usize, expected: usize) -> Result<(), PolicyError> {
+    if found == expected {
+        Ok(())
+    } else {
+        Err(PolicyError::Shape {
+            what,
+            expected: expected.to_string(),
+            found: found.to_string(),
+        })
+    }
+}
+
+fn check_finite(state: &RobotState, task: &TaskCommand) -> Result<(), PolicyError> {
+    let ok = state
+        .q
+        .iter()
+        .chain(&state.dq)
+        .chain(&state.base_quat_wxyz)
+        .chain(&state.base_ang_vel)
+        .chain(&state.base_pos)
+        .all(|v| v.is_finite())
+        && task
+            .base_target_xy
+            .iter()
+            .chain(&task.racket_pos)
+            .chain(&task.racket_vel)
+            .all(|v| v.is_finite())
+        && task.time_to_strike.is_finite();
+    if !ok {
+        return Err(PolicyError::NonFinite("robot state or task command"));
+    }
+    let n = state
+        .base_quat_wxyz
+        .iter()
+        .map(|v| v * v)
+        .sum::<f64>()
+        .sqrt();
+    if (n - 1.0).abs() > 1e-3 {
+        return Err(PolicyError::NonFinite("base quaternion (not unit length)"));
+    }
+    Ok(())
+}
