@@ -46,7 +46,7 @@ fn benches(c: &mut Criterion) {
     });
 
     let s = incoming();
-    c.bench_function("predict/rk4 10 ms to plane (1 bounce)", |b| {
+    c.bench_function("predict/rk4 25 ms to plane (1 bounce)", |b| {
         b.iter(|| {
             rk4.predict_to_plane(black_box(&s), black_box(-1.37))
                 .unwrap()

@@ -99,7 +99,7 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(500))]
 
     #[test]
-    fn rk4_event_times_match_the_analytic_drag_free_flight((s, plane) in incoming(), dt in 0.001f64..0.02) {
+    fn rk4_event_times_match_the_analytic_drag_free_flight((s, plane) in incoming(), dt in 0.001f64..0.05) {
         let params = BallParams { drag_k: 0.0, ..Default::default() };
         let pred = predictor(params, Integrator::Rk4, dt);
         let Some((t_ref, z_ref, bounces_ref)) = analytic(&params, pred.table(), &s, plane) else {
@@ -153,7 +153,7 @@ proptest! {
     fn rk4_step_size_barely_matters_with_drag((s, plane) in incoming()) {
         let params = BallParams::default();
         let a = predictor(params, Integrator::Rk4, 0.0005).predict_to_plane(&s, plane).unwrap();
-        let b = predictor(params, Integrator::Rk4, 0.01).predict_to_plane(&s, plane).unwrap();
+        let b = predictor(params, Integrator::Rk4, PredictorSettings::default().dt).predict_to_plane(&s, plane).unwrap();
         prop_assume!(a.reached_plane() && b.reached_plane() && a.bounces.len() == b.bounces.len());
         prop_assert!((a.state.p - b.state.p).norm() < 1e-6, "{}", (a.state.p - b.state.p).norm());
         prop_assert!((a.state.t - b.state.t).abs() < 1e-7);

@@ -126,10 +126,9 @@ impl StrikePlanner {
     pub fn new(config: PlannerConfig) -> Result<Self, PlannerError> {
         config.validate()?;
         let incoming = Predictor::new(config.ball, config.table, config.predictor)?;
-        // The return flights need no spin term and tolerate a longer RK4 step
-        // (20 ms keeps them within a few µm of a 1 ms solution).
+        // The return flights need no spin term (and use the same RK4 step).
         let flight_settings = PredictorSettings {
-            dt: config.predictor.dt.max(0.02),
+            dt: config.predictor.dt,
             residual_accel_gain: 0.0,
             ..config.predictor
         };

@@ -11,6 +11,7 @@
 //! ([`g1_model::JOINTS`]); a policy's own order comes from its metadata
 //! (`joint_names`) and is remapped at the boundary.
 
+pub mod commands;
 pub mod control;
 pub mod metadata;
 pub mod mlp;
