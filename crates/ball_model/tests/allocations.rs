@@ -3,40 +3,8 @@
 //! integrators), prediction from an estimate.
 
 use ball_model::{BallParams, BallState, Estimator, Predictor, PredictorSettings, Table};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards every call unchanged to the system allocator, which upholds
-// the GlobalAlloc contract; the counter is a side effect only.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: same layout the caller gave us.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: ptr came from System.alloc with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: forwarded unchanged.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn count<R>(f: impl FnOnce() -> R) -> (R, usize) {
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
-    let r = f();
-    (r, ALLOCATIONS.load(Ordering::SeqCst) - before)
-}
+static GLOBAL: alloc_counter::CountingAllocator = alloc_counter::CountingAllocator;
 
 #[test]
 fn hot_paths_do_not_allocate() {
@@ -52,7 +20,7 @@ fn hot_paths_do_not_allocate() {
         })
         .collect();
 
-    let (_, n) = count(|| {
+    let (_, n) = alloc_counter::count(|| {
         let mut hits = 0;
         for (i, (t, p)) in samples.iter().enumerate() {
             // Include invalid, duplicate and outlier paths.

@@ -3,7 +3,7 @@
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use policy_runtime::mlp::{Kernel, Mlp, WeightPrecision};
-use policy_runtime::onnx::{self, Activation, PolicyGraph, Stage};
+use policy_runtime::onnx::{self, PolicyGraph};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -32,41 +32,6 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
     }
 }
 
-/// A deterministic random MLP with HITTER's layer sizes.
-pub fn hitter_sized_graph() -> PolicyGraph {
-    let sizes = [104usize, 512, 256, 128, 29];
-    let mut seed = 0x2545_f491_4f6c_dd1du64;
-    let mut rnd = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        ((seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.2
-    };
-    let mut stages = vec![];
-    for w in sizes.windows(2) {
-        let (i, o) = (w[0], w[1]);
-        stages.push(Stage::Dense {
-            inputs: i,
-            outputs: o,
-            weights: (0..i * o).map(|_| rnd()).collect(),
-            bias: (0..o).map(|_| rnd()).collect(),
-        });
-        if o != 29 {
-            stages.push(Stage::Activation(Activation::Elu(1.0)));
-        }
-    }
-    PolicyGraph {
-        input_name: "obs".into(),
-        output_name: "actions".into(),
-        input_dim: 104,
-        output_dim: 29,
-        opset: 17,
-        producer: "hitter bench".into(),
-        stages,
-        metadata: vec![],
-    }
-}
-
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
@@ -74,7 +39,7 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 fn policy(a: &PolicyBench) -> Result<()> {
     let graph = match &a.model {
         Some(p) => onnx::import(&std::fs::read(p)?)?,
-        None => hitter_sized_graph(),
+        None => PolicyGraph::random_mlp(&[104, 512, 256, 128, 29], 0x2545_f491_4f6c_dd1d),
     };
     let kernel = Kernel::detect();
     let mut results = vec![];

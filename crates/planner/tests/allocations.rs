@@ -4,32 +4,8 @@
 use ball_model::synthetic::{shots, SyntheticSettings};
 use ball_model::{BallParams, EstimatorSettings};
 use planner::{Frame, PlannerConfig, Rally};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards every call unchanged to the system allocator; counting is a side effect.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: same layout as given.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: ptr came from System.alloc with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: forwarded unchanged.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: alloc_counter::CountingAllocator = alloc_counter::CountingAllocator;
 
 #[test]
 fn a_frame_does_not_allocate() {
@@ -63,12 +39,12 @@ fn a_frame_does_not_allocate() {
         },
     ] {
         let mut rally = Rally::new(config, EstimatorSettings::default()).unwrap();
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = alloc_counter::allocations();
         let mut commands = 0;
         for f in &frames {
             commands += rally.step(f).command.is_ok() as usize;
         }
-        let n = ALLOCATIONS.load(Ordering::SeqCst) - before;
+        let n = alloc_counter::allocations() - before;
         assert_eq!(n, 0, "{n} allocations over {} frames", frames.len());
         assert!(commands > 50, "only {commands} frames had a command");
     }

@@ -71,6 +71,46 @@ pub struct PolicyGraph {
     pub metadata: Vec<(String, String)>,
 }
 
+impl PolicyGraph {
+    /// A deterministic random ELU MLP with the given layer sizes (e.g. HITTER's
+    /// `[104, 512, 256, 128, 29]`), for benchmarks and tests; weights are
+    /// uniform in ±0.1 from a xorshift generator seeded with `seed`.
+    pub fn random_mlp(sizes: &[usize], seed: u64) -> Self {
+        let mut state = seed | 1;
+        let mut rnd = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            ((state >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.2
+        };
+        let mut stages = vec![];
+        for (k, w) in sizes.windows(2).enumerate() {
+            let (inputs, outputs) = (w[0], w[1]);
+            let weights = (0..inputs * outputs).map(|_| rnd()).collect();
+            let bias = (0..outputs).map(|_| rnd()).collect();
+            stages.push(Stage::Dense {
+                inputs,
+                outputs,
+                weights,
+                bias,
+            });
+            if k + 2 < sizes.len() {
+                stages.push(Stage::Activation(Activation::Elu(1.0)));
+            }
+        }
+        Self {
+            input_name: "obs".into(),
+            output_name: "actions".into(),
+            input_dim: sizes[0],
+            output_dim: *sizes.last().unwrap_or(&0),
+            opset: 17,
+            producer: "random_mlp".into(),
+            stages,
+            metadata: vec![],
+        }
+    }
+}
+
 fn err(msg: impl Into<String>) -> PolicyError {
     PolicyError::Model(msg.into())
 }

@@ -3,32 +3,8 @@
 mod common;
 
 use policy_runtime::*;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards every call unchanged to the system allocator; counting is a side effect.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: same layout as given.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: ptr came from System.alloc with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: forwarded unchanged.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: alloc_counter::CountingAllocator = alloc_counter::CountingAllocator;
 
 #[test]
 fn a_policy_step_does_not_allocate() {
@@ -50,15 +26,11 @@ fn a_policy_step_does_not_allocate() {
         let mut out = JointCommand::default();
         let mut tau = [0.0; 29];
         c.step(&state, &task, &mut out).unwrap();
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = alloc_counter::allocations();
         for _ in 0..100 {
             c.step(&state, &task, &mut out).unwrap();
             pd_torque(&out, &state.q, &state.dq, &mut tau);
         }
-        assert_eq!(
-            ALLOCATIONS.load(Ordering::SeqCst) - before,
-            0,
-            "{precision:?}"
-        );
+        assert_eq!(alloc_counter::allocations() - before, 0, "{precision:?}");
     }
 }
