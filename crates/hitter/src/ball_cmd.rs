@@ -32,7 +32,7 @@ pub enum BallCommand {
 pub enum IntegratorArg {
     /// Forward Euler at 1 ms (HITTER's method).
     Euler,
-    /// Fourth-order Runge-Kutta at 5 ms (default).
+    /// Fourth-order Runge-Kutta at 25 ms (default).
     Rk4,
 }
 

@@ -327,3 +327,21 @@ fn plan_over_a_recording_writes_one_row_per_frame() {
     ]);
     assert_fails_with(&out, &["c.toml", "hit_plane_x"]);
 }
+
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_ends_the_program_quietly() {
+    // `hitter ball eval --synthetic | head -1`: the reader leaves after one line.
+    let d = setup();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hitter"))
+        .args(["ball", "eval", "--synthetic", "--plot", s(&d.path("f.svg"))])
+        .current_dir(d.dir.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // close the read end before the program prints
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+}
