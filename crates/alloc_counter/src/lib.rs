@@ -1,7 +1,7 @@
 //! A global allocator that counts allocations, for tests that prove a hot path
 //! allocates nothing after set-up. Each test binary installs it once:
 //!
-//! ```ignore
+//! ```text
 //! #[global_allocator]
 //! static GLOBAL: alloc_counter::CountingAllocator = alloc_counter::CountingAllocator;
 //!
