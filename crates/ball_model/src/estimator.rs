@@ -24,8 +24,10 @@
 //! [`Estimator::push`] allocates nothing and never returns NaN.
 
 use crate::dynamics::{acceleration, BallState};
+use crate::fit::{Prior, QuadraticFit as Fit};
 use crate::params::{BallParams, ParamsError, Table};
-use nalgebra::{Matrix3, Vector3};
+use crate::trajectory::Sample;
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// Settings of the [`Estimator`]. Every field has a documented default.
@@ -207,12 +209,6 @@ pub struct EstimatorStats {
     pub bounces: u64,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Sample {
-    t: f64,
-    p: Vector3<f64>,
-}
-
 /// Fixed-capacity ring of samples, oldest first.
 #[derive(Debug, Clone)]
 struct Ring {
@@ -249,48 +245,12 @@ impl Ring {
             self.head = (self.head + 1) % cap;
         }
     }
-    fn iter(&self) -> impl Iterator<Item = &Sample> + '_ {
+    fn iter(&self) -> impl Iterator<Item = &Sample> + Clone + '_ {
         let cap = self.items.len();
         (0..self.len).map(move |i| &self.items[(self.head + i) % cap])
     }
     fn last(&self) -> Option<&Sample> {
         (self.len > 0).then(|| &self.items[(self.head + self.len - 1) % self.items.len()])
-    }
-}
-
-/// Quadratic fit per axis around `t_ref`: x(t) = c0 + c1 τ + c2 τ², τ = t - t_ref.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Fit {
-    t_ref: f64,
-    c: [Vector3<f64>; 3],
-    n: usize,
-    span: f64,
-    rms: f64,
-}
-
-impl Fit {
-    fn position(&self, t: f64) -> Vector3<f64> {
-        let tau = t - self.t_ref;
-        self.c[0] + self.c[1] * tau + self.c[2] * (tau * tau)
-    }
-    fn velocity(&self, t: f64) -> Vector3<f64> {
-        self.c[1] + self.c[2] * (2.0 * (t - self.t_ref))
-    }
-    fn accel(&self) -> Vector3<f64> {
-        self.c[2] * 2.0
-    }
-    /// The last time at or before `t_max` where the fitted height is `z`
-    /// (descending branch), if any.
-    fn descending_time_at(&self, z: f64, t_max: f64) -> Option<f64> {
-        let (a, b, c) = (self.c[2].z, self.c[1].z, self.c[0].z - z);
-        let disc = b * b - 4.0 * a * c;
-        if a >= 0.0 || disc < 0.0 {
-            return None;
-        }
-        // With a < 0 the later root is on the descending branch.
-        let late = (-b - disc.sqrt()) / (2.0 * a);
-        let t = self.t_ref + late;
-        (t <= t_max).then_some(t)
     }
 }
 
@@ -606,56 +566,14 @@ impl Estimator {
             return None;
         }
         let t_ref = self.ring.iter().map(|s| s.t).sum::<f64>() / n as f64;
-        let mut s = [0.0f64; 5];
-        let mut rhs = [Vector3::zeros(); 3];
-        for smp in self.ring.iter() {
-            let tau = smp.t - t_ref;
-            let mut pw = 1.0;
-            for (k, sk) in s.iter_mut().enumerate() {
-                *sk += pw;
-                if k < 3 {
-                    rhs[k] += smp.p * pw;
-                }
-                pw *= tau;
-            }
-        }
-        let mut m = Matrix3::new(s[0], s[1], s[2], s[1], s[2], s[3], s[2], s[3], s[4]);
-        if let Some(sigma_a) = self.settings.accel_prior_sigma {
-            // Prior c2 ~ N(a_model / 2, (sigma_a / 2)^2) weighed against the noise.
+        // Prior c2 ~ N(a_model / 2, (sigma_a / 2)^2) weighed against the noise.
+        let prior = self.settings.accel_prior_sigma.map(|sigma_a| {
             let v_guess = self.fit.map_or_else(Vector3::zeros, |f| f.velocity(t_ref));
-            let a_model = acceleration(&self.params, &v_guess);
-            let lambda = (2.0 * self.settings.noise_sigma / sigma_a).powi(2);
-            m[(2, 2)] += lambda;
-            rhs[2] += a_model * (0.5 * lambda);
-        }
-        let inv = m.try_inverse()?;
-        let mut c = [Vector3::zeros(); 3];
-        for axis in 0..3 {
-            let b = Vector3::new(rhs[0][axis], rhs[1][axis], rhs[2][axis]);
-            let sol = inv * b;
-            for k in 0..3 {
-                c[k][axis] = sol[k];
+            Prior {
+                weight: (2.0 * self.settings.noise_sigma / sigma_a).powi(2),
+                mean: acceleration(&self.params, &v_guess) * 0.5,
             }
-        }
-        if !c.iter().all(|v| v.iter().all(|x| x.is_finite())) {
-            return None;
-        }
-        let mut fit = Fit {
-            t_ref,
-            c,
-            n,
-            span: 0.0,
-            rms: 0.0,
-        };
-        let first = self.ring.iter().next().map_or(t_ref, |s| s.t);
-        let last = self.ring.last().map_or(t_ref, |s| s.t);
-        fit.span = last - first;
-        let sq: f64 = self
-            .ring
-            .iter()
-            .map(|smp| (smp.p - fit.position(smp.t)).norm_squared())
-            .sum();
-        fit.rms = (sq / (3 * n) as f64).sqrt();
-        Some(fit)
+        });
+        Fit::new(self.ring.iter(), t_ref, prior)
     }
 }

@@ -14,13 +14,13 @@
 //! problem `min |A x - b|²`, `lb <= x <= ub` is solved with clarabel, so bounds
 //! take effect where the data would push a coefficient out of its physical range.
 
+use crate::fit::QuadraticFit;
 use crate::params::{BallParams, Table};
 use crate::trajectory::{Sample, Trajectory};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
 };
-use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 
 /// Settings of the identification.
@@ -98,70 +98,9 @@ pub enum IdentifyError {
     Solver(String),
 }
 
-/// Quadratic fit x(t) = c0 + c1 τ + c2 τ², τ = t - t_ref, over samples.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct LocalFit {
-    t_ref: f64,
-    c: [Vector3<f64>; 3],
-    rms: f64,
-}
-
-impl LocalFit {
-    pub(crate) fn new(samples: &[Sample], t_ref: f64) -> Option<Self> {
-        if samples.len() < 3 {
-            return None;
-        }
-        let mut s = [0.0f64; 5];
-        let mut rhs = [Vector3::zeros(); 3];
-        for smp in samples {
-            let tau = smp.t - t_ref;
-            let mut pw = 1.0;
-            for (k, sk) in s.iter_mut().enumerate() {
-                *sk += pw;
-                if k < 3 {
-                    rhs[k] += smp.p * pw;
-                }
-                pw *= tau;
-            }
-        }
-        let inv =
-            Matrix3::new(s[0], s[1], s[2], s[1], s[2], s[3], s[2], s[3], s[4]).try_inverse()?;
-        let mut c = [Vector3::zeros(); 3];
-        for axis in 0..3 {
-            let sol = inv * Vector3::new(rhs[0][axis], rhs[1][axis], rhs[2][axis]);
-            for k in 0..3 {
-                c[k][axis] = sol[k];
-            }
-        }
-        let mut fit = Self { t_ref, c, rms: 0.0 };
-        let sq: f64 = samples
-            .iter()
-            .map(|x| (x.p - fit.position(x.t)).norm_squared())
-            .sum();
-        fit.rms = (sq / (3 * samples.len()) as f64).sqrt();
-        fit.rms.is_finite().then_some(fit)
-    }
-    pub(crate) fn position(&self, t: f64) -> Vector3<f64> {
-        let tau = t - self.t_ref;
-        self.c[0] + self.c[1] * tau + self.c[2] * (tau * tau)
-    }
-    pub(crate) fn velocity(&self, t: f64) -> Vector3<f64> {
-        self.c[1] + self.c[2] * (2.0 * (t - self.t_ref))
-    }
-    pub(crate) fn accel(&self) -> Vector3<f64> {
-        self.c[2] * 2.0
-    }
-    /// Times where z(t) = z0, in increasing order.
-    fn z_roots(&self, z0: f64) -> Option<(f64, f64)> {
-        let (a, b, c) = (self.c[2].z, self.c[1].z, self.c[0].z - z0);
-        let disc = b * b - 4.0 * a * c;
-        if a.abs() < 1e-12 || disc < 0.0 {
-            return None;
-        }
-        let sq = disc.sqrt();
-        let (r1, r2) = ((-b - sq) / (2.0 * a), (-b + sq) / (2.0 * a));
-        Some((self.t_ref + r1.min(r2), self.t_ref + r1.max(r2)))
-    }
+/// A local fit of `samples` around `t_ref` (no prior).
+fn local_fit(samples: &[Sample], t_ref: f64) -> Option<QuadraticFit> {
+    QuadraticFit::new(samples.iter(), t_ref, None)
 }
 
 /// Indices of the lowest sample of each table bounce in `samples` (clean,
@@ -206,7 +145,7 @@ fn flight_rows(seg: &[Sample], s: &IdentifySettings, rows: &mut Vec<(f64, f64)>)
     }
     let g = s.base.gravity_vector();
     for i in w..seg.len() - w {
-        let Some(fit) = LocalFit::new(&seg[i - w..=i + w], seg[i].t) else {
+        let Some(fit) = local_fit(&seg[i - w..=i + w], seg[i].t) else {
             continue;
         };
         let v = fit.velocity(seg[i].t);
@@ -230,8 +169,7 @@ fn bounce_rows(pre: &[Sample], post: &[Sample], s: &IdentifySettings, rows: &mut
         return false;
     }
     let t_mid = 0.5 * (pre[pre.len() - 1].t + post[0].t);
-    let (Some(before), Some(after)) = (LocalFit::new(pre, t_mid), LocalFit::new(post, t_mid))
-    else {
+    let (Some(before), Some(after)) = (local_fit(pre, t_mid), local_fit(post, t_mid)) else {
         return false;
     };
     if before.rms > s.max_fit_rms || after.rms > s.max_fit_rms {

@@ -23,6 +23,7 @@
 pub mod dynamics;
 pub mod estimator;
 pub mod evaluation;
+mod fit;
 pub mod identify;
 pub mod params;
 pub mod predictor;
