@@ -136,6 +136,9 @@ proptest! {
         let params = BallParams::default();
         let reference = predictor(params, Integrator::Rk4, 0.001).predict_to_plane(&s, plane).unwrap();
         prop_assume!(reference.reached_plane());
+        // A bounce right at the plane makes "bounce first or plane first" a coin
+        // toss between schemes (a discontinuity, not a convergence question).
+        prop_assume!(reference.bounces.as_slice().iter().all(|b| (b.p.x - plane).abs() > 0.05));
         let err = |dt: f64| {
             let out = predictor(params, Integrator::Euler, dt).predict_to_plane(&s, plane).unwrap();
             if out.stop != StopReason::ReachedPlane || out.bounces.len() != reference.bounces.len() {
