@@ -2,6 +2,7 @@
 //!
 //! | file | covers |
 //! |---|---|
+//! | `robot_model.rs` | the project's G1 description against Unitree's official URDF (forward kinematics to 1e-6 m, masses, limits); the official URDF with mesh collisions standing in the simulator |
 //! | `real_data.rs` | every recording in `../shared/data/ball`: readers and frame conversion, estimator never NaN, per-data-set prediction accuracy (HITTER Fig. 3 at 0.3 s), identification |
 //!
 //! Tests that need `../shared` skip with a message when it is absent, unless

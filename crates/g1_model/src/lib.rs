@@ -421,6 +421,29 @@ pub fn isaac_joint_names() -> [&'static str; NUM_JOINTS] {
     ISAAC_TO_SDK.map(|i| JOINTS[i].name)
 }
 
+/// Stiffness of BeyondMimic's real-robot standby controller (SDK order), N·m/rad
+/// (`motion_tracking_controller/config/g1/controllers.yaml`): the gains the
+/// robot holds its default pose with before and after a policy runs. The
+/// training gains in [`JOINTS`] are softer: a policy offsets its targets to
+/// carry the body's weight, a fixed target at those gains lets the knees and
+/// waist sag.
+pub const STANDBY_KP: [f64; NUM_JOINTS] = [
+    350.0, 200.0, 200.0, 300.0, 300.0, 150.0, // left leg
+    350.0, 200.0, 200.0, 300.0, 300.0, 150.0, // right leg
+    200.0, 200.0, 200.0, // waist
+    40.0, 40.0, 40.0, 40.0, 40.0, 40.0, 40.0, // left arm
+    40.0, 40.0, 40.0, 40.0, 40.0, 40.0, 40.0, // right arm
+];
+
+/// Damping of the standby controller (SDK order), N·m·s/rad.
+pub const STANDBY_KD: [f64; NUM_JOINTS] = [
+    5.0, 5.0, 5.0, 10.0, 5.0, 5.0, // left leg
+    5.0, 5.0, 5.0, 10.0, 5.0, 5.0, // right leg
+    5.0, 5.0, 5.0, // waist
+    3.0, 3.0, 3.0, 3.0, 3.0, 3.0, 3.0, // left arm
+    3.0, 3.0, 3.0, 3.0, 3.0, 3.0, 3.0, // right arm
+];
+
 /// Pelvis height of the default standing pose above the floor, m (BeyondMimic init: 0.76).
 pub const STANDING_PELVIS_Z: f64 = 0.76;
 

@@ -11,6 +11,22 @@ use std::time::Instant;
 pub enum BenchCommand {
     /// One MLP step at batch 1: median, p99, achieved GB/s and GFLOP/s.
     Policy(PolicyBench),
+    /// Simulator steps per second: the standing G1 (standby PD) with a ball in
+    /// flight, per base mode, joint model and solver iterations, one core.
+    Sim(SimBench),
+}
+
+#[derive(Args)]
+pub struct SimBench {
+    /// Simulated seconds per configuration.
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
+    /// Also time rapier's multibody joints (≈10x slower).
+    #[arg(long)]
+    multibody: bool,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -29,7 +45,73 @@ pub struct PolicyBench {
 pub fn run(cmd: BenchCommand) -> Result<()> {
     match cmd {
         BenchCommand::Policy(a) => policy(&a),
+        BenchCommand::Sim(a) => sim(&a),
     }
+}
+
+fn sim(a: &SimBench) -> Result<()> {
+    use g1_sim::stand::{stand, Gains};
+    use g1_sim::{BaseMode, JointModel, ModelSource, SimConfig};
+    let mut runs = vec![];
+    for base in [BaseMode::Floating, BaseMode::Fixed, BaseMode::Kinematic] {
+        for iterations in [4, 2] {
+            runs.push((base, JointModel::Impulse, iterations));
+        }
+    }
+    if a.multibody {
+        runs.push((BaseMode::Floating, JointModel::Multibody, 4));
+    }
+    let mut results = vec![];
+    for (base, joints, iterations) in runs {
+        let mut config = SimConfig::default();
+        config.robot.base = base;
+        config.robot.joints = joints;
+        config.solver_iterations = iterations;
+        let r = stand(
+            config,
+            &ModelSource::Builtin,
+            Gains::Standby,
+            a.seconds,
+            true,
+        )?;
+        results.push(serde_json::json!({
+            "base": base.as_str(),
+            "joints": format!("{joints:?}").to_lowercase(),
+            "solver_iterations": iterations,
+            "dt": config.dt,
+            "steps": r.steps,
+            "steps_per_s": r.steps_per_s,
+            "realtime_factor": r.sim_s / r.wall_s,
+            "max_joint_error_rad": r.max_joint_error_rad,
+            "pelvis_drop_m": r.pelvis_z_start - r.pelvis_z_min,
+            "finite": r.finite,
+        }));
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&results)?);
+        return Ok(());
+    }
+    println!(
+        "standing G1 + ball in flight, {} s simulated each, one core",
+        a.seconds
+    );
+    println!(
+        "{:<10} {:<10} {:>5} {:>8} {:>12} {:>10} {:>10}",
+        "base", "joints", "iters", "dt ms", "steps/s", "x realtime", "joint err"
+    );
+    for r in &results {
+        println!(
+            "{:<10} {:<10} {:>5} {:>8.1} {:>12.0} {:>10.1} {:>10.3}",
+            r["base"].as_str().unwrap_or(""),
+            r["joints"].as_str().unwrap_or(""),
+            r["solver_iterations"],
+            r["dt"].as_f64().unwrap_or(0.0) * 1e3,
+            r["steps_per_s"].as_f64().unwrap_or(0.0),
+            r["realtime_factor"].as_f64().unwrap_or(0.0),
+            r["max_joint_error_rad"].as_f64().unwrap_or(0.0)
+        );
+    }
+    Ok(())
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {

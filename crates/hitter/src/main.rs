@@ -9,6 +9,7 @@ mod bench_cmd;
 mod plan_cmd;
 mod plot;
 mod policy_cmd;
+mod sim_cmd;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -31,6 +32,9 @@ enum Command {
     /// Trained policies: inspect and validate an ONNX file, run it on observations.
     #[command(subcommand)]
     Policy(policy_cmd::PolicyCommand),
+    /// The simulator: standing check, a ball alone in the world.
+    #[command(subcommand)]
+    Sim(sim_cmd::SimCommand),
     /// Benchmarks of whole components on this machine.
     #[command(subcommand)]
     Bench(bench_cmd::BenchCommand),
@@ -41,6 +45,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Ball(cmd) => ball_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
         Command::Plan(args) => plan_cmd::run(args),
         Command::Policy(cmd) => policy_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
+        Command::Sim(cmd) => sim_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
         Command::Bench(cmd) => bench_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
     }
 }

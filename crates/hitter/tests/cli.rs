@@ -345,3 +345,69 @@ fn a_closed_pipe_ends_the_program_quietly() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn sim_stand_prints_the_contract_keys() {
+    let d = setup();
+    let out = d.hitter(&[
+        "sim",
+        "stand",
+        "--seconds",
+        "1",
+        "--base",
+        "fixed",
+        "--json",
+    ]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "pelvis_z_min",
+        "pelvis_z_max",
+        "max_joint_error_rad",
+        "finite",
+        "steps",
+        "wall_s",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key} in {v}");
+    }
+    assert_eq!(v["finite"], true);
+    assert_eq!(v["steps"], 500);
+    let bad = d.hitter(&["sim", "stand", "--urdf", "missing.urdf"]);
+    assert_fails_with(&bad, &["missing.urdf"]);
+}
+
+#[test]
+fn sim_ball_writes_360hz_rows_from_the_given_state() {
+    let d = setup();
+    let out_csv = d.path("ball.csv");
+    let out = d.hitter(&[
+        "sim",
+        "ball",
+        "--state",
+        "1.0,0.1,0.25,-5,-0.3,1.2",
+        "--seconds",
+        "1",
+        "--output",
+        s(&out_csv),
+    ]);
+    assert!(out.status.success());
+    let text = std::fs::read_to_string(&out_csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("t,x,y,z,vx,vy,vz"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 361);
+    assert_eq!(rows[0], vec![0.0, 1.0, 0.1, 0.25, -5.0, -0.3, 1.2]);
+    for (k, r) in rows.iter().enumerate() {
+        assert!((r[0] - k as f64 / 360.0).abs() < 1e-12);
+    }
+    // One bounce on our half: vz turns from negative to positive once.
+    let flips = rows
+        .windows(2)
+        .filter(|w| w[0][6] < 0.0 && w[1][6] > 0.0)
+        .count();
+    assert_eq!(flips, 1);
+    let bad = d.hitter(&["sim", "ball", "--state", "1,2,3", "--output", s(&out_csv)]);
+    assert_fails_with(&bad, &["--state", "six numbers"]);
+}

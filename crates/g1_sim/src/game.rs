@@ -1,0 +1,598 @@
+//! The ball game around the robot: a launcher that serves to a point on our
+//! hit plane, HITTER's 26-ball protocol, a scripted opponent and a referee.
+
+use crate::ball::{Contact, ContactKind};
+use ball_model::{BallParams, BallState, Predictor, PredictorSettings, StopReason, Table};
+use nalgebra::Vector3;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use serde::{Deserialize, Serialize};
+
+/// Why a serve could not be aimed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum AimError {
+    /// No launch direction at this speed reaches the point with one bounce on our half.
+    #[error("no serve at {speed} m/s from {from:?} reaches (y, z) = {target:?} on x = {plane_x} after one bounce on our half (closest miss {miss:.3} m)")]
+    Unreachable {
+        /// Launch point.
+        from: [f64; 3],
+        /// Wanted (y, z) on the plane.
+        target: [f64; 2],
+        /// The plane.
+        plane_x: f64,
+        /// Launch speed, m/s.
+        speed: f64,
+        /// Distance of the best attempt from the target, m.
+        miss: f64,
+    },
+}
+
+/// What happens to the ball from a launch state: plane crossing (y, z) and the bounces.
+fn shoot(predictor: &Predictor, start: &BallState, plane_x: f64) -> Option<([f64; 2], usize, f64)> {
+    let p = predictor.predict_to_plane(start, plane_x).ok()?;
+    if p.stop != StopReason::ReachedPlane {
+        return None;
+    }
+    let bounces = p.bounces.as_slice();
+    let first_x = bounces.first().map_or(f64::NAN, |b| b.p.x);
+    Some(([p.state.p.y, p.state.p.z], bounces.len(), first_x))
+}
+
+/// The launch velocity at `speed` from `from` that crosses `x = plane_x` at
+/// `target` = (y, z) after exactly one bounce on the receiving half (the half
+/// the plane is on). Newton iterations on (vy, vz) with a finite-difference
+/// Jacobian over `ball_model`'s drag-and-bounce prediction.
+pub fn aim(
+    params: &BallParams,
+    table: &Table,
+    from: [f64; 3],
+    target: [f64; 2],
+    plane_x: f64,
+    speed: f64,
+) -> Result<BallState, AimError> {
+    let settings = PredictorSettings {
+        dt: 0.005,
+        residual_accel_gain: 0.0,
+        ..PredictorSettings::default()
+    };
+    let predictor = Predictor::new(*params, *table, settings).expect("validated params");
+    let dir = (plane_x - from[0]).signum();
+    let state = |vy: f64, vz: f64| {
+        let vx2 = speed * speed - vy * vy - vz * vz;
+        (vx2 > 0.0).then(|| BallState::new(0.0, from, [dir * vx2.sqrt(), vy, vz]))
+    };
+    let receiving_half = |x: f64| x * plane_x > 0.0 && x.abs() <= 0.5 * table.length;
+    // (y, z) miss of a launch, when it is a legal serve (one bounce on the receiving half).
+    let attempt = |v: [f64; 2]| -> Option<([f64; 2], f64)> {
+        let s0 = state(v[0], v[1])?;
+        let (hit, bounces, bx) = shoot(&predictor, &s0, plane_x)?;
+        if bounces != 1 || !receiving_half(bx) {
+            return None;
+        }
+        let err = [hit[0] - target[0], hit[1] - target[1]];
+        Some((err, err[0].hypot(err[1])))
+    };
+    // Coarse grid over (vy, vz) for a legal serve near the target, then Newton.
+    let flight = (plane_x - from[0]).abs() / speed;
+    let vy0 = (target[0] - from[1]) / flight;
+    let mut best: Option<([f64; 2], f64)> = None;
+    for i in -10..=10 {
+        for k in -40..=40 {
+            let v = [vy0 + 0.1 * i as f64, 0.1 * k as f64];
+            if let Some((_, miss)) = attempt(v) {
+                if best.is_none_or(|(_, m)| miss < m) {
+                    best = Some((v, miss));
+                }
+            }
+        }
+    }
+    let mut best_miss = best.map_or(f64::INFINITY, |b| b.1);
+    if let Some((mut v, _)) = best {
+        for _ in 0..30 {
+            let Some((err, miss)) = attempt(v) else { break };
+            best_miss = best_miss.min(miss);
+            if miss < 1e-4 {
+                return Ok(state(v[0], v[1]).expect("checked by attempt"));
+            }
+            let h = 1e-5;
+            let mut jac = [[0.0; 2]; 2];
+            for k in 0..2 {
+                let mut vk = v;
+                vk[k] += h;
+                let Some((ek, _)) = attempt(vk) else { break };
+                jac[0][k] = (ek[0] - err[0]) / h;
+                jac[1][k] = (ek[1] - err[1]) / h;
+            }
+            let det = jac[0][0] * jac[1][1] - jac[0][1] * jac[1][0];
+            if det.abs() < 1e-12 {
+                break;
+            }
+            let step = [
+                (jac[1][1] * err[0] - jac[0][1] * err[1]) / det,
+                (-jac[1][0] * err[0] + jac[0][0] * err[1]) / det,
+            ];
+            // Halve the step until the serve stays legal and the miss shrinks.
+            let mut alpha = 1.0;
+            loop {
+                let trial = [v[0] - alpha * step[0], v[1] - alpha * step[1]];
+                if attempt(trial).is_some_and(|(_, m)| m < miss) {
+                    v = trial;
+                    break;
+                }
+                alpha *= 0.5;
+                if alpha < 1e-3 {
+                    break;
+                }
+            }
+            if alpha < 1e-3 {
+                break;
+            }
+        }
+    }
+    Err(AimError::Unreachable {
+        from,
+        target,
+        plane_x,
+        speed,
+        miss: best_miss,
+    })
+}
+
+/// Like [`aim`], trying `preferred` first and then speeds across `range`
+/// nearest first (0.25 m/s apart): lobs to a high point of the plane need a
+/// slower ball than flat shots to a low one.
+pub fn aim_in_range(
+    params: &BallParams,
+    table: &Table,
+    from: [f64; 3],
+    target: [f64; 2],
+    plane_x: f64,
+    preferred: f64,
+    range: [f64; 2],
+) -> Result<BallState, AimError> {
+    let mut speeds: Vec<f64> = std::iter::once(preferred)
+        .chain(
+            (0..)
+                .map(|i| range[0] + 0.25 * i as f64)
+                .take_while(|s| *s <= range[1]),
+        )
+        .collect();
+    speeds[1..].sort_by(|a, b| (a - preferred).abs().total_cmp(&(b - preferred).abs()));
+    let mut last = None;
+    for speed in speeds {
+        match aim(params, table, from, target, plane_x, speed) {
+            Ok(s) => return Ok(s),
+            Err(e) => last = Some(e),
+        }
+    }
+    Err(last.expect("at least the preferred speed was tried"))
+}
+
+/// Launcher settings (HITTER's protocol by default).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LauncherConfig {
+    /// Launch point on the opponent's side, table frame, m.
+    pub position: [f64; 3],
+    /// Launch speed range, m/s: each serve draws a preferred speed uniformly
+    /// and uses the nearest speed in the range that reaches its target.
+    pub speed: [f64; 2],
+    /// Our hit plane, x, m.
+    pub hit_plane_x: f64,
+    /// Target region on the hit plane: y range, m.
+    pub y_range: [f64; 2],
+    /// Target region: z range (ball centre above the table top), m.
+    pub z_range: [f64; 2],
+    /// Block size of the grid over the region, m.
+    pub block: f64,
+}
+
+impl Default for LauncherConfig {
+    fn default() -> Self {
+        Self {
+            position: [1.6, 0.0, 0.15],
+            speed: [3.5, 7.0],
+            hit_plane_x: -1.37,
+            // HITTER: a 1.2 m x 0.6 m region of the hit plane in 0.2 m blocks.
+            y_range: [-0.6, 0.6],
+            z_range: [0.15, 0.75],
+            block: 0.2,
+        }
+    }
+}
+
+/// One planned serve.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Serve {
+    /// Ball number from 0.
+    pub index: usize,
+    /// Target (y, z) on the hit plane, m.
+    pub target: [f64; 2],
+    /// Grid block (column along y, row along z).
+    pub block: [usize; 2],
+    /// Launch speed, m/s.
+    pub speed: f64,
+    /// Launch state (t = 0).
+    pub launch: BallState,
+}
+
+/// HITTER's protocol: `n` balls spread over the hit-plane grid, every block
+/// once before any repeats, a uniform point inside each block, seeded.
+pub fn protocol(
+    config: &LauncherConfig,
+    params: &BallParams,
+    table: &Table,
+    n: usize,
+    seed: u64,
+) -> Result<Vec<Serve>, AimError> {
+    let mut rng = StdRng::seed_from_u64(seed ^ 0x6c61_756e_6368);
+    let cols = ((config.y_range[1] - config.y_range[0]) / config.block)
+        .round()
+        .max(1.0) as usize;
+    let rows = ((config.z_range[1] - config.z_range[0]) / config.block)
+        .round()
+        .max(1.0) as usize;
+    let blocks = cols * rows;
+    let mut order: Vec<usize> = (0..blocks).collect();
+    let mut serves = Vec::with_capacity(n);
+    for index in 0..n {
+        if index % blocks == 0 {
+            // A fresh random order of the blocks for every round over the grid.
+            for i in (1..blocks).rev() {
+                order.swap(i, rng.random_range(0..=i));
+            }
+        }
+        let b = order[index % blocks];
+        let block = [b % cols, b / cols];
+        let y = config.y_range[0] + (block[0] as f64 + rng.random::<f64>()) * config.block;
+        let z = config.z_range[0] + (block[1] as f64 + rng.random::<f64>()) * config.block;
+        let preferred = rng.random_range(config.speed[0]..=config.speed[1]);
+        let launch = aim_in_range(
+            params,
+            table,
+            config.position,
+            [y, z],
+            config.hit_plane_x,
+            preferred,
+            config.speed,
+        )?;
+        serves.push(Serve {
+            index,
+            target: [y, z],
+            block,
+            speed: launch.v.norm(),
+            launch,
+        });
+    }
+    Ok(serves)
+}
+
+/// The referee's verdict on one ball.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    /// The racket never touched it.
+    Missed,
+    /// Touched, but it did not land on the opponent's half.
+    HitNotReturned,
+    /// Crossed the net and landed on the opponent's half.
+    Returned,
+}
+
+impl Outcome {
+    /// Name as printed.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Missed => "missed",
+            Outcome::HitNotReturned => "hit_not_returned",
+            Outcome::Returned => "returned",
+        }
+    }
+}
+
+/// Follows one ball from the serve (or the opponent's shot) and decides.
+#[derive(Debug, Clone, Default)]
+pub struct Referee {
+    hit: bool,
+    verdict: Option<(Outcome, &'static str)>,
+}
+
+impl Referee {
+    /// A referee for a new ball coming to our side.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The verdict and its reason, once decided.
+    pub fn verdict(&self) -> Option<(Outcome, &'static str)> {
+        self.verdict
+    }
+
+    /// True once the racket has touched the ball.
+    pub fn was_hit(&self) -> bool {
+        self.hit
+    }
+
+    /// Feeds one contact (in time order).
+    pub fn contact(&mut self, c: &Contact) {
+        if self.verdict.is_some() {
+            return;
+        }
+        let x = c.p[0];
+        self.verdict = match (c.kind, self.hit) {
+            (ContactKind::Racket { .. }, false) => {
+                self.hit = true;
+                None
+            }
+            (ContactKind::Racket { .. }, true) => None, // a second touch of one swing
+            (ContactKind::Table, false) if x > 0.0 => {
+                Some((Outcome::Missed, "bounced on the opponent's half"))
+            }
+            (ContactKind::Table, false) => None, // the serve's bounce on our half
+            (ContactKind::Table, true) if x > 0.0 => {
+                Some((Outcome::Returned, "landed on the opponent's half"))
+            }
+            (ContactKind::Table, true) => Some((Outcome::HitNotReturned, "landed on our half")),
+            (ContactKind::Net, true) => Some((Outcome::HitNotReturned, "net")),
+            (ContactKind::Net, false) => None,
+            (ContactKind::Floor, true) => Some((Outcome::HitNotReturned, "out")),
+            (ContactKind::Floor, false) => Some((Outcome::Missed, "floor")),
+        };
+    }
+
+    /// Decides a ball that is still in the air when its time is up.
+    pub fn time_up(&mut self) -> (Outcome, &'static str) {
+        *self.verdict.get_or_insert(if self.hit {
+            (Outcome::HitNotReturned, "timeout")
+        } else {
+            (Outcome::Missed, "timeout")
+        })
+    }
+}
+
+/// Scripted opponent settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OpponentConfig {
+    /// The opponent strikes when the ball, after bouncing on its half, reaches this x, m.
+    pub strike_x: f64,
+    /// Return speed range, m/s.
+    pub speed: [f64; 2],
+    /// Where it aims on our hit plane (same region as the launcher).
+    pub launcher: LauncherConfig,
+    /// Probability that a return is a deliberate error-free shot; 1 = never misses.
+    pub reliability: f64,
+}
+
+impl Default for OpponentConfig {
+    fn default() -> Self {
+        Self {
+            strike_x: 1.5,
+            speed: [4.5, 6.0],
+            launcher: LauncherConfig::default(),
+            reliability: 1.0,
+        }
+    }
+}
+
+/// A scripted opponent: returns every ball that bounced on its half with a
+/// spin-free shot aimed at a random point of our hit plane.
+#[derive(Debug, Clone)]
+pub struct Opponent {
+    config: OpponentConfig,
+    params: BallParams,
+    table: Table,
+    rng: StdRng,
+    bounced_on_its_half: bool,
+}
+
+impl Opponent {
+    /// A seeded opponent.
+    pub fn new(config: OpponentConfig, params: BallParams, table: Table, seed: u64) -> Self {
+        Self {
+            config,
+            params,
+            table,
+            rng: StdRng::seed_from_u64(seed ^ 0x6f70_706f),
+            bounced_on_its_half: false,
+        }
+    }
+
+    /// Notes a contact (a bounce on its half arms the strike; a racket touch disarms it).
+    pub fn contact(&mut self, c: &Contact) {
+        match c.kind {
+            ContactKind::Table if c.p[0] > 0.0 => self.bounced_on_its_half = true,
+            ContactKind::Racket { .. } => self.bounced_on_its_half = false,
+            _ => {}
+        }
+    }
+
+    /// Given the ball now, the ball after the opponent's stroke, when it strikes.
+    pub fn maybe_strike(&mut self, ball: &BallState) -> Option<BallState> {
+        if !(self.bounced_on_its_half && ball.v.x > 0.0 && ball.p.x >= self.config.strike_x) {
+            return None;
+        }
+        self.bounced_on_its_half = false;
+        let l = &self.config.launcher;
+        for _ in 0..8 {
+            let y = self.rng.random_range(l.y_range[0]..=l.y_range[1]);
+            let z = self.rng.random_range(l.z_range[0]..=l.z_range[1]);
+            let speed = self
+                .rng
+                .random_range(self.config.speed[0]..=self.config.speed[1]);
+            let from: [f64; 3] = ball.p.into();
+            if let Ok(mut s) = aim(
+                &self.params,
+                &self.table,
+                from,
+                [y, z],
+                l.hit_plane_x,
+                speed,
+            ) {
+                s.t = ball.t;
+                return Some(s);
+            }
+        }
+        None
+    }
+}
+
+/// The racket impact law the simulator and planner share, for checks.
+pub fn impact(
+    v_in: &Vector3<f64>,
+    v_racket: &Vector3<f64>,
+    normal: &Vector3<f64>,
+    c_r: f64,
+) -> Vector3<f64> {
+    v_in - normal * ((1.0 + c_r) * (v_in - v_racket).dot(normal))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn aimed_serves_cross_the_plane_at_the_target() {
+        let params = BallParams::default();
+        let table = Table::default();
+        let predictor = Predictor::with_params(params).unwrap();
+        for (y, z, speed) in [
+            (0.0, 0.3, 5.0),
+            (-0.5, 0.7, 6.5),
+            (0.55, 0.2, 5.5),
+            (-0.3, 0.5, 6.0),
+        ] {
+            let s = aim_in_range(
+                &params,
+                &table,
+                [1.6, 0.0, 0.15],
+                [y, z],
+                -1.37,
+                speed,
+                [3.5, 7.0],
+            )
+            .unwrap();
+            let p = predictor.predict_to_plane(&s, -1.37).unwrap();
+            assert_eq!(p.bounces.len(), 1);
+            assert!(p.bounces.as_slice()[0].p.x < 0.0);
+            assert!(
+                (p.state.p.y - y).abs() < 1e-3 && (p.state.p.z - z).abs() < 1e-3,
+                "{:?}",
+                p.state.p
+            );
+        }
+    }
+
+    #[test]
+    fn unreachable_targets_are_reported() {
+        let err = aim(
+            &BallParams::default(),
+            &Table::default(),
+            [1.6, 0.0, 0.15],
+            [0.0, 3.0],
+            -1.37,
+            3.0,
+        );
+        assert!(matches!(err, Err(AimError::Unreachable { .. })), "{err:?}");
+    }
+
+    #[test]
+    fn protocol_covers_every_block_before_repeating() {
+        let serves = protocol(
+            &LauncherConfig::default(),
+            &BallParams::default(),
+            &Table::default(),
+            26,
+            1,
+        )
+        .unwrap();
+        assert_eq!(serves.len(), 26);
+        let mut seen = std::collections::HashSet::new();
+        for s in &serves[..18] {
+            assert!(
+                seen.insert(s.block),
+                "block {:?} twice in the first round",
+                s.block
+            );
+        }
+        for s in &serves {
+            let c = LauncherConfig::default();
+            assert!(s.target[0] >= c.y_range[0] && s.target[0] <= c.y_range[1]);
+            assert!(s.target[1] >= c.z_range[0] && s.target[1] <= c.z_range[1]);
+        }
+        let again = protocol(
+            &LauncherConfig::default(),
+            &BallParams::default(),
+            &Table::default(),
+            26,
+            1,
+        )
+        .unwrap();
+        assert_eq!(serves, again);
+    }
+
+    fn contact(kind: ContactKind, x: f64) -> Contact {
+        Contact {
+            t: 0.0,
+            p: [x, 0.0, 0.02],
+            kind,
+            after: BallState::new(0.0, [x, 0.0, 0.02], [0.0; 3]),
+        }
+    }
+
+    #[test]
+    fn referee_labels() {
+        let racket = ContactKind::Racket {
+            v_in: [0.0; 3],
+            v_out: [0.0; 3],
+            v_racket: [0.0; 3],
+            normal: [1.0, 0.0, 0.0],
+        };
+        let cases: [(&[(ContactKind, f64)], Outcome); 5] = [
+            (
+                &[
+                    (ContactKind::Table, -0.5),
+                    (racket, -1.4),
+                    (ContactKind::Table, 0.8),
+                ],
+                Outcome::Returned,
+            ),
+            (
+                &[
+                    (ContactKind::Table, -0.5),
+                    (racket, -1.4),
+                    (ContactKind::Net, 0.0),
+                ],
+                Outcome::HitNotReturned,
+            ),
+            (
+                &[
+                    (ContactKind::Table, -0.5),
+                    (racket, -1.4),
+                    (ContactKind::Floor, 2.0),
+                ],
+                Outcome::HitNotReturned,
+            ),
+            (
+                &[(ContactKind::Table, -0.5), (ContactKind::Floor, -2.0)],
+                Outcome::Missed,
+            ),
+            (
+                &[
+                    (ContactKind::Table, -0.5),
+                    (racket, -1.4),
+                    (ContactKind::Table, -0.3),
+                ],
+                Outcome::HitNotReturned,
+            ),
+        ];
+        for (events, expected) in cases {
+            let mut r = Referee::new();
+            for (kind, x) in events {
+                r.contact(&contact(*kind, *x));
+            }
+            assert_eq!(r.verdict().map(|v| v.0), Some(expected), "{events:?}");
+        }
+        assert_eq!(Referee::new().time_up().0, Outcome::Missed);
+    }
+}

@@ -1,0 +1,403 @@
+//! The simulator: world, robot, ball, mocap, stepped at a fixed rate.
+
+use crate::ball::{Contact, RacketState, SimBall};
+use crate::description::Description;
+use crate::mocap::{MocapConfig, MocapSample, MocapSim};
+use crate::robot::{Robot, RobotConfig, RobotSpawn};
+use crate::SimError;
+use ball_model::{BallParams, BallState, Table};
+use g1_model::{JOINTS, NUM_JOINTS};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use policy_runtime::control::JointCommand;
+use policy_runtime::obs::RobotState;
+use rapier3d::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// Simulator settings (`[sim]` and sub-tables in TOML).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// Physics step, s. 2 ms, the step of MuJoCo's G1 models (so speeds
+    /// compare): the PD torque is recomputed every step (500 Hz, Unitree's
+    /// low-level command rate), 50 Hz control is every 10 steps, and 360 Hz
+    /// mocap is sampled exactly between steps.
+    pub dt: f64,
+    /// Solver iterations per step (rapier's `num_solver_iterations`, substeps
+    /// of dt/n). 4 (rapier's default): with 2 the standing arms' joint error
+    /// grows from 0.041 to 0.063 rad (measured).
+    pub solver_iterations: usize,
+    /// Pelvis (x, y) at the start, table frame, m (our end is x < 0).
+    pub base_xy: [f64; 2],
+    /// Robot model options.
+    pub robot: RobotConfig,
+    /// Ball parameters (same TOML as `hitter ball predict`).
+    pub ball: BallParams,
+    /// Table geometry.
+    pub table: Table,
+    /// Simulated mocap.
+    pub mocap: MocapConfig,
+    /// Seed of every random choice in the simulator.
+    pub seed: u64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            dt: 0.002,
+            solver_iterations: 4,
+            // 0.4 m behind the hit plane at our end line (the planner's strike_plane_offset).
+            base_xy: [-1.77, 0.0],
+            robot: RobotConfig::default(),
+            ball: BallParams::default(),
+            table: Table::default(),
+            mocap: MocapConfig::default(),
+            seed: 0,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Checks the numbers before a world is built.
+    pub fn validate(&self) -> Result<(), SimError> {
+        let bad = |what: &str, v: f64| SimError::Config(format!("{what} = {v} is not allowed"));
+        if !(self.dt.is_finite() && self.dt > 0.0 && self.dt <= 0.01) {
+            return Err(bad("dt (0 < dt <= 0.01 s)", self.dt));
+        }
+        if self.solver_iterations == 0 {
+            return Err(bad("solver_iterations", 0.0));
+        }
+        self.ball
+            .validate()
+            .map_err(|e| SimError::Config(e.to_string()))?;
+        self.table
+            .validate()
+            .map_err(|e| SimError::Config(e.to_string()))?;
+        let m = &self.mocap;
+        if !(m.rate.is_finite() && m.rate > 0.0) {
+            return Err(bad("mocap.rate", m.rate));
+        }
+        for (what, v) in [
+            ("mocap.ball_noise", m.ball_noise),
+            ("mocap.base_noise", m.base_noise),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(what, v));
+            }
+        }
+        if !(0.0..=1.0).contains(&m.dropout_rate) {
+            return Err(bad("mocap.dropout_rate", m.dropout_rate));
+        }
+        let l = &self.robot.base_limits;
+        if !(l.max_speed > 0.0 && l.max_accel > 0.0) {
+            return Err(bad("robot.base_limits", l.max_speed.min(l.max_accel)));
+        }
+        Ok(())
+    }
+}
+
+/// Where the robot model comes from.
+#[derive(Debug, Clone, Default)]
+pub enum ModelSource {
+    /// The project's own description (primitive collisions).
+    #[default]
+    Builtin,
+    /// A URDF file; meshes are read relative to its folder (convex hulls).
+    Urdf(PathBuf),
+}
+
+/// The G1 in the table-tennis world.
+pub struct Sim {
+    config: SimConfig,
+    world: PhysicsWorld,
+    robot: Robot,
+    description: Description,
+    ball: Option<SimBall>,
+    mocap: MocapSim,
+    t: f64,
+    steps: u64,
+    contacts: Vec<Contact>,
+    frames: Vec<MocapSample>,
+}
+
+/// Lowest point of the sole boxes below the pelvis at `q`, m (negative).
+fn sole_depth(desc: &Description, q_sdk: &[f64; NUM_JOINTS]) -> f64 {
+    let names: Vec<&str> = desc.actuated_names().collect();
+    let mut q = vec![0.0; desc.dof()];
+    for (sdk, spec) in JOINTS.iter().enumerate() {
+        if let Some(i) = names.iter().position(|n| *n == spec.name) {
+            q[i] = q_sdk[sdk];
+        }
+    }
+    let poses = desc
+        .forward_kinematics(&Isometry3::identity(), &q)
+        .expect("length checked");
+    let mut lowest: f64 = 0.0;
+    for name in ["left_ankle_roll_link", "right_ankle_roll_link"] {
+        let Some(l) = desc.link_index(name) else {
+            continue;
+        };
+        for c in &desc.links[l].collisions {
+            let corners: Vec<Vector3<f64>> = match &c.shape {
+                crate::description::Shape::Box { half_extents: h } => (0..8)
+                    .map(|k| {
+                        Vector3::new(
+                            if k & 1 == 0 { -h.x } else { h.x },
+                            if k & 2 == 0 { -h.y } else { h.y },
+                            if k & 4 == 0 { -h.z } else { h.z },
+                        )
+                    })
+                    .collect(),
+                crate::description::Shape::Sphere { radius } => {
+                    vec![Vector3::new(0.0, 0.0, -radius)]
+                }
+                _ => vec![Vector3::zeros()],
+            };
+            for corner in corners {
+                let p = poses[l] * c.origin * nalgebra::Point3::from(corner);
+                lowest = lowest.min(p.z);
+            }
+        }
+    }
+    lowest
+}
+
+impl Sim {
+    /// Builds the world with the robot standing in its default pose at `config.base_xy`.
+    pub fn new(config: SimConfig, model: &ModelSource) -> Result<Self, SimError> {
+        config.validate()?;
+        let (description, mesh_dir) = match model {
+            ModelSource::Builtin => (Description::g1(), None),
+            ModelSource::Urdf(path) => (
+                Description::from_urdf_file(path)?,
+                path.parent().map(|p| p.to_path_buf()),
+            ),
+        };
+        let mut world = PhysicsWorld::new();
+        world.gravity = rapier3d::math::Vector::new(0.0, 0.0, -config.ball.gravity as f32);
+        world.integration_parameters.dt = config.dt as f32;
+        world.integration_parameters.num_solver_iterations = config.solver_iterations;
+        crate::world::add_scene(&mut world, &config.table);
+        let q0 = JOINTS.map(|j| j.default_q);
+        // Soles 1 mm above the floor.
+        let base_z = -config.table.height - sole_depth(&description, &q0) + 0.001;
+        let base_pose = Isometry3::from_parts(
+            Translation3::new(config.base_xy[0], config.base_xy[1], base_z),
+            UnitQuaternion::identity(),
+        );
+        let spawn = RobotSpawn {
+            description: &description,
+            mesh_dir: mesh_dir.as_deref(),
+            base_pose,
+            q0,
+        };
+        let robot = Robot::build(&mut world, &spawn, &config.robot)?;
+        Ok(Self {
+            mocap: MocapSim::new(config.mocap, config.seed),
+            config,
+            world,
+            robot,
+            description,
+            ball: None,
+            t: 0.0,
+            steps: 0,
+            contacts: Vec::with_capacity(64),
+            frames: Vec::with_capacity(64),
+        })
+    }
+
+    /// Settings.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    /// Physics steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The robot.
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    /// The kinematic description in use.
+    pub fn description(&self) -> &Description {
+        &self.description
+    }
+
+    /// The rapier world (read-only).
+    pub fn world(&self) -> &PhysicsWorld {
+        &self.world
+    }
+
+    /// Puts a ball in flight (replacing any other) at `state` (its `t` is ignored: now).
+    pub fn launch(&mut self, state: &BallState) -> Result<(), SimError> {
+        if !state.is_finite() {
+            return Err(SimError::Config(format!(
+                "ball state not finite: {state:?}"
+            )));
+        }
+        let mut s = *state;
+        s.t = self.t;
+        self.ball = Some(SimBall::new(s, self.config.ball, self.config.table));
+        Ok(())
+    }
+
+    /// Removes the ball.
+    pub fn remove_ball(&mut self) {
+        self.ball = None;
+    }
+
+    /// The ball, when there is one.
+    pub fn ball(&self) -> Option<&SimBall> {
+        self.ball.as_ref()
+    }
+
+    /// Sets the joint command (held until the next one).
+    pub fn set_command(&mut self, command: &JointCommand) -> Result<(), SimError> {
+        self.robot.set_command(command)
+    }
+
+    /// Sets the kinematic pelvis' target.
+    pub fn set_base_target(&mut self, xy: [f64; 2]) {
+        self.robot.set_base_target(xy);
+    }
+
+    /// The robot state (what `hitter/robot_state` carries).
+    pub fn robot_state(&self) -> RobotState {
+        self.robot.state(&self.world)
+    }
+
+    /// Advances one physics step: actuators, ball (with contacts and the
+    /// racket's share of the impulse), rigid bodies, then mocap frames due in the step.
+    pub fn step(&mut self) {
+        let dt = self.config.dt;
+        let t0 = self.t;
+        self.robot.pre_step(&mut self.world, dt);
+        let ball_start = self.ball.as_ref().map(|b| b.state);
+        let base_start = self.world.bodies[self.robot.base_handle()]
+            .position()
+            .translation;
+        if let Some(ball) = &mut self.ball {
+            let (frame, v, w) = self.robot.racket(&self.world);
+            let racket = RacketState {
+                frame,
+                velocity: v,
+                angular_velocity: w,
+                radius: self.config.robot.racket.radius,
+            };
+            let (contacts, impulse) = ball.step(dt, Some(&racket));
+            if let Some(j) = impulse {
+                let point = contacts
+                    .iter()
+                    .find(|c| matches!(c.kind, crate::ball::ContactKind::Racket { .. }))
+                    .map(|c| Vector3::from(c.p))
+                    .unwrap_or(frame.translation.vector);
+                self.robot.push_racket(&mut self.world, &j, &point);
+            }
+            self.contacts.extend(contacts.iter().copied());
+        }
+        self.world.step();
+        self.steps += 1;
+        self.t = self.steps as f64 * dt;
+        self.sample_mocap(t0, ball_start, crate::convert::vec_f64(base_start));
+    }
+
+    fn sample_mocap(&mut self, t0: f64, ball_start: Option<BallState>, base_start: Vector3<f64>) {
+        let base = &self.world.bodies[self.robot.base_handle()];
+        let base_end = crate::convert::pose_f64(base.position());
+        let q = base_end.rotation;
+        let quat = [q.w, q.i, q.j, q.k];
+        while self.mocap.next_time() <= self.t + 1e-12 {
+            let ts = self.mocap.next_time();
+            let u = ((ts - t0) / self.config.dt).clamp(0.0, 1.0);
+            let base_pos = base_start.lerp(&base_end.translation.vector, u);
+            let ball = match (&self.ball, ball_start) {
+                (Some(ball), Some(start)) => {
+                    // Fly from the latest known state at or before ts (a contact or the step start).
+                    let anchor = self
+                        .contacts
+                        .iter()
+                        .rev()
+                        .take_while(|c| c.t >= t0)
+                        .find(|c| c.t <= ts)
+                        .map(|c| c.after)
+                        .unwrap_or(start);
+                    let s = if ball.alive || anchor.v.norm() > 0.0 {
+                        ball.fly(&anchor, (ts - anchor.t).max(0.0))
+                    } else {
+                        anchor
+                    };
+                    Some(s.p)
+                }
+                _ => None,
+            };
+            let sample = self.mocap.sample(ball, base_pos, quat);
+            self.frames.push(sample);
+        }
+    }
+
+    /// Takes the ball contacts since the last call.
+    pub fn drain_contacts(&mut self) -> std::vec::Drain<'_, Contact> {
+        self.contacts.drain(..)
+    }
+
+    /// Takes the mocap frames produced since the last call.
+    pub fn drain_mocap(&mut self) -> std::vec::Drain<'_, MocapSample> {
+        self.frames.drain(..)
+    }
+
+    /// Racket frame (z = face normal), face-centre velocity and angular velocity.
+    pub fn racket(&self) -> (Isometry3<f64>, Vector3<f64>, Vector3<f64>) {
+        self.robot.racket(&self.world)
+    }
+
+    /// World pose of a link by name.
+    pub fn link_pose(&self, name: &str) -> Option<Isometry3<f64>> {
+        self.description
+            .link_index(name)
+            .map(|l| self.robot.link_pose(&self.world, l))
+    }
+
+    /// True when every body and the ball are finite.
+    pub fn is_finite(&self) -> bool {
+        self.robot.is_finite(&self.world) && self.ball.as_ref().is_none_or(|b| b.state.is_finite())
+    }
+
+    /// A hash of the full physical state (bit-exact comparisons across runs).
+    pub fn state_digest(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        for (_, body) in self.world.bodies.iter() {
+            let p = body.position();
+            for x in [
+                p.translation.x,
+                p.translation.y,
+                p.translation.z,
+                p.rotation.x,
+                p.rotation.y,
+                p.rotation.z,
+                p.rotation.w,
+            ] {
+                x.to_bits().hash(&mut h);
+            }
+            let v = body.linvel();
+            let w = body.angvel();
+            for x in [v.x, v.y, v.z, w.x, w.y, w.z] {
+                x.to_bits().hash(&mut h);
+            }
+        }
+        if let Some(b) = &self.ball {
+            for x in b.state.p.iter().chain(b.state.v.iter()) {
+                x.to_bits().hash(&mut h);
+            }
+        }
+        h.finish()
+    }
+}

@@ -1,0 +1,273 @@
+//! Whole-simulator behaviour: standing, limits, the ball against the model,
+//! racket impacts, the kinematic base, determinism, bad input.
+
+use ball_model::{BallParams, BallState, Integrator, Predictor, PredictorSettings};
+use g1_sim::stand::{stand, Gains};
+use g1_sim::{BaseMode, ContactKind, ModelSource, Sim, SimConfig, SimError};
+use nalgebra::Vector3;
+
+fn config(base: BaseMode) -> SimConfig {
+    let mut c = SimConfig::default();
+    c.robot.base = base;
+    c
+}
+
+#[test]
+fn standing_holds_the_pelvis_within_2cm_for_10s() {
+    for base in [BaseMode::Fixed, BaseMode::Floating] {
+        let r = stand(
+            config(base),
+            &ModelSource::Builtin,
+            Gains::Standby,
+            10.0,
+            false,
+        )
+        .unwrap();
+        assert!(r.finite, "{base:?}: state went non-finite");
+        assert_eq!(r.steps, 5000);
+        let drop = r.pelvis_z_start - r.pelvis_z_min;
+        let rise = r.pelvis_z_max - r.pelvis_z_start;
+        assert!(
+            drop < 0.02 && rise < 0.02,
+            "{base:?}: pelvis moved {drop} down, {rise} up"
+        );
+        assert!(
+            r.max_limit_violation_rad < 1e-3,
+            "{base:?}: limits broken by {}",
+            r.max_limit_violation_rad
+        );
+        assert!(
+            r.max_joint_error_rad < 0.1,
+            "{base:?}: joint error {} at {}",
+            r.max_joint_error_rad,
+            r.worst_joint
+        );
+    }
+}
+
+#[test]
+fn soft_training_gains_let_the_waist_sag_but_keep_the_limits() {
+    // BeyondMimic's training gains cannot hold a fixed pose against gravity (a
+    // policy offsets its targets); the simulator must still keep every joint limit.
+    let r = stand(
+        config(BaseMode::Fixed),
+        &ModelSource::Builtin,
+        Gains::Training,
+        3.0,
+        false,
+    )
+    .unwrap();
+    assert!(r.finite);
+    assert!(r.max_joint_error_rad > 0.1, "{}", r.max_joint_error_rad);
+    assert!(
+        r.max_limit_violation_rad < 1e-3,
+        "{}",
+        r.max_limit_violation_rad
+    );
+}
+
+#[test]
+fn a_ball_in_the_world_follows_the_model_through_a_bounce() {
+    let mut sim = Sim::new(config(BaseMode::Fixed), &ModelSource::Builtin).unwrap();
+    let start = BallState::new(0.0, [1.0, 0.3, 0.25], [-5.0, -0.2, 1.2]);
+    sim.launch(&start).unwrap();
+    let mut bounces = 0;
+    for _ in 0..500 {
+        sim.step();
+        bounces += sim
+            .drain_contacts()
+            .filter(|c| c.kind == ContactKind::Table)
+            .count();
+    }
+    assert_eq!(bounces, 1);
+    let fine = PredictorSettings {
+        dt: 0.0005,
+        ..Default::default()
+    };
+    let predictor =
+        Predictor::new(BallParams::default(), ball_model::Table::default(), fine).unwrap();
+    let expected = predictor.predict_until(&start, 1.0).unwrap();
+    let got = sim.ball().unwrap().state;
+    assert!((got.t - 1.0).abs() < 1e-9);
+    let err = (got.p - expected.state.p).norm();
+    assert!(err < 0.01, "sim vs ball_model after 1 s: {err} m");
+}
+
+#[test]
+fn mocap_frames_are_on_the_360hz_clock_and_near_the_ball() {
+    let mut sim = Sim::new(config(BaseMode::Fixed), &ModelSource::Builtin).unwrap();
+    let start = BallState::new(0.0, [1.0, 0.0, 0.3], [-5.0, 0.0, 1.0]);
+    sim.launch(&start).unwrap();
+    let mut frames = vec![];
+    for _ in 0..250 {
+        sim.step();
+        frames.extend(sim.drain_mocap());
+    }
+    assert_eq!(frames.len(), 181); // t = 0 .. 0.5 s inclusive
+    let predictor = Predictor::with_params(BallParams::default()).unwrap();
+    for (i, f) in frames.iter().enumerate() {
+        assert_eq!(f.frame, i as u64);
+        assert!((f.t - i as f64 / 360.0).abs() < 1e-12);
+        let truth = predictor.predict_until(&start, f.t).unwrap().state.p;
+        let seen = Vector3::from(f.ball.expect("no dropouts by default"));
+        assert!(
+            (seen - truth).norm() < 0.007,
+            "frame {i}: {} m from the truth",
+            (seen - truth).norm()
+        );
+    }
+}
+
+#[test]
+fn racket_impacts_follow_the_impact_model_within_5_percent() {
+    let mut sim = Sim::new(config(BaseMode::Fixed), &ModelSource::Builtin).unwrap();
+    let mut command = Gains::Standby.command();
+    sim.set_command(&command).unwrap();
+    for _ in 0..200 {
+        sim.step();
+    }
+    // Swing the elbow and shoulder so the racket moves at the impact.
+    command.q[25] -= 0.6;
+    command.q[22] -= 0.5;
+    sim.set_command(&command).unwrap();
+    for _ in 0..20 {
+        sim.step();
+    }
+    let (frame, v_racket, _) = sim.racket();
+    let normal = frame.rotation * Vector3::z();
+    let centre = frame.translation.vector;
+    // A ball 0.25 m in front of the face, flying at it at 6 m/s, aimed where the
+    // racket will be (racket velocity and gravity drop over the 40 ms flight).
+    let t_fly = 0.25 / 6.0;
+    let aim = centre + v_racket * t_fly + Vector3::new(0.0, 0.0, 0.5 * 9.81 * t_fly * t_fly);
+    let p0 = aim + normal * 0.25;
+    let v0 = -normal * 6.0;
+    sim.launch(&BallState::new(0.0, p0.into(), v0.into()))
+        .unwrap();
+    let mut before = sim.racket();
+    for _ in 0..100 {
+        let ball_before = sim.ball().unwrap().state;
+        sim.step();
+        let after = sim.racket();
+        let contact = sim
+            .drain_contacts()
+            .find(|c| matches!(c.kind, ContactKind::Racket { .. }));
+        if let Some(c) = contact {
+            // Measured independently of the contact record: the racket's
+            // centre velocity by finite difference over the step, the ball's
+            // velocity by flying its end-of-step state back to the contact time.
+            let dt = sim.config().dt;
+            let v_r = (after.0.translation.vector - before.0.translation.vector) / dt;
+            let n = before.0.rotation * Vector3::z();
+            let end = sim.ball().unwrap().state;
+            let params = BallParams::default();
+            let back = Integrator::Rk4.step(&params, &end, c.t - end.t);
+            let v_in = Integrator::Rk4
+                .step(&params, &ball_before, c.t - ball_before.t)
+                .v;
+            let expected = g1_sim::game::impact(&v_in, &v_r, &n, params.racket_restitution);
+            let rel = (back.v.norm() - expected.norm()).abs() / expected.norm();
+            eprintln!(
+                "impact: out {:.3} model {:.3} racket {:.3} m/s",
+                back.v.norm(),
+                expected.norm(),
+                v_r.norm()
+            );
+            assert!(
+                rel < 0.05,
+                "outgoing speed {} vs model {} ({:.1}%)",
+                back.v.norm(),
+                expected.norm(),
+                100.0 * rel
+            );
+            assert!(
+                v_r.norm() > 0.3,
+                "the racket should be moving, {} m/s",
+                v_r.norm()
+            );
+            return;
+        }
+        before = after;
+    }
+    panic!("the ball never met the racket");
+}
+
+#[test]
+fn the_kinematic_base_respects_its_speed_and_acceleration_limits() {
+    let mut sim = Sim::new(config(BaseMode::Kinematic), &ModelSource::Builtin).unwrap();
+    let start = sim.robot_state().base_pos;
+    sim.set_base_target([start[0], start[1] + 0.6]);
+    let limits = sim.config().robot.base_limits;
+    let dt = sim.config().dt;
+    let (mut prev_v, mut max_v, mut max_a) = (0.0_f64, 0.0_f64, 0.0_f64);
+    for _ in 0..1500 {
+        sim.step();
+        let v = sim.robot_state().base_lin_vel[1];
+        max_v = max_v.max(v.abs());
+        max_a = max_a.max(((v - prev_v) / dt).abs());
+        prev_v = v;
+    }
+    let end = sim.robot_state().base_pos;
+    assert!((end[1] - start[1] - 0.6).abs() < 1e-3, "ended at {:?}", end);
+    assert!(
+        max_v <= limits.max_speed + 1e-9 && max_v > 0.5 * limits.max_speed,
+        "{max_v}"
+    );
+    assert!(max_a <= limits.max_accel * 1.0001, "{max_a}");
+}
+
+#[test]
+fn same_seed_same_bits_other_seed_other_noise() {
+    let run = |seed: u64| {
+        let mut c = config(BaseMode::Floating);
+        c.seed = seed;
+        c.mocap.dropout_rate = 0.01;
+        let mut sim = Sim::new(c, &ModelSource::Builtin).unwrap();
+        sim.set_command(&Gains::Standby.command()).unwrap();
+        sim.launch(&BallState::new(0.0, [1.0, 0.0, 0.3], [-5.0, 0.0, 1.0]))
+            .unwrap();
+        let mut frames = vec![];
+        for _ in 0..600 {
+            sim.step();
+            frames.extend(sim.drain_mocap());
+        }
+        (sim.state_digest(), frames)
+    };
+    let (a, fa) = run(7);
+    let (b, fb) = run(7);
+    assert_eq!(a, b);
+    assert_eq!(fa, fb);
+    let (c, fc) = run(8);
+    assert_eq!(a, c, "the physics does not depend on the seed");
+    assert_ne!(fa, fc, "the mocap noise does");
+}
+
+#[test]
+fn bad_input_is_refused_with_typed_errors() {
+    let c = SimConfig {
+        dt: 0.0,
+        ..SimConfig::default()
+    };
+    assert!(matches!(
+        Sim::new(c, &ModelSource::Builtin),
+        Err(SimError::Config(_))
+    ));
+    let mut c = SimConfig::default();
+    c.mocap.dropout_rate = 2.0;
+    assert!(matches!(
+        Sim::new(c, &ModelSource::Builtin),
+        Err(SimError::Config(_))
+    ));
+    let missing = ModelSource::Urdf("/nonexistent/robot.urdf".into());
+    let err = Sim::new(SimConfig::default(), &missing).err().unwrap();
+    assert!(err.to_string().contains("/nonexistent/robot.urdf"), "{err}");
+    let mut sim = Sim::new(SimConfig::default(), &ModelSource::Builtin).unwrap();
+    let mut command = Gains::Standby.command();
+    command.q[3] = f64::NAN;
+    assert!(matches!(
+        sim.set_command(&command),
+        Err(SimError::BadCommand(_))
+    ));
+    let bad = BallState::new(0.0, [f64::INFINITY, 0.0, 0.0], [0.0; 3]);
+    assert!(sim.launch(&bad).is_err());
+}

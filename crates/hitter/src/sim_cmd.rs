@@ -1,0 +1,187 @@
+//! `hitter sim ...`: the simulator's own checks (the closed-loop session comes with the controller).
+
+use anyhow::{bail, Context, Result};
+use ball_model::{BallParams, BallState, Table};
+use clap::{Args, Subcommand, ValueEnum};
+use g1_sim::stand::{stand, Gains};
+use g1_sim::{BaseMode, ModelSource, SimBall, SimConfig};
+use std::io::Write;
+use std::path::PathBuf;
+
+#[derive(Subcommand)]
+pub enum SimCommand {
+    /// Hold the standing pose under PD and report how well it held.
+    ///
+    /// Prints one JSON object (with --json) with pelvis_z_min, pelvis_z_max,
+    /// max_joint_error_rad, max_limit_violation_rad, finite, steps, wall_s, ...
+    Stand(StandArgs),
+    /// Fly one ball alone in the simulated world (table, net, floor) and write
+    /// its states at 360 Hz: header `t,x,y,z,vx,vy,vz`, first row t = 0 with
+    /// the given state.
+    Ball(BallArgs),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum BaseArg {
+    /// Full dynamics on the feet.
+    Floating,
+    /// Pelvis welded in place.
+    Fixed,
+    /// Pelvis driven kinematically (stand-in for trained legs).
+    Kinematic,
+}
+
+impl From<BaseArg> for BaseMode {
+    fn from(b: BaseArg) -> Self {
+        match b {
+            BaseArg::Floating => BaseMode::Floating,
+            BaseArg::Fixed => BaseMode::Fixed,
+            BaseArg::Kinematic => BaseMode::Kinematic,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+pub enum GainsArg {
+    /// BeyondMimic's real-robot standby controller (legs kp 150-350).
+    Standby,
+    /// BeyondMimic's training gains (soft: the knees and waist sag).
+    Training,
+}
+
+#[derive(Args)]
+pub struct StandArgs {
+    /// Simulated time, s.
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
+    /// How the pelvis moves.
+    #[arg(long, value_enum, default_value = "floating")]
+    base: BaseArg,
+    /// PD gains holding the default pose.
+    #[arg(long, value_enum, default_value = "standby")]
+    gains: GainsArg,
+    /// Load this URDF instead of the built-in description (meshes become convex hulls).
+    #[arg(long, value_name = "PATH")]
+    urdf: Option<PathBuf>,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+pub struct BallArgs {
+    /// Initial state `x,y,z,vx,vy,vz` (m, m/s, table frame).
+    #[arg(long, value_name = "x,y,z,vx,vy,vz", allow_hyphen_values = true)]
+    state: String,
+    /// Simulated time, s.
+    #[arg(long, default_value_t = 1.0)]
+    seconds: f64,
+    /// Ball parameters (the TOML of `hitter ball predict`).
+    #[arg(long, value_name = "P.toml")]
+    params: Option<PathBuf>,
+    /// Output CSV.
+    #[arg(long, value_name = "OUT.csv")]
+    output: PathBuf,
+}
+
+pub fn run(cmd: SimCommand) -> Result<()> {
+    match cmd {
+        SimCommand::Stand(a) => stand_cmd(&a),
+        SimCommand::Ball(a) => ball_cmd(&a),
+    }
+}
+
+pub fn model_source(urdf: &Option<PathBuf>) -> ModelSource {
+    match urdf {
+        Some(p) => ModelSource::Urdf(p.clone()),
+        None => ModelSource::Builtin,
+    }
+}
+
+fn stand_cmd(a: &StandArgs) -> Result<()> {
+    let mut config = SimConfig::default();
+    config.robot.base = a.base.into();
+    let gains = match a.gains {
+        GainsArg::Standby => Gains::Standby,
+        GainsArg::Training => Gains::Training,
+    };
+    let report = stand(config, &model_source(&a.urdf), gains, a.seconds, false)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "{} base, {} gains, {:.1} s ({} steps in {:.2} s wall, {:.0} steps/s)",
+            report.base,
+            report.gains,
+            report.sim_s,
+            report.steps,
+            report.wall_s,
+            report.steps_per_s
+        );
+        println!(
+            "pelvis z {:.4} .. {:.4} m (start {:.4}); largest joint error {:.3} rad at {}; limit violation {:.4} rad; finite: {}",
+            report.pelvis_z_min,
+            report.pelvis_z_max,
+            report.pelvis_z_start,
+            report.max_joint_error_rad,
+            report.worst_joint,
+            report.max_limit_violation_rad,
+            report.finite
+        );
+    }
+    Ok(())
+}
+
+fn parse_state(text: &str) -> Result<BallState> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("--state `{text}`: expected six numbers x,y,z,vx,vy,vz"))?;
+    let [x, y, z, vx, vy, vz] = values[..] else {
+        bail!(
+            "--state `{text}`: expected six numbers x,y,z,vx,vy,vz, got {}",
+            values.len()
+        );
+    };
+    let s = BallState::new(0.0, [x, y, z], [vx, vy, vz]);
+    if !s.is_finite() {
+        bail!("--state `{text}`: every number must be finite");
+    }
+    Ok(s)
+}
+
+fn ball_cmd(a: &BallArgs) -> Result<()> {
+    let start = parse_state(&a.state)?;
+    if !(a.seconds.is_finite() && a.seconds > 0.0) {
+        bail!("--seconds must be positive, got {}", a.seconds);
+    }
+    let params = match &a.params {
+        Some(p) => BallParams::from_toml_file(p)?,
+        None => BallParams::default(),
+    };
+    params.validate()?;
+    let mut ball = SimBall::new(start, params, Table::default());
+    let file = std::fs::File::create(&a.output)
+        .with_context(|| format!("cannot create {}", a.output.display()))?;
+    let mut out = std::io::BufWriter::new(file);
+    writeln!(out, "t,x,y,z,vx,vy,vz")?;
+    let rate = 360.0;
+    let rows = (a.seconds * rate).round() as u64;
+    for k in 0..=rows {
+        if k > 0 {
+            // The simulator's ball step, one mocap period long (contacts located inside).
+            let target = k as f64 / rate;
+            ball.step(target - ball.state.t, None);
+            ball.state.t = target;
+        }
+        let s = &ball.state;
+        writeln!(
+            out,
+            "{},{},{},{},{},{},{}",
+            s.t, s.p.x, s.p.y, s.p.z, s.v.x, s.v.y, s.v.z
+        )?;
+    }
+    out.flush()?;
+    Ok(())
+}
