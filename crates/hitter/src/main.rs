@@ -6,6 +6,7 @@
 
 mod ball_cmd;
 mod bench_cmd;
+mod io_cmd;
 mod plan_cmd;
 mod plot;
 mod policy_cmd;
@@ -35,6 +36,17 @@ enum Command {
     /// The simulator: standing check, a ball alone in the world.
     #[command(subcommand)]
     Sim(sim_cmd::SimCommand),
+    /// Process roles over iceoryx2 shared memory (run them together with `hitter run`).
+    #[command(subcommand)]
+    Node(io_cmd::NodeCommand),
+    /// Start mocap replay, planner and recorder as separate processes; stop them cleanly on SIGINT/SIGTERM.
+    Run(io_cmd::RunArgs),
+    /// MCAP logs: convert a CSV, list topics.
+    #[command(subcommand)]
+    Log(io_cmd::LogCommand),
+    /// Run the estimator and planner over a log's mocap frames in one process;
+    /// check logged strike commands are reproduced bit for bit (exit 1 if not).
+    Replay(io_cmd::ReplayArgs),
     /// Benchmarks of whole components on this machine.
     #[command(subcommand)]
     Bench(bench_cmd::BenchCommand),
@@ -46,6 +58,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Plan(args) => plan_cmd::run(args),
         Command::Policy(cmd) => policy_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
         Command::Sim(cmd) => sim_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
+        Command::Node(cmd) => io_cmd::run_node(cmd).map(|()| ExitCode::SUCCESS),
+        Command::Run(args) => io_cmd::run(&args).map(|()| ExitCode::SUCCESS),
+        Command::Log(cmd) => io_cmd::run_log(cmd).map(|()| ExitCode::SUCCESS),
+        Command::Replay(args) => io_cmd::replay(&args),
         Command::Bench(cmd) => bench_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
     }
 }

@@ -1,0 +1,362 @@
+//! MCAP logs: every topic as a JSON channel with its JSON Schema, zstd-compressed
+//! chunks, plus Foxglove 3-D channels; and a reader that yields typed messages.
+//!
+//! The recorder closes a chunk at least every [`FLUSH_PERIOD`] of log time, so a
+//! process killed without writing the summary loses at most that much: the
+//! reader reads such a file up to its last complete chunk and says so.
+
+use crate::messages::{json_schema, Message};
+use std::collections::{BTreeMap, HashMap};
+use std::io::{BufWriter, Seek, Write};
+use std::path::{Path, PathBuf};
+
+/// Longest stretch of log time kept in an open chunk, s.
+pub const FLUSH_PERIOD: f64 = 0.5;
+/// Topic of the recorder's own notes (gaps, restarts), schema `hitter.LogNote`.
+pub const NOTE_TOPIC: &str = "hitter/log";
+
+/// Errors of logging and reading.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// File system.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The mcap crate.
+    #[error("{path}: MCAP: {source}")]
+    Mcap {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: mcap::McapError,
+    },
+    /// A topic carries another schema than the type asked for.
+    #[error("{path}: topic `{topic}` has schema `{found}`, expected `{expected}`")]
+    WrongSchema {
+        /// The file.
+        path: PathBuf,
+        /// Topic.
+        topic: String,
+        /// Schema the type needs.
+        expected: &'static str,
+        /// Schema in the file.
+        found: String,
+    },
+    /// A message that is not valid JSON of its type.
+    #[error("{path}: topic `{topic}` message {sequence}: {source}")]
+    BadMessage {
+        /// The file.
+        path: PathBuf,
+        /// Topic.
+        topic: String,
+        /// Sequence number in the file.
+        sequence: u32,
+        /// serde_json's error.
+        source: serde_json::Error,
+    },
+    /// Not an MCAP file at all.
+    #[error("{path}: not an MCAP file ({detail})")]
+    NotMcap {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        detail: String,
+    },
+}
+
+fn log_time_ns(t: f64) -> u64 {
+    (t.max(0.0) * 1e9).round() as u64
+}
+
+/// Writes an MCAP log.
+pub struct Recorder<W: Write + Seek> {
+    writer: mcap::Writer<W>,
+    path: PathBuf,
+    channels: HashMap<String, u16>,
+    sequence: u32,
+    last_flush: f64,
+    counts: BTreeMap<String, u64>,
+}
+
+impl Recorder<BufWriter<std::fs::File>> {
+    /// Creates (truncates) `path`.
+    pub fn create(path: &Path) -> Result<Self, LogError> {
+        let file = std::fs::File::create(path).map_err(|source| LogError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::new(BufWriter::new(file), path)
+    }
+}
+
+impl<W: Write + Seek> Recorder<W> {
+    /// A recorder on any seekable writer; `path` names it in errors.
+    pub fn new(writer: W, path: &Path) -> Result<Self, LogError> {
+        let options = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(256 * 1024))
+            .profile("")
+            .library(concat!("hitter-rs ", env!("CARGO_PKG_VERSION")));
+        let writer = options.create(writer).map_err(|source| LogError::Mcap {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Ok(Self {
+            writer,
+            path: path.to_path_buf(),
+            channels: HashMap::new(),
+            sequence: 0,
+            last_flush: 0.0,
+            counts: BTreeMap::new(),
+        })
+    }
+
+    fn mcap<T>(&self, r: Result<T, mcap::McapError>) -> Result<T, LogError> {
+        r.map_err(|source| LogError::Mcap {
+            path: self.path.clone(),
+            source,
+        })
+    }
+
+    fn channel(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema: impl FnOnce() -> String,
+    ) -> Result<u16, LogError> {
+        if let Some(&id) = self.channels.get(topic) {
+            return Ok(id);
+        }
+        let schema_id = self
+            .writer
+            .add_schema(schema_name, "jsonschema", schema().as_bytes());
+        let schema_id = self.mcap(schema_id)?;
+        let id = self
+            .writer
+            .add_channel(schema_id, topic, "json", &BTreeMap::new());
+        let id = self.mcap(id)?;
+        self.channels.insert(topic.to_string(), id);
+        Ok(id)
+    }
+
+    /// Writes raw JSON on `topic` with the given schema.
+    pub fn write_json(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema: impl FnOnce() -> String,
+        t: f64,
+        json: &[u8],
+    ) -> Result<(), LogError> {
+        let channel_id = self.channel(topic, schema_name, schema)?;
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id,
+            sequence: self.sequence,
+            log_time: log_time_ns(t),
+            publish_time: log_time_ns(t),
+        };
+        let r = self.writer.write_to_known_channel(&header, json);
+        self.mcap(r)?;
+        *self.counts.entry(topic.to_string()).or_default() += 1;
+        if t - self.last_flush >= FLUSH_PERIOD {
+            self.flush()?;
+            self.last_flush = t;
+        }
+        Ok(())
+    }
+
+    /// Writes one typed message on its topic.
+    pub fn write<T: Message>(&mut self, message: &T) -> Result<(), LogError> {
+        let json = serde_json::to_vec(message).expect("messages serialize");
+        self.write_json(T::TOPIC, T::SCHEMA, json_schema::<T>, message.time(), &json)
+    }
+
+    /// Writes a note (gap, restart, warning) on [`NOTE_TOPIC`].
+    pub fn note(&mut self, t: f64, kind: &str, text: &str) -> Result<(), LogError> {
+        let json = serde_json::json!({"t": t, "kind": kind, "text": text});
+        let bytes = serde_json::to_vec(&json).expect("notes serialize");
+        self.write_json(NOTE_TOPIC, "hitter.LogNote", note_schema, t, &bytes)
+    }
+
+    /// Closes the current chunk and flushes it to the file.
+    pub fn flush(&mut self) -> Result<(), LogError> {
+        let r = self.writer.flush();
+        self.mcap(r)
+    }
+
+    /// Messages written per topic so far.
+    pub fn counts(&self) -> &BTreeMap<String, u64> {
+        &self.counts
+    }
+
+    /// Writes the summary and closes the file.
+    pub fn finish(mut self) -> Result<BTreeMap<String, u64>, LogError> {
+        let r = self.writer.finish();
+        self.mcap(r)?;
+        Ok(self.counts)
+    }
+}
+
+fn note_schema() -> String {
+    r#"{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"hitter.LogNote","type":"object","properties":{"t":{"type":"number"},"kind":{"type":"string"},"text":{"type":"string"}},"required":["t","kind","text"]}"#.to_string()
+}
+
+/// One message as stored.
+#[derive(Debug, Clone)]
+pub struct RawMessage {
+    /// Topic.
+    pub topic: String,
+    /// Schema name.
+    pub schema: String,
+    /// Log time, ns.
+    pub log_time: u64,
+    /// Sequence number.
+    pub sequence: u32,
+    /// JSON bytes.
+    pub data: Vec<u8>,
+}
+
+/// A log read into memory, in file order.
+#[derive(Debug, Clone)]
+pub struct Log {
+    /// The file.
+    pub path: PathBuf,
+    /// Every message read.
+    pub messages: Vec<RawMessage>,
+    /// Set when the file was cut (no summary, or a broken last chunk): what was lost.
+    pub warning: Option<String>,
+}
+
+impl Log {
+    /// Reads `path`; a log cut by a crash is read up to its last complete
+    /// chunk and `warning` says so.
+    pub fn open(path: &Path) -> Result<Self, LogError> {
+        let bytes = std::fs::read(path).map_err(|source| LogError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_bytes(&bytes, path)
+    }
+
+    /// Reads a log from memory.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, LogError> {
+        const MAGIC: &[u8] = b"\x89MCAP0\r\n";
+        if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
+            return Err(LogError::NotMcap {
+                path: path.to_path_buf(),
+                detail: "no MCAP magic at the start".into(),
+            });
+        }
+        let complete = bytes.len() >= 2 * MAGIC.len() && bytes.ends_with(MAGIC);
+        let options = if complete {
+            mcap::read::Options::ValidateChunkCrcs.into()
+        } else {
+            mcap::read::Options::IgnoreEndMagic | mcap::read::Options::ValidateChunkCrcs
+        };
+        let stream = mcap::MessageStream::new_with_options(bytes, options).map_err(|source| {
+            LogError::Mcap {
+                path: path.to_path_buf(),
+                source,
+            }
+        })?;
+        let mut messages = Vec::new();
+        let mut warning = None;
+        for m in stream {
+            match m {
+                Ok(m) => {
+                    let schema = m
+                        .channel
+                        .schema
+                        .as_ref()
+                        .map(|s| s.name.clone())
+                        .unwrap_or_default();
+                    messages.push(RawMessage {
+                        topic: m.channel.topic.clone(),
+                        schema,
+                        log_time: m.log_time,
+                        sequence: m.sequence,
+                        data: m.data.into_owned(),
+                    });
+                }
+                Err(e) if !complete => {
+                    warning = Some(format!(
+                        "{}: the log was cut (no summary section; {e}): read {} messages up to the last complete chunk",
+                        path.display(),
+                        messages.len()
+                    ));
+                    break;
+                }
+                Err(source) => {
+                    return Err(LogError::Mcap {
+                        path: path.to_path_buf(),
+                        source,
+                    })
+                }
+            }
+        }
+        if !complete && warning.is_none() {
+            warning = Some(format!(
+                "{}: the log was cut (no summary section): read {} messages up to the last complete chunk",
+                path.display(),
+                messages.len()
+            ));
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            messages,
+            warning,
+        })
+    }
+
+    /// Every message of `T`'s topic, decoded, in file order.
+    pub fn read<T: Message>(&self) -> Result<Vec<T>, LogError> {
+        let mut out = Vec::new();
+        for m in self.messages.iter().filter(|m| m.topic == T::TOPIC) {
+            if m.schema != T::SCHEMA {
+                return Err(LogError::WrongSchema {
+                    path: self.path.clone(),
+                    topic: m.topic.clone(),
+                    expected: T::SCHEMA,
+                    found: m.schema.clone(),
+                });
+            }
+            let value = serde_json::from_slice(&m.data).map_err(|source| LogError::BadMessage {
+                path: self.path.clone(),
+                topic: m.topic.clone(),
+                sequence: m.sequence,
+                source,
+            })?;
+            out.push(value);
+        }
+        Ok(out)
+    }
+
+    /// Message count per topic.
+    pub fn topics(&self) -> BTreeMap<String, usize> {
+        let mut counts = BTreeMap::new();
+        for m in &self.messages {
+            *counts.entry(m.topic.clone()).or_default() += 1;
+        }
+        counts
+    }
+
+    /// The notes the recorder wrote (kind, text).
+    pub fn notes(&self) -> Vec<(String, String)> {
+        self.messages
+            .iter()
+            .filter(|m| m.topic == NOTE_TOPIC)
+            .filter_map(|m| serde_json::from_slice::<serde_json::Value>(&m.data).ok())
+            .map(|v| {
+                (
+                    v["kind"].as_str().unwrap_or("").to_string(),
+                    v["text"].as_str().unwrap_or("").to_string(),
+                )
+            })
+            .collect()
+    }
+}
