@@ -3,7 +3,6 @@
 
 use crate::ball::{Contact, ContactKind};
 use ball_model::{BallParams, BallState, Predictor, PredictorSettings, StopReason, Table};
-use nalgebra::Vector3;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
@@ -435,16 +434,6 @@ impl Opponent {
         }
         None
     }
-}
-
-/// The racket impact law the simulator and planner share, for checks.
-pub fn impact(
-    v_in: &Vector3<f64>,
-    v_racket: &Vector3<f64>,
-    normal: &Vector3<f64>,
-    c_r: f64,
-) -> Vector3<f64> {
-    v_in - normal * ((1.0 + c_r) * (v_in - v_racket).dot(normal))
 }
 
 #[cfg(test)]

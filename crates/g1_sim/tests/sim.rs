@@ -165,7 +165,8 @@ fn racket_impacts_follow_the_impact_model_within_5_percent() {
             let v_in = Integrator::Rk4
                 .step(&params, &ball_before, c.t - ball_before.t)
                 .v;
-            let expected = g1_sim::game::impact(&v_in, &v_r, &n, params.racket_restitution);
+            // The planner's impact law, an independent implementation of the same model.
+            let expected = planner::outgoing_velocity(&v_in, &v_r, &n, params.racket_restitution);
             let rel = (back.v.norm() - expected.norm()).abs() / expected.norm();
             eprintln!(
                 "impact: out {:.3} model {:.3} racket {:.3} m/s",

@@ -9,7 +9,9 @@ use mocap_io::convert::{mocap_from_xyz, PlannerPipeline};
 use mocap_io::foxglove;
 use mocap_io::messages::{Message, ROLES};
 use mocap_io::transport::{event_loop, Bus, BusSettings, Flow, Subscriber, Wake};
-use mocap_io::{BallEstimate, Heartbeat, JointCommand, Log, MocapFrame, Recorder, RobotState, StrikeCommand};
+use mocap_io::{
+    BallEstimate, Heartbeat, JointCommand, Log, MocapFrame, Recorder, RobotState, StrikeCommand,
+};
 use planner::PlannerConfig;
 use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};

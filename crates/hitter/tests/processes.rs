@@ -58,6 +58,14 @@ fn shots_csv(dir: &Path, balls: usize) -> PathBuf {
     path
 }
 
+/// A temporary folder, its iceoryx2 root and a CSV of `balls` serves.
+fn setup(balls: usize) -> (tempfile::TempDir, PathBuf, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("ipc");
+    let csv = shots_csv(dir.path(), balls);
+    (dir, root, csv)
+}
+
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -69,9 +77,7 @@ fn json(out: &Output) -> serde_json::Value {
 
 #[test]
 fn separate_processes_give_the_strike_commands_of_one_process() {
-    let dir = tempfile::tempdir().unwrap();
-    let root = dir.path().join("ipc");
-    let csv = shots_csv(dir.path(), 3);
+    let (dir, root, csv) = setup(3);
     let log = dir.path().join("run.mcap");
     let out = run(
         &[
@@ -129,9 +135,7 @@ fn wait_for(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
 
 #[test]
 fn a_killed_planner_restarts_on_the_same_services_and_the_gap_is_logged() {
-    let dir = tempfile::tempdir().unwrap();
-    let root = dir.path().join("ipc");
-    let csv = shots_csv(dir.path(), 3);
+    let (dir, root, csv) = setup(3);
     let log = dir.path().join("kill.mcap");
     let mut recorder = spawn(&["node", "recorder", "--output", s(&log)], &root);
     let mut planner = spawn(&["node", "planner"], &root);
@@ -169,9 +173,7 @@ fn a_killed_planner_restarts_on_the_same_services_and_the_gap_is_logged() {
 
 #[test]
 fn sigterm_stops_every_role_and_the_log_is_complete() {
-    let dir = tempfile::tempdir().unwrap();
-    let root = dir.path().join("ipc");
-    let csv = shots_csv(dir.path(), 4);
+    let (dir, root, csv) = setup(4);
     let log = dir.path().join("stopped.mcap");
     let mut whole = spawn(
         &[
@@ -209,9 +211,7 @@ fn sigterm_stops_every_role_and_the_log_is_complete() {
 
 #[test]
 fn a_cut_log_is_read_to_its_last_chunk_and_bad_files_are_refused() {
-    let dir = tempfile::tempdir().unwrap();
-    let root = dir.path().join("ipc");
-    let csv = shots_csv(dir.path(), 4);
+    let (dir, root, csv) = setup(4);
     let log = dir.path().join("in.mcap");
     assert!(run(&["log", "from-csv", s(&csv), s(&log)], &root)
         .status
