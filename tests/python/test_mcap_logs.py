@@ -72,6 +72,7 @@ def test_multi_process_and_replay_logs_validate(hitter, shots, tmp_path):
     counts = check_log(replayed)
     assert counts["hitter/strike"] == report["frames"]
     assert counts.get("/tf", 0) == 0  # no base pose in a ball-only recording
+    assert counts["/racket_target"] > 0
 
 
 def test_a_wrong_schema_name_is_refused(hitter, tmp_path):

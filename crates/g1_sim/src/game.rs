@@ -520,6 +520,28 @@ mod tests {
         assert_eq!(serves, again);
     }
 
+    #[test]
+    fn the_opponent_returns_a_ball_onto_our_hit_plane() {
+        let params = BallParams::default();
+        let table = Table::default();
+        let mut opponent = Opponent::new(OpponentConfig::default(), params, table, 3);
+        // Our return: it bounced on the opponent's half and rises past their strike line.
+        opponent.contact(&contact(ContactKind::Table, 0.9));
+        let ball = BallState::new(2.0, [1.55, 0.1, 0.25], [4.0, 0.2, 1.0]);
+        let shot = opponent.maybe_strike(&ball).expect("a return");
+        assert_eq!(shot.t, 2.0);
+        assert!(shot.v.x < 0.0);
+        let p = Predictor::with_params(params)
+            .unwrap()
+            .predict_to_plane(&shot, -1.37)
+            .unwrap();
+        assert!(p.reached_plane() && p.bounces.len() == 1 && p.bounces.as_slice()[0].p.x < 0.0);
+        let c = OpponentConfig::default().launcher;
+        assert!(p.state.p.y >= c.y_range[0] - 1e-3 && p.state.p.y <= c.y_range[1] + 1e-3);
+        // Disarmed until the next bounce on its half.
+        assert!(opponent.maybe_strike(&ball).is_none());
+    }
+
     fn contact(kind: ContactKind, x: f64) -> Contact {
         Contact {
             t: 0.0,

@@ -272,3 +272,42 @@ fn bad_input_is_refused_with_typed_errors() {
     let bad = BallState::new(0.0, [f64::INFINITY, 0.0, 0.0], [0.0; 3]);
     assert!(sim.launch(&bad).is_err());
 }
+
+#[test]
+fn protocol_serves_cross_the_hit_plane_at_their_targets_in_the_sim() {
+    use g1_sim::game::{protocol, LauncherConfig};
+    let config = LauncherConfig::default();
+    let serves = protocol(
+        &config,
+        &BallParams::default(),
+        &ball_model::Table::default(),
+        4,
+        5,
+    )
+    .unwrap();
+    for serve in serves {
+        let mut sim = Sim::new(SimConfig::default(), &ModelSource::Builtin).unwrap();
+        sim.remove_ball();
+        sim.launch(&serve.launch).unwrap();
+        let mut crossing = None;
+        let mut prev = sim.ball().unwrap().state;
+        for _ in 0..1000 {
+            sim.step();
+            let now = sim.ball().unwrap().state;
+            if prev.p.x > config.hit_plane_x && now.p.x <= config.hit_plane_x {
+                let u = (prev.p.x - config.hit_plane_x) / (prev.p.x - now.p.x);
+                crossing = Some(prev.p + (now.p - prev.p) * u);
+                break;
+            }
+            prev = now;
+        }
+        let p = crossing.expect("the serve reaches the hit plane");
+        let miss = ((p.y - serve.target[0]).powi(2) + (p.z - serve.target[1]).powi(2)).sqrt();
+        // The racket may touch it on the way; everything else is the model's flight.
+        assert!(
+            miss < 0.01,
+            "serve {}: {miss} m from its target",
+            serve.index
+        );
+    }
+}

@@ -384,6 +384,14 @@ impl SceneWriter {
                 .predictor
                 .rollout(&start, s.t_strike, |b| path.push(b.p.into()));
             racket = Some((s.racket_pos, s.racket_quat_wxyz));
+            let pose = foxglove::racket_pose(f.t, s.racket_pos, s.racket_quat_wxyz);
+            recorder.write_json(
+                foxglove::RACKET_TOPIC,
+                "foxglove.PoseInFrame",
+                foxglove::pose_in_frame_schema,
+                f.t,
+                pose.to_string().as_bytes(),
+            )?;
         }
         let scene = foxglove::dynamic_scene(f.t, f.ball_valid.then_some(f.ball), &path, racket);
         recorder.write_json(

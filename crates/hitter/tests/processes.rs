@@ -106,6 +106,24 @@ fn separate_processes_give_the_strike_commands_of_one_process() {
     let single = json(&run(&["replay", s(&converted), "--json"], &root));
     assert_eq!(single["reproduced"], serde_json::Value::Null);
     assert_eq!(single["strike_frames"], v["strike_frames"]);
+    // An MCAP source works like a CSV one.
+    let from_mcap = dir.path().join("from-mcap.mcap");
+    let out = run(
+        &[
+            "run",
+            "--from",
+            s(&converted),
+            "--output",
+            s(&from_mcap),
+            "--speed",
+            "0",
+        ],
+        &root,
+    );
+    assert!(out.status.success());
+    let v2 = json(&run(&["replay", s(&from_mcap), "--json"], &root));
+    assert_eq!(v2["reproduced"], true);
+    assert_eq!(v2["strike_frames"], v["strike_frames"]);
     // A replay's own output reproduces itself.
     let again = dir.path().join("again.mcap");
     assert!(

@@ -11,6 +11,8 @@ use serde_json::{json, Value};
 pub const SCENE_TOPIC: &str = "/scene";
 /// Transform topic.
 pub const TF_TOPIC: &str = "/tf";
+/// Racket target topic (`foxglove.PoseInFrame`).
+pub const RACKET_TOPIC: &str = "/racket_target";
 /// The fixed frame everything is drawn in: the table frame.
 pub const FRAME: &str = "table";
 
@@ -91,6 +93,11 @@ pub fn base_transform(t: f64, p: [f64; 3], q_wxyz: [f64; 4]) -> Value {
     }]})
 }
 
+/// The planned racket pose at the strike (`foxglove.PoseInFrame`).
+pub fn racket_pose(t: f64, p: [f64; 3], q_wxyz: [f64; 4]) -> Value {
+    json!({"timestamp": time(t), "frame_id": FRAME, "pose": pose(p, q_wxyz)})
+}
+
 const VEC3: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}},"required":["x","y","z"]}"#;
 const QUAT: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}},"required":["x","y","z","w"]}"#;
 const TIME: &str = r#"{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}},"required":["sec","nsec"]}"#;
@@ -121,6 +128,13 @@ pub fn scene_update_schema() -> String {
     )
 }
 
+/// JSON Schema of `foxglove.PoseInFrame`.
+pub fn pose_in_frame_schema() -> String {
+    format!(
+        r#"{{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"foxglove.PoseInFrame","type":"object","properties":{{"timestamp":{TIME},"frame_id":{{"type":"string"}},"pose":{{"type":"object","properties":{{"position":{VEC3},"orientation":{QUAT}}},"required":["position","orientation"]}}}},"required":["timestamp","frame_id","pose"]}}"#
+    )
+}
+
 /// JSON Schema of `foxglove.FrameTransforms` (the fields written here).
 pub fn frame_transforms_schema() -> String {
     format!(
@@ -136,6 +150,7 @@ mod tests {
     fn schemas_are_json_and_times_split() {
         let _: Value = serde_json::from_str(&scene_update_schema()).unwrap();
         let _: Value = serde_json::from_str(&frame_transforms_schema()).unwrap();
+        let _: Value = serde_json::from_str(&pose_in_frame_schema()).unwrap();
         assert_eq!(time(1.25), json!({"sec": 1, "nsec": 250_000_000}));
         let s = dynamic_scene(
             1.0,
