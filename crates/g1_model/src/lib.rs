@@ -12,11 +12,14 @@
 //! - the default (standing, knees bent) pose: BeyondMimic's `init_state`.
 //!
 //! [`ISAAC_TO_SDK`] maps the breadth-first joint order of Isaac-Lab-trained
-//! policies to the SDK order.
+//! policies to the SDK order. [`description`] reads the robot's URDF
+//! (the project's own, embedded, or any other) and computes forward kinematics.
 
 // The limits are the URDF's rounded figures (0.5236, 1.0472, ...), kept as written
 // rather than replaced by π fractions they only approximate.
 #![allow(clippy::approx_constant)]
+
+pub mod description;
 
 /// One actuated joint.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -402,6 +405,18 @@ pub const ISAAC_TO_SDK: [usize; NUM_JOINTS] = [
     0, 6, 12, 1, 7, 13, 2, 8, 14, 3, 9, 15, 22, 4, 10, 16, 23, 5, 11, 17, 24, 18, 25, 19, 26, 20,
     27, 21, 28,
 ];
+
+/// Racket face centre in the `right_wrist_yaw_link` frame, m: the hand is
+/// 0.0415 m beyond the wrist, the grip ~0.1 m, the blade centre 0.075 m further.
+pub const RACKET_OFFSET: [f64; 3] = [0.2, 0.0, 0.0];
+
+/// Racket frame orientation in the `right_wrist_yaw_link` frame, URDF
+/// roll-pitch-yaw, rad: face normal (racket z) along link +y, grip (racket x)
+/// back toward the wrist (link -x).
+pub const RACKET_RPY: [f64; 3] = [std::f64::consts::FRAC_PI_2, 0.0, std::f64::consts::PI];
+
+/// Mass of the racket, kg, taken as a point at the face centre.
+pub const RACKET_MASS: f64 = 0.15;
 
 /// SDK index of the joint that carries the racket.
 pub const RIGHT_WRIST_YAW: usize = 28;

@@ -20,7 +20,7 @@
 
 pub mod ball;
 pub mod convert;
-pub mod description;
+pub use g1_model::description;
 pub mod game;
 pub mod mocap;
 pub mod robot;

@@ -101,12 +101,10 @@ pub struct RacketConfig {
 impl Default for RacketConfig {
     fn default() -> Self {
         Self {
-            // Hand 0.0415 m beyond the wrist, grip ~0.1 m, blade centre 0.075 m further.
-            offset: [0.2, 0.0, 0.0],
-            // Face normal along link +y, grip back toward the wrist (-x).
-            rpy: [std::f64::consts::FRAC_PI_2, 0.0, std::f64::consts::PI],
+            offset: g1_model::RACKET_OFFSET,
+            rpy: g1_model::RACKET_RPY,
             radius: 0.075,
-            mass: 0.15,
+            mass: g1_model::RACKET_MASS,
         }
     }
 }

@@ -10,6 +10,7 @@ mod io_cmd;
 mod plan_cmd;
 mod plot;
 mod policy_cmd;
+mod session;
 mod sim_cmd;
 
 use clap::{Parser, Subcommand};
@@ -33,9 +34,9 @@ enum Command {
     /// Trained policies: inspect and validate an ONNX file, run it on observations.
     #[command(subcommand)]
     Policy(policy_cmd::PolicyCommand),
-    /// The simulator: standing check, a ball alone in the world.
-    #[command(subcommand)]
-    Sim(sim_cmd::SimCommand),
+    /// The simulator: HITTER's 26-ball protocol with planner and controller in
+    /// the loop (no subcommand), or a check (stand, ball).
+    Sim(sim_cmd::SimArgs),
     /// Process roles over iceoryx2 shared memory (run them together with `hitter run`).
     #[command(subcommand)]
     Node(io_cmd::NodeCommand),

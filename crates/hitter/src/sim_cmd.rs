@@ -8,6 +8,34 @@ use g1_sim::{BaseMode, ModelSource, SimBall, SimConfig};
 use std::io::Write;
 use std::path::PathBuf;
 
+/// `hitter sim`: a session of HITTER's protocol, or one of the checks.
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct SimArgs {
+    #[command(subcommand)]
+    command: Option<SimCommand>,
+    #[command(flatten)]
+    session: SessionArgs,
+}
+
+/// The protocol session (the main job).
+#[derive(Args)]
+pub struct SessionArgs {
+    /// Seed of the serves and the mocap noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Number of balls.
+    #[arg(long, default_value_t = 26)]
+    balls: usize,
+    /// Print one JSON summary instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// Settings of the model-based striking controller (TOML; keys of
+    /// `strike_control::StrikeSettings`, missing keys take the defaults).
+    #[arg(long, value_name = "S.toml")]
+    controller_config: Option<PathBuf>,
+}
+
 #[derive(Subcommand)]
 pub enum SimCommand {
     /// Hold the standing pose under PD and report how well it held.
@@ -84,11 +112,69 @@ pub struct BallArgs {
     output: PathBuf,
 }
 
-pub fn run(cmd: SimCommand) -> Result<()> {
-    match cmd {
-        SimCommand::Stand(a) => stand_cmd(&a),
-        SimCommand::Ball(a) => ball_cmd(&a),
+pub fn run(args: SimArgs) -> Result<()> {
+    match args.command {
+        Some(SimCommand::Stand(a)) => stand_cmd(&a),
+        Some(SimCommand::Ball(a)) => ball_cmd(&a),
+        None => session_cmd(&args.session),
     }
+}
+
+fn session_cmd(a: &SessionArgs) -> Result<()> {
+    let bar = indicatif::ProgressBar::new(a.balls as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} balls {msg}")
+            .expect("a valid template"),
+    );
+    if a.json {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let mut returns = 0;
+    let settings = match &a.controller_config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read {}", p.display()))?;
+            toml::from_str(&text).with_context(|| format!("{}", p.display()))?
+        }
+        None => strike_control::StrikeSettings::default(),
+    };
+    let report = crate::session::run_protocol(a.balls, a.seed, settings, |r| {
+        returns += (r.outcome == g1_sim::game::Outcome::Returned) as usize;
+        bar.set_message(format!("{returns} returned"));
+        bar.inc(1);
+        if !a.json {
+            bar.suspend(|| {
+                println!(
+                    "ball {:>2}  target y {:+.2} z {:.2}  {:.1} m/s  {:<17} {}",
+                    r.index,
+                    r.target[0],
+                    r.target[1],
+                    r.speed,
+                    r.outcome.as_str(),
+                    r.reason
+                )
+            });
+        }
+    })?;
+    bar.finish_and_clear();
+    if a.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "{} balls: {} hit ({:.1}%), {} returned ({:.1}%); seed {}, {} controller, {} base (legs stand in for a trained policy); {:.1} s simulated in {:.1} s",
+            report.balls,
+            report.hits,
+            100.0 * report.hit_rate,
+            report.returns,
+            100.0 * report.return_rate,
+            report.seed,
+            report.controller,
+            report.base,
+            report.sim_s,
+            report.wall_s
+        );
+    }
+    Ok(())
 }
 
 pub fn model_source(urdf: &Option<PathBuf>) -> ModelSource {

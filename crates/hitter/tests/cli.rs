@@ -411,3 +411,28 @@ fn sim_ball_writes_360hz_rows_from_the_given_state() {
     let bad = d.hitter(&["sim", "ball", "--state", "1,2,3", "--output", s(&out_csv)]);
     assert_fails_with(&bad, &["--state", "six numbers"]);
 }
+
+#[test]
+fn sim_session_prints_the_contract_keys() {
+    let d = setup();
+    let out = d.hitter(&["sim", "--balls", "2", "--seed", "3", "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["balls"], 2);
+    for key in ["hits", "returns", "hit_rate", "return_rate"] {
+        assert!(v.get(key).is_some(), "missing {key} in {v}");
+    }
+    let results = v["results"].as_array().unwrap();
+    assert_eq!(results.len(), 2);
+    for r in results {
+        let outcome = r["outcome"].as_str().unwrap();
+        assert!(
+            ["missed", "hit_not_returned", "returned"].contains(&outcome),
+            "{r}"
+        );
+    }
+    // The same seed gives the same session.
+    let again = d.hitter(&["sim", "--balls", "2", "--seed", "3", "--json"]);
+    let w: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert_eq!(v["results"], w["results"]);
+}

@@ -106,6 +106,10 @@ pub struct PlannerConfig {
     /// Half width of the band around the base y in which the swing type is
     /// kept (hysteresis), m. Default 0.05.
     pub swing_hysteresis: f64,
+    /// Plan forehands only (the base moves so the racket is on the robot's
+    /// right): for controllers that strike with the right arm on its own side.
+    /// Default false (HITTER: forehand and backhand).
+    pub forehand_only: bool,
     /// The swing type is frozen this long before the strike, s. Default 0.3.
     pub commit_time: f64,
     /// Strikes sooner than this cannot be executed, s. Default 0.05.
@@ -134,6 +138,7 @@ impl Default for PlannerConfig {
             forehand_offset: 0.3,
             backhand_offset: 0.25,
             swing_hysteresis: 0.05,
+            forehand_only: false,
             commit_time: 0.3,
             min_time_to_strike: 0.05,
             dropout_timeout: 0.15,

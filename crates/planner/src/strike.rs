@@ -159,7 +159,7 @@ impl StrikePlanner {
     /// previous choice is kept (forehand when there is none).
     pub fn choose_swing(&self, racket_y: f64, base_y: f64, previous: Option<Swing>) -> Swing {
         let h = self.config.swing_hysteresis;
-        if racket_y < base_y - h {
+        if self.config.forehand_only || racket_y < base_y - h {
             Swing::Forehand
         } else if racket_y > base_y + h {
             Swing::Backhand

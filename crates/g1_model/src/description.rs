@@ -1,7 +1,7 @@
 //! A robot's kinematic tree and mass properties, read from URDF through urdf-rs.
 //!
 //! [`Description::g1`] is the project's own G1 29-DoF description
-//! (`models/g1_29dof_hitter.urdf`, built into the binary): Unitree's kinematics,
+//! (`crates/g1_model/models/g1_29dof_hitter.urdf`, built into the binary): Unitree's kinematics,
 //! limits, masses and inertias with primitive collision shapes.
 //! [`Description::from_urdf_file`] loads any URDF of a tree of revolute and fixed
 //! joints, the official one included; its mesh collisions become boxes (see
@@ -474,10 +474,10 @@ mod tests {
         assert_eq!(g1.links[g1.root].name, "pelvis");
         assert!((g1.total_mass() - 33.34114).abs() < 1e-5);
         let names: Vec<&str> = g1.actuated_names().collect();
-        let sdk: Vec<&str> = g1_model::JOINTS.iter().map(|j| j.name).collect();
+        let sdk: Vec<&str> = crate::JOINTS.iter().map(|j| j.name).collect();
         assert_eq!(names, sdk, "file order must be the SDK motor order");
         assert_eq!(g1.mesh_collisions().count(), 0);
-        for (j, fact) in g1.actuated.iter().zip(g1_model::JOINTS.iter()) {
+        for (j, fact) in g1.actuated.iter().zip(crate::JOINTS.iter()) {
             let l = g1.joints[*j].limits;
             assert!((l.lower - fact.lower).abs() < 1e-9, "{}", fact.name);
             assert!((l.upper - fact.upper).abs() < 1e-9, "{}", fact.name);

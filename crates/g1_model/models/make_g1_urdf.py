@@ -8,8 +8,8 @@ mesh (a capsule for long links, a box otherwise) so that the simulator needs no
 mesh files and its contacts stay cheap. Each foot's four 5 mm spheres become one
 sole box spanning them. Run it again only when the fitting rules change:
 
-    python3 crates/g1_sim/models/make_g1_urdf.py ../shared/robots/g1 \
-        > crates/g1_sim/models/g1_29dof_hitter.urdf
+    python3 crates/g1_model/models/make_g1_urdf.py ../shared/robots/g1 \
+        > crates/g1_model/models/g1_29dof_hitter.urdf
 
 Needs numpy (the project's .venv has it).
 """

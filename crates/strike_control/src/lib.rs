@@ -1,0 +1,667 @@
+//! A model-based striking controller for the G1: no trained policy needed.
+//!
+//! From the planner's task (racket position and velocity at the strike, time
+//! to strike, base target) it moves the waist yaw and the right arm (8 joints)
+//! so the racket passes the target point with the target velocity at the
+//! strike time, its face normal along that velocity (HITTER's racket model:
+//! the racket moves along its normal):
+//!
+//! 1. **Racket reference**: a cubic Hermite from the current reference state
+//!    to the target state, re-planned every step from the *reference* (not the
+//!    measured) state, so an updated prediction bends the path smoothly
+//!    (position and velocity stay continuous: no jerk). The Hermite from a
+//!    ready pose near the target produces the backswing by itself. After the
+//!    strike a follow-through decelerates the racket, then it returns to the
+//!    ready pose.
+//! 2. **Differential IK as a QP** (clarabel): joint rates `q̇` minimising the
+//!    racket velocity error (with position feedback), the normal's rotation
+//!    error (rotation about the normal is free) and a posture term toward a
+//!    comfortable pose, inside joint position and velocity limits.
+//! 3. **Joint targets** for PD: the integrated reference `q_ref` plus the
+//!    velocity lead `(kd / kp) q̇_ref`, which turns PD into tracking of both
+//!    position and velocity; feed-forward gravity torques on the waist and arms.
+//!
+//! Forward kinematics and Jacobians come from the robot description
+//! ([`g1_model::description`]), the same URDF the simulator is built from.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
+};
+use g1_model::description::Description;
+use g1_model::{JOINTS, NUM_JOINTS};
+use nalgebra::{
+    Isometry3, Matrix3, Quaternion, SMatrix, SVector, Translation3, UnitQuaternion, Vector3,
+};
+use policy_runtime::control::{Controller, JointCommand};
+use policy_runtime::obs::{RobotState, TaskCommand};
+use policy_runtime::PolicyError;
+use serde::{Deserialize, Serialize};
+
+/// Joints the controller moves (SDK indices): the waist and the right arm.
+pub const ACTIVE: [usize; 10] = [12, 13, 14, 22, 23, 24, 25, 26, 27, 28];
+const N: usize = ACTIVE.len();
+
+/// Settings (defaults tuned in the simulator; see the README).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StrikeSettings {
+    /// Control period, s.
+    pub dt: f64,
+    /// Position feedback gain of the racket reference, 1/s.
+    pub position_gain: f64,
+    /// Normal alignment gain, 1/s.
+    pub normal_gain: f64,
+    /// Weight of the normal error against the position error.
+    pub normal_weight: f64,
+    /// Weight of the posture term.
+    pub posture_weight: f64,
+    /// Pull toward the comfortable pose, 1/s.
+    pub posture_gain: f64,
+    /// Fraction of each joint's velocity limit the reference may use.
+    pub velocity_fraction: f64,
+    /// Distance kept from each joint limit, rad.
+    pub limit_margin: f64,
+    /// Follow-through duration after the strike, s.
+    pub follow_through: f64,
+    /// Time constant of the return to the ready pose, s.
+    pub return_time: f64,
+    /// Fraction of the diagonal inertia feed-forward `I_jj q̈_ref` applied.
+    pub inertia_feedforward: f64,
+    /// PD stiffness of the active joints (SDK order of [`ACTIVE`]), N m/rad.
+    pub kp: [f64; N],
+    /// PD damping of the active joints, N m s/rad.
+    pub kd: [f64; N],
+}
+
+impl Default for StrikeSettings {
+    fn default() -> Self {
+        Self {
+            dt: 0.004,
+            position_gain: 20.0,
+            normal_gain: 10.0,
+            normal_weight: 0.05,
+            posture_weight: 0.002,
+            posture_gain: 2.0,
+            velocity_fraction: 0.9,
+            limit_margin: 0.05,
+            follow_through: 0.12,
+            return_time: 0.25,
+            inertia_feedforward: 0.5,
+            // waist yaw/roll/pitch, shoulder pitch/roll/yaw, elbow, wrist roll/pitch/yaw
+            kp: [
+                200.0, 200.0, 200.0, 220.0, 220.0, 150.0, 180.0, 50.0, 30.0, 30.0,
+            ],
+            kd: [6.0, 6.0, 6.0, 6.0, 6.0, 4.0, 5.0, 1.2, 0.7, 0.7],
+        }
+    }
+}
+
+/// The comfortable pose: the default stance with the racket raised in front
+/// of the body (SDK order).
+pub fn ready_pose() -> [f64; NUM_JOINTS] {
+    let mut q = JOINTS.map(|j| j.default_q);
+    q[22] = -0.2; // shoulder pitch: forward
+    q[23] = -0.25; // shoulder roll: out
+    q[24] = 0.0;
+    q[25] = 1.0; // elbow
+    q[26] = 0.0;
+    q
+}
+
+/// Rotor armature per joint, kg m² (BeyondMimic's values, SOURCE.md).
+fn armature(sdk: usize) -> f64 {
+    match sdk {
+        0 | 2 | 6 | 8 | 12 => 0.01017752,
+        1 | 3 | 7 | 9 => 0.025101925,
+        4 | 5 | 10 | 11 | 13 | 14 => 2.0 * 0.003609725,
+        20 | 21 | 27 | 28 => 0.00425,
+        _ => 0.003609725,
+    }
+}
+
+/// Where the controller is in a swing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    /// At (or returning to) the ready pose.
+    Ready,
+    /// Moving to the strike.
+    Swing,
+    /// After the strike.
+    FollowThrough,
+}
+
+/// The racket state in the world.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RacketKinematics {
+    /// Racket frame (z = face normal).
+    pub frame: Isometry3<f64>,
+    /// Position Jacobian of the face centre w.r.t. the active joints.
+    pub jp: SMatrix<f64, 3, N>,
+    /// Angular Jacobian w.r.t. the active joints.
+    pub jw: SMatrix<f64, 3, N>,
+}
+
+/// The model-based striking controller.
+pub struct StrikeController {
+    settings: StrikeSettings,
+    desc: Description,
+    /// SDK joint index -> index into `desc.actuated` (file order).
+    to_file: [usize; NUM_JOINTS],
+    wrist_link: usize,
+    mount: Isometry3<f64>,
+    q_ref: [f64; NUM_JOINTS],
+    dq_ref: [f64; N],
+    p_ref: Vector3<f64>,
+    v_ref: Vector3<f64>,
+    phase: Phase,
+    since_strike: f64,
+    ready_offset: Vector3<f64>,
+    ready_normal: Vector3<f64>,
+    target_normal: Vector3<f64>,
+    started: bool,
+    /// Links below each joint (file-order joint index -> link indices), for gravity.
+    subtree: Vec<Vec<usize>>,
+    /// Last QP status other than solved (for diagnostics).
+    pub qp_failures: u64,
+}
+
+fn pose_of(state: &RobotState) -> Isometry3<f64> {
+    let [w, x, y, z] = state.base_quat_wxyz;
+    Isometry3::from_parts(
+        Translation3::from(Vector3::from(state.base_pos)),
+        UnitQuaternion::new_normalize(Quaternion::new(w, x, y, z)),
+    )
+}
+
+/// Cubic Hermite from (p0, v0) at 0 to (p1, v1) at `t1`, evaluated at `t`:
+/// position, velocity.
+fn hermite(
+    p0: &Vector3<f64>,
+    v0: &Vector3<f64>,
+    p1: &Vector3<f64>,
+    v1: &Vector3<f64>,
+    t1: f64,
+    t: f64,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let s = (t / t1).clamp(0.0, 1.0);
+    let (s2, s3) = (s * s, s * s * s);
+    let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
+    let h10 = s3 - 2.0 * s2 + s;
+    let h01 = -2.0 * s3 + 3.0 * s2;
+    let h11 = s3 - s2;
+    let p = p0 * h00 + v0 * (h10 * t1) + p1 * h01 + v1 * (h11 * t1);
+    let d00 = 6.0 * s2 - 6.0 * s;
+    let d10 = 3.0 * s2 - 4.0 * s + 1.0;
+    let d01 = -6.0 * s2 + 6.0 * s;
+    let d11 = 3.0 * s2 - 2.0 * s;
+    let v = (p0 * d00 + p1 * d01) / t1 + v0 * d10 + v1 * d11;
+    (p, v)
+}
+
+impl StrikeController {
+    /// A controller on the project's G1 description.
+    pub fn new(settings: StrikeSettings) -> Result<Self, PolicyError> {
+        Self::with_description(settings, Description::g1())
+    }
+
+    /// A controller on a given description (29 joints named as the G1's).
+    pub fn with_description(
+        settings: StrikeSettings,
+        desc: Description,
+    ) -> Result<Self, PolicyError> {
+        let bad = PolicyError::Model;
+        if !(settings.dt > 0.0 && settings.dt.is_finite()) {
+            return Err(bad(format!(
+                "strike controller dt must be positive, got {}",
+                settings.dt
+            )));
+        }
+        let names: Vec<&str> = desc.actuated_names().collect();
+        let mut to_file = [0; NUM_JOINTS];
+        for (sdk, spec) in JOINTS.iter().enumerate() {
+            to_file[sdk] = names
+                .iter()
+                .position(|n| *n == spec.name)
+                .ok_or_else(|| bad(format!("the model has no joint `{}`", spec.name)))?;
+        }
+        let wrist_link = desc
+            .link_index("right_wrist_yaw_link")
+            .ok_or_else(|| bad("the model has no right_wrist_yaw_link".into()))?;
+        let [x, y, z] = g1_model::RACKET_OFFSET;
+        let [r, p, yaw] = g1_model::RACKET_RPY;
+        let mount = Isometry3::from_parts(
+            Translation3::new(x, y, z),
+            UnitQuaternion::from_euler_angles(r, p, yaw),
+        );
+        // Links below each joint: walk the tree from each joint's child.
+        let mut children: Vec<Vec<usize>> = vec![vec![]; desc.links.len()];
+        for j in &desc.joints {
+            children[j.parent].push(j.child);
+        }
+        let subtree = desc
+            .joints
+            .iter()
+            .map(|j| {
+                let mut out = vec![];
+                let mut stack = vec![j.child];
+                while let Some(l) = stack.pop() {
+                    out.push(l);
+                    stack.extend(children[l].iter().copied());
+                }
+                out
+            })
+            .collect();
+        let mut c = Self {
+            settings,
+            desc,
+            to_file,
+            wrist_link,
+            mount,
+            q_ref: ready_pose(),
+            dq_ref: [0.0; N],
+            p_ref: Vector3::zeros(),
+            v_ref: Vector3::zeros(),
+            phase: Phase::Ready,
+            since_strike: 0.0,
+            ready_offset: Vector3::zeros(),
+            ready_normal: Vector3::x(),
+            target_normal: Vector3::x(),
+            started: false,
+            subtree,
+            qp_failures: 0,
+        };
+        let standing = RobotState::standing([0.0; 3]);
+        let mut at_ready = standing;
+        at_ready.q = ready_pose();
+        let k = c.racket(&at_ready, &ready_pose());
+        c.ready_offset = k.frame.translation.vector;
+        c.ready_normal = k.frame.rotation * Vector3::z();
+        Ok(c)
+    }
+
+    /// Settings.
+    pub fn settings(&self) -> &StrikeSettings {
+        &self.settings
+    }
+
+    /// The current phase.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// The racket where the joint reference puts it (forward kinematics of `q_ref`).
+    pub fn reference_racket(&self, state: &RobotState) -> Isometry3<f64> {
+        self.racket(state, &self.q_ref).frame
+    }
+
+    /// The racket reference (position, velocity) in the world.
+    pub fn reference(&self) -> (Vector3<f64>, Vector3<f64>) {
+        (self.p_ref, self.v_ref)
+    }
+
+    fn file_q(&self, q: &[f64; NUM_JOINTS]) -> Vec<f64> {
+        let mut out = vec![0.0; NUM_JOINTS];
+        for (sdk, &f) in self.to_file.iter().enumerate() {
+            out[f] = q[sdk];
+        }
+        out
+    }
+
+    /// Racket frame and Jacobians at joint angles `q` with the state's base pose.
+    pub fn racket(&self, state: &RobotState, q: &[f64; NUM_JOINTS]) -> RacketKinematics {
+        let base = pose_of(state);
+        let poses = self
+            .desc
+            .forward_kinematics(&base, &self.file_q(q))
+            .expect("29 joints checked at construction");
+        let frame = poses[self.wrist_link] * self.mount;
+        let p = frame.translation.vector;
+        let mut jp = SMatrix::<f64, 3, N>::zeros();
+        let mut jw = SMatrix::<f64, 3, N>::zeros();
+        for (col, &sdk) in ACTIVE.iter().enumerate() {
+            let joint = &self.desc.joints[self.desc.actuated[self.to_file[sdk]]];
+            let child = &poses[joint.child];
+            let axis = child.rotation * joint.axis.into_inner();
+            let origin = child.translation.vector;
+            jw.set_column(col, &axis);
+            jp.set_column(col, &axis.cross(&(p - origin)));
+        }
+        RacketKinematics { frame, jp, jw }
+    }
+
+    /// Diagonal of the joint-space inertia for the active joints at `q`: the
+    /// composite inertia of everything below each joint about its axis plus
+    /// the rotor armature (a cheap stand-in for the full mass matrix in the
+    /// feed-forward `τ = M q̈`).
+    pub fn axis_inertia(&self, state: &RobotState, q: &[f64; NUM_JOINTS]) -> [f64; N] {
+        let poses = self
+            .desc
+            .forward_kinematics(&pose_of(state), &self.file_q(q))
+            .expect("29 joints checked at construction");
+        let mut out = [0.0; N];
+        for (i, &sdk) in ACTIVE.iter().enumerate() {
+            let j = self.desc.actuated[self.to_file[sdk]];
+            let joint = &self.desc.joints[j];
+            let child = &poses[joint.child];
+            let axis = child.rotation * joint.axis.into_inner();
+            let origin = child.translation.vector;
+            let mut inertia = armature(sdk);
+            for &l in &self.subtree[j] {
+                let link = &self.desc.links[l];
+                let r = poses[l].rotation.to_rotation_matrix();
+                let i_world = r.matrix() * link.inertial.inertia * r.matrix().transpose();
+                let c = (poses[l] * nalgebra::Point3::from(link.inertial.com)).coords - origin;
+                inertia += axis.dot(&(i_world * axis))
+                    + link.inertial.mass * axis.cross(&c).norm_squared();
+            }
+            if self.subtree[j].contains(&self.wrist_link) {
+                let c = (poses[self.wrist_link] * self.mount).translation.vector - origin;
+                inertia += g1_model::RACKET_MASS * axis.cross(&c).norm_squared();
+            }
+            out[i] = inertia;
+        }
+        out
+    }
+
+    /// Gravity torques (SDK order) holding the waist and arms at `q`.
+    pub fn gravity_torques(&self, state: &RobotState, q: &[f64; NUM_JOINTS]) -> [f64; NUM_JOINTS] {
+        let base = pose_of(state);
+        let poses = self
+            .desc
+            .forward_kinematics(&base, &self.file_q(q))
+            .expect("29 joints checked at construction");
+        let g = Vector3::new(0.0, 0.0, -9.81);
+        let mut tau = [0.0; NUM_JOINTS];
+        for (sdk, t) in tau.iter_mut().enumerate().skip(12) {
+            let j = self.desc.actuated[self.to_file[sdk]];
+            let joint = &self.desc.joints[j];
+            let child = &poses[joint.child];
+            let axis = child.rotation * joint.axis.into_inner();
+            let origin = child.translation.vector;
+            let mut moment = Vector3::zeros();
+            for &l in &self.subtree[j] {
+                let link = &self.desc.links[l];
+                let com = poses[l] * nalgebra::Point3::from(link.inertial.com);
+                moment += (com.coords - origin).cross(&(g * link.inertial.mass));
+            }
+            if self.subtree[j].contains(&self.wrist_link) {
+                // The racket hangs on the wrist.
+                let c = (poses[self.wrist_link] * self.mount).translation.vector;
+                moment += (c - origin).cross(&(g * g1_model::RACKET_MASS));
+            }
+            *t = -axis.dot(&moment);
+        }
+        tau
+    }
+
+    /// Advances the racket reference by one period.
+    fn advance_reference(&mut self, state: &RobotState, task: &TaskCommand) {
+        let dt = self.settings.dt;
+        let target_v = Vector3::from(task.racket_vel);
+        let striking = task.time_to_strike > 0.0 && target_v.norm() > 1e-3;
+        if striking {
+            self.phase = Phase::Swing;
+            self.target_normal = target_v.normalize();
+            let target_p = Vector3::from(task.racket_pos);
+            let t1 = task.time_to_strike.max(dt);
+            let (p, v) = hermite(&self.p_ref, &self.v_ref, &target_p, &target_v, t1, dt);
+            self.p_ref = p;
+            self.v_ref = v;
+            self.since_strike = 0.0;
+            return;
+        }
+        if self.phase == Phase::Swing {
+            self.phase = Phase::FollowThrough;
+            self.since_strike = 0.0;
+        }
+        if self.phase == Phase::FollowThrough {
+            self.since_strike += dt;
+            // Decelerate to rest over the follow-through.
+            let left = (self.settings.follow_through - self.since_strike).max(0.0);
+            let decay = if left > 0.0 { left / (left + dt) } else { 0.0 };
+            self.v_ref *= decay;
+            self.p_ref += self.v_ref * dt;
+            if self.since_strike >= self.settings.follow_through {
+                self.phase = Phase::Ready;
+            }
+            return;
+        }
+        // Ready: critically damped approach to the ready point in front of the base.
+        let base = pose_of(state);
+        let home = base.translation.vector + base.rotation * self.ready_offset_local();
+        let w = 1.0 / self.settings.return_time;
+        let a = (home - self.p_ref) * (w * w) - self.v_ref * (2.0 * w);
+        self.v_ref += a * dt;
+        self.p_ref += self.v_ref * dt;
+        self.target_normal = base.rotation * self.ready_normal;
+    }
+
+    fn ready_offset_local(&self) -> Vector3<f64> {
+        self.ready_offset
+    }
+
+    /// One differential-IK QP: joint rates of the active joints.
+    fn solve_rates(&mut self, state: &RobotState) -> [f64; N] {
+        let s = self.settings;
+        let k = self.racket(state, &self.q_ref);
+        let p = k.frame.translation.vector;
+        let n = k.frame.rotation * Vector3::z();
+        let v_des = self.v_ref + (self.p_ref - p) * s.position_gain;
+        let w_des = n.cross(&self.target_normal) * s.normal_gain;
+        // Rotation about the normal is free: weigh only the perpendicular part.
+        let perp = Matrix3::identity() - n * n.transpose();
+        let jw = perp * k.jw;
+        let w_des = perp * w_des;
+        let ready = ready_pose();
+        let mut posture = SVector::<f64, N>::zeros();
+        for (i, &j) in ACTIVE.iter().enumerate() {
+            posture[i] = (ready[j] - self.q_ref[j]) * s.posture_gain;
+        }
+        // min |Jp q̇ - v|² + wn |Jw q̇ - w|² + wp |q̇ - posture|²
+        let h = k.jp.transpose() * k.jp
+            + jw.transpose() * jw * s.normal_weight
+            + SMatrix::<f64, N, N>::identity() * s.posture_weight;
+        let f = -(k.jp.transpose() * v_des
+            + jw.transpose() * w_des * s.normal_weight
+            + posture * s.posture_weight);
+        let mut lo = [0.0; N];
+        let mut hi = [0.0; N];
+        for (i, &j) in ACTIVE.iter().enumerate() {
+            let spec = &JOINTS[j];
+            let vmax = spec.velocity * s.velocity_fraction;
+            lo[i] = (-vmax)
+                .max((spec.lower + s.limit_margin - self.q_ref[j]) / s.dt)
+                .min(0.0);
+            hi[i] = vmax
+                .min((spec.upper - s.limit_margin - self.q_ref[j]) / s.dt)
+                .max(0.0);
+        }
+        match qp_box(&h, &f, &lo, &hi) {
+            Some(x) => x,
+            None => {
+                self.qp_failures += 1;
+                [0.0; N]
+            }
+        }
+    }
+}
+
+/// min ½ xᵀHx + fᵀx subject to lo <= x <= hi, with clarabel.
+fn qp_box(
+    h: &SMatrix<f64, N, N>,
+    f: &SVector<f64, N>,
+    lo: &[f64; N],
+    hi: &[f64; N],
+) -> Option<[f64; N]> {
+    // Upper triangle of H in compressed columns.
+    let mut colptr = vec![0];
+    let mut rowval = vec![];
+    let mut nzval = vec![];
+    for c in 0..N {
+        for r in 0..=c {
+            rowval.push(r);
+            nzval.push(h[(r, c)]);
+        }
+        colptr.push(rowval.len());
+    }
+    let p = CscMatrix::new(N, N, colptr, rowval, nzval);
+    // [I; -I] x <= [hi; -lo]
+    let mut colptr = vec![0];
+    let mut rowval = vec![];
+    let mut nzval = vec![];
+    for c in 0..N {
+        rowval.extend([c, N + c]);
+        nzval.extend([1.0, -1.0]);
+        colptr.push(rowval.len());
+    }
+    let a = CscMatrix::new(2 * N, N, colptr, rowval, nzval);
+    let mut b = hi.to_vec();
+    b.extend(lo.iter().map(|x| -x));
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(50)
+        .build()
+        .ok()?;
+    let q: Vec<f64> = f.iter().copied().collect();
+    let mut solver =
+        DefaultSolver::new(&p, &q, &a, &b, &[NonnegativeConeT(2 * N)], settings).ok()?;
+    solver.solve();
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {
+            let mut x = [0.0; N];
+            x.copy_from_slice(&solver.solution.x[..N]);
+            Some(x)
+        }
+        _ => None,
+    }
+}
+
+impl Controller for StrikeController {
+    fn name(&self) -> &str {
+        "model"
+    }
+
+    fn reset(&mut self, state: &RobotState) {
+        self.q_ref = state.q;
+        self.dq_ref = [0.0; N];
+        let k = self.racket(state, &self.q_ref);
+        self.p_ref = k.frame.translation.vector;
+        self.v_ref = Vector3::zeros();
+        self.phase = Phase::Ready;
+        self.started = true;
+    }
+
+    fn step(
+        &mut self,
+        state: &RobotState,
+        task: &TaskCommand,
+        out: &mut JointCommand,
+    ) -> Result<(), PolicyError> {
+        if !self.started {
+            self.reset(state);
+        }
+        self.advance_reference(state, task);
+        let rates = self.solve_rates(state);
+        let dt = self.settings.dt;
+        let mut accel = [0.0; N];
+        for (i, &j) in ACTIVE.iter().enumerate() {
+            self.q_ref[j] += rates[i] * dt;
+            accel[i] = (rates[i] - self.dq_ref[i]) / dt;
+            self.dq_ref[i] = rates[i];
+        }
+        let ready = ready_pose();
+        let gravity = self.gravity_torques(state, &state.q);
+        let inertia = self.axis_inertia(state, &self.q_ref);
+        for j in 0..NUM_JOINTS {
+            out.q[j] = ready[j];
+            out.kp[j] = g1_model::STANDBY_KP[j];
+            out.kd[j] = g1_model::STANDBY_KD[j];
+            out.tau_ff[j] = if j >= 12 { gravity[j] } else { 0.0 };
+        }
+        for (i, &j) in ACTIVE.iter().enumerate() {
+            let (kp, kd) = (self.settings.kp[i], self.settings.kd[i]);
+            out.q[j] = self.q_ref[j] + kd / kp * self.dq_ref[i];
+            out.kp[j] = kp;
+            out.kd[j] = kd;
+            out.tau_ff[j] += self.settings.inertia_feedforward * inertia[i] * accel[i];
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hermite_meets_both_ends() {
+        let (p0, v0) = (Vector3::new(0.0, 0.0, 0.0), Vector3::new(0.0, 1.0, 0.0));
+        let (p1, v1) = (Vector3::new(1.0, 0.0, 0.5), Vector3::new(3.0, 0.0, 0.0));
+        let (a, va) = hermite(&p0, &v0, &p1, &v1, 0.4, 0.0);
+        let (b, vb) = hermite(&p0, &v0, &p1, &v1, 0.4, 0.4);
+        assert!((a - p0).norm() < 1e-12 && (va - v0).norm() < 1e-12);
+        assert!((b - p1).norm() < 1e-12 && (vb - v1).norm() < 1e-12);
+        // Velocity is the derivative of position.
+        let (c, vc) = hermite(&p0, &v0, &p1, &v1, 0.4, 0.2);
+        let (d, _) = hermite(&p0, &v0, &p1, &v1, 0.4, 0.2 + 1e-6);
+        assert!(((d - c) / 1e-6 - vc).norm() < 1e-4);
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let c = StrikeController::new(StrikeSettings::default()).unwrap();
+        let state = RobotState::standing([-1.77, 0.0, 0.0]);
+        let q = ready_pose();
+        let k = c.racket(&state, &q);
+        for (col, &j) in ACTIVE.iter().enumerate() {
+            let mut q2 = q;
+            q2[j] += 1e-6;
+            let k2 = c.racket(&state, &q2);
+            let dp = (k2.frame.translation.vector - k.frame.translation.vector) / 1e-6;
+            assert!((dp - k.jp.column(col)).norm() < 1e-5, "joint {j}");
+        }
+    }
+
+    /// Potential energy of the links below the waist yaw, and the racket.
+    fn potential(c: &StrikeController, state: &RobotState, q: &[f64; NUM_JOINTS]) -> f64 {
+        let poses = c
+            .desc
+            .forward_kinematics(&pose_of(state), &c.file_q(q))
+            .unwrap();
+        let waist = c.desc.actuated[c.to_file[12]];
+        let mut v = 0.0;
+        for &l in &c.subtree[waist] {
+            let link = &c.desc.links[l];
+            v += link.inertial.mass
+                * 9.81
+                * (poses[l] * nalgebra::Point3::from(link.inertial.com)).z;
+        }
+        v + g1_model::RACKET_MASS * 9.81 * (poses[c.wrist_link] * c.mount).translation.z
+    }
+
+    #[test]
+    fn gravity_torques_are_the_gradient_of_the_potential_energy() {
+        let c = StrikeController::new(StrikeSettings::default()).unwrap();
+        let state = RobotState::standing([0.3, -0.2, 0.0]);
+        for q25 in [0.0, 0.8, 1.6] {
+            let mut q = ready_pose();
+            q[25] = q25;
+            q[22] = -0.6;
+            let tau = c.gravity_torques(&state, &q);
+            for j in ACTIVE {
+                let h = 1e-6;
+                let (mut a, mut b) = (q, q);
+                a[j] -= h;
+                b[j] += h;
+                let grad = (potential(&c, &state, &b) - potential(&c, &state, &a)) / (2.0 * h);
+                assert!(
+                    (tau[j] - grad).abs() < 1e-4,
+                    "joint {j} at elbow {q25}: {} vs {grad}",
+                    tau[j]
+                );
+            }
+        }
+    }
+}
