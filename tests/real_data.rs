@@ -8,11 +8,14 @@
 //!   sample, never beyond -1.37, ±25 ms bins): on TT3D human play the issue's
 //!   target, median ≤ 3.5 cm and ≤ 15 ms with ≥ 85% coverage; on the other sets
 //!   regression bounds a little above today's figures;
-//! - identification gives parameters inside the physical range on every set.
+//! - identification gives parameters inside the physical range on every set;
+//! - the spin model beats the no-spin model on SpinDOE's spinning balls and is
+//!   no worse on TT3D human play; its identification is physical.
 
-use ball_model::evaluation::{evaluate_set, PlaneRule};
+use ball_model::evaluation::{evaluate_set, spin_accuracy, PlaneRule};
 use ball_model::identify::{detect_bounces, identify, IdentifySettings};
-use ball_model::{BallParams, Estimator, EstimatorSettings, Predictor, Table};
+use ball_model::identify_spin::identify_spin;
+use ball_model::{BallParams, Estimator, EstimatorSettings, Predictor, PredictorSettings, Table};
 use hitter_tests::{load, shared_dir, DATA_SETS};
 
 #[test]
@@ -167,4 +170,130 @@ fn identification_is_physical_on_every_data_set() {
         );
         assert!(report.bounces_used >= 9);
     }
+}
+
+/// Position error medians (m) at 0.2 and 0.3 s before the crossing and the coverage.
+fn accuracy(
+    trajs: &[ball_model::Trajectory],
+    settings: PredictorSettings,
+    estimator: EstimatorSettings,
+    table: Table,
+) -> (f64, f64, f64) {
+    let predictor = Predictor::new(BallParams::default(), table, settings).unwrap();
+    let (_, s) = evaluate_set(trajs, &predictor, &estimator, PlaneRule::default()).unwrap();
+    (
+        s.bin(0.2).unwrap().pos_median,
+        s.bin(0.3).unwrap().pos_median,
+        s.coverage,
+    )
+}
+
+/// The spin model against the no-spin model (issue 9). SpinDOE is scored on a
+/// table without a net: 43% of its balls cross the net line below the net's
+/// top, so its launcher set-up had none. Bounds are today's figures plus a
+/// margin; the issue's targets (4 cm at 0.3 s, 2.5 cm at 0.2 s) are not met.
+#[test]
+fn spin_model_beats_the_no_spin_model_on_spinning_balls() {
+    let Some(shared) = shared_dir() else { return };
+    let spindoe = load(&shared, &DATA_SETS[1]);
+    let no_net = Table::without_net();
+    let nospin = accuracy(
+        &spindoe,
+        PredictorSettings::default(),
+        EstimatorSettings::default(),
+        no_net,
+    );
+    let spin = accuracy(
+        &spindoe,
+        PredictorSettings::spin(),
+        EstimatorSettings::spin(),
+        no_net,
+    );
+    println!(
+        "spindoe (no net): no-spin {:.2} cm @0.2 s, {:.2} cm @0.3 s, coverage {:.1}%; spin {:.2} cm, {:.2} cm, {:.1}%",
+        100.0 * nospin.0, 100.0 * nospin.1, 100.0 * nospin.2, 100.0 * spin.0, 100.0 * spin.1, 100.0 * spin.2
+    );
+    assert!(
+        spin.0 < 0.85 * nospin.0,
+        "spin model at 0.2 s: {} vs {}",
+        spin.0,
+        nospin.0
+    );
+    assert!(
+        spin.1 <= nospin.1,
+        "spin model at 0.3 s: {} vs {}",
+        spin.1,
+        nospin.1
+    );
+    assert!(
+        spin.0 <= 0.040 && spin.1 <= 0.095 && spin.2 >= 0.80,
+        "{spin:?}"
+    );
+
+    let tt3d = load(&shared, &DATA_SETS[0]);
+    let table = Table::default();
+    let nospin = accuracy(
+        &tt3d,
+        PredictorSettings::default(),
+        EstimatorSettings::default(),
+        table,
+    );
+    let spin = accuracy(
+        &tt3d,
+        PredictorSettings::spin(),
+        EstimatorSettings::spin(),
+        table,
+    );
+    println!(
+        "tt3d: no-spin {:.2} / {:.2} cm, spin {:.2} / {:.2} cm (0.2 / 0.3 s)",
+        100.0 * nospin.0,
+        100.0 * nospin.1,
+        100.0 * spin.0,
+        100.0 * spin.1
+    );
+    assert!(
+        spin.0 <= nospin.0 && spin.1 <= nospin.1,
+        "tt3d: {spin:?} vs {nospin:?}"
+    );
+    assert!(spin.2 >= nospin.2 - 0.005);
+
+    let acc = spin_accuracy(
+        &spindoe,
+        &BallParams::default(),
+        &no_net,
+        &EstimatorSettings::spin(),
+    )
+    .unwrap();
+    println!("spindoe spin estimate: {acc:?}");
+    assert!(acc.trajectories >= 120);
+    assert!(
+        acc.angle_deg[2] <= 35.0,
+        "median angle error {}",
+        acc.angle_deg[2]
+    );
+}
+
+#[test]
+fn spin_identification_on_spindoe() {
+    let Some(shared) = shared_dir() else { return };
+    let trajs = load(&shared, &DATA_SETS[1]);
+    let settings = IdentifySettings::default();
+    let base = identify(&trajs, &settings).unwrap().params;
+    let report = identify_spin(&trajs, &IdentifySettings { base, ..settings }).unwrap();
+    println!("{report:?}");
+    assert!(
+        (1e-3..5e-3).contains(&report.magnus_k),
+        "{}",
+        report.magnus_k
+    );
+    assert!(
+        (0.1..0.5).contains(&report.table_friction),
+        "{}",
+        report.table_friction
+    );
+    assert!(report.bounces >= 60 && report.flight_trajectories >= 90);
+    // The defaults are this fit, rounded.
+    let d = BallParams::default();
+    assert!((d.magnus_k - report.magnus_k).abs() < 1e-4);
+    assert!((d.table_friction - report.table_friction).abs() < 0.011);
 }

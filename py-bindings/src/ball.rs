@@ -43,6 +43,7 @@ impl PyBallParams {
             gravity: gravity.unwrap_or(d.gravity),
             radius: radius.unwrap_or(d.radius),
             racket_restitution: racket_restitution.unwrap_or(d.racket_restitution),
+            ..d
         };
         inner.validate().map_err(value_err)?;
         Ok(Self { inner })

@@ -1,6 +1,8 @@
 //! `cargo bench -p ball_model`: estimator update and prediction to the hit plane.
 
-use ball_model::{BallParams, BallState, Estimator, Predictor, PredictorSettings, Table};
+use ball_model::{
+    BallParams, BallState, Estimator, EstimatorSettings, Predictor, PredictorSettings, Table,
+};
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 
@@ -66,10 +68,39 @@ fn benches(c: &mut Criterion) {
         .filter_map(|(t, p)| est.push(*t, *p).estimate)
         .last()
         .unwrap();
-    c.bench_function("predict/estimate with spin term", |b| {
+    c.bench_function(
+        "predict/estimate with residual accel term (no-spin model)",
+        |b| {
+            b.iter(|| {
+                rk4.predict_estimate(black_box(&estimate), black_box(-1.37))
+                    .unwrap()
+            })
+        },
+    );
+
+    // The spin model: a spinning ball (backspin + sidespin) through the friction bounce.
+    let spin_model = Predictor::new(params, Table::default(), PredictorSettings::spin()).unwrap();
+    let w = nalgebra::Vector3::new(20.0, 150.0, -80.0);
+    c.bench_function("predict/spin model rk4 25 ms to plane (1 bounce)", |b| {
         b.iter(|| {
-            rk4.predict_estimate(black_box(&estimate), black_box(-1.37))
+            spin_model
+                .predict_to_plane_spin(black_box(&s), black_box(&w), black_box(-1.37))
                 .unwrap()
+        })
+    });
+    c.bench_function("estimator/push with spin (31-sample window)", |b| {
+        let mut est = Estimator::new(EstimatorSettings::spin(), params, Table::default()).unwrap();
+        let mut i = 0usize;
+        let mut offset = 0.0;
+        b.iter(|| {
+            let (t, p) = samples[i];
+            let u = est.push(t + offset, p);
+            i += 1;
+            if i == samples.len() {
+                i = 0;
+                offset += samples.last().unwrap().0 + 1.0;
+            }
+            black_box(u)
         })
     });
 

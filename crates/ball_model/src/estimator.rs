@@ -21,9 +21,24 @@
 //! stays before the bounce, and its source says so) so that a predictor can carry
 //! it through the bounce with the bounce model.
 //!
+//! Spin: the part of the fitted acceleration that drag and gravity leave
+//! unexplained is, in the spin model, the Magnus term `k_m (ω × v)`, linear in
+//! the spin component perpendicular to the velocity: `ω⊥ = v × r / (k_m |v|²)`
+//! for a residual `r` (evaluated at the window's mean time, where a quadratic
+//! fit's constant acceleration belongs). Every estimate carries that spin and
+//! its uncertainty (from the fit's covariance at `noise_sigma`); the
+//! acceleration prior acts as a Gaussian prior on ω⊥ of standard deviation
+//! `accel_prior_sigma / (k_m |v|)` for short windows. The parallel component
+//! cannot be seen in flight and stays at its prior. With
+//! [`BallModel::Spin`] the prior is the spin model's: zero spin before the
+//! first bounce, afterwards the last pre-bounce spin carried through the bounce
+//! model.
+//!
 //! [`Estimator::push`] allocates nothing and never returns NaN.
 
-use crate::dynamics::{acceleration, BallState};
+use crate::dynamics::{
+    acceleration, decayed_spin, magnus_acceleration, spin_bounce_velocity, BallModel, BallState,
+};
 use crate::fit::{Prior, QuadraticFit as Fit};
 use crate::params::{BallParams, ParamsError, Table};
 use crate::trajectory::Sample;
@@ -69,6 +84,9 @@ pub struct EstimatorSettings {
     /// Largest deviation of the fitted acceleration from the flight model's for
     /// a ball in flight, m/s² (spin can reach ≈10). Default 20.
     pub max_accel_error: f64,
+    /// Ball model the acceleration prior follows (see the module docs).
+    /// Default: no spin.
+    pub model: BallModel,
 }
 
 impl Default for EstimatorSettings {
@@ -89,6 +107,7 @@ impl Default for EstimatorSettings {
             min_flight_speed: 1.0,
             max_rms_residual: 0.01,
             max_accel_error: 20.0,
+            model: BallModel::NoSpin,
         }
     }
 }
@@ -101,6 +120,14 @@ impl EstimatorSettings {
         Self {
             accel_prior_sigma: None,
             hold_through_bounce: false,
+            ..Self::default()
+        }
+    }
+
+    /// The default settings with the spin model's prior.
+    pub fn spin() -> Self {
+        Self {
+            model: BallModel::Spin,
             ..Self::default()
         }
     }
@@ -176,6 +203,11 @@ pub struct BallEstimate {
     pub state: BallState,
     /// Fitted acceleration, m/s².
     pub accel: Vector3<f64>,
+    /// Estimated spin at `state.t`, rad/s (zero when `magnus_k` is 0).
+    pub spin: Vector3<f64>,
+    /// Standard deviation of each component of the spin perpendicular to the
+    /// velocity, rad/s (the parallel one is not observed in flight).
+    pub spin_sigma: f64,
     /// How much to trust it.
     pub quality: EstimateQuality,
 }
@@ -269,6 +301,8 @@ pub struct Estimator {
     last_time: Option<f64>,
     fit: Option<Fit>,
     held: Option<BallEstimate>,
+    /// Prior spin of the current flight phase (see the module docs), rad/s.
+    spin_prior: Vector3<f64>,
     stats: EstimatorStats,
 }
 
@@ -327,6 +361,7 @@ impl Estimator {
             last_time: None,
             fit: None,
             held: None,
+            spin_prior: Vector3::zeros(),
             stats: EstimatorStats::default(),
         })
     }
@@ -353,6 +388,7 @@ impl Estimator {
         self.last_time = None;
         self.fit = None;
         self.held = None;
+        self.spin_prior = Vector3::zeros();
     }
 
     /// Adds one mocap sample (time s, ball centre m) and returns what happened
@@ -402,9 +438,12 @@ impl Estimator {
             && fit.rms <= s.max_rms_residual
             && accel_error <= s.max_accel_error
             && !self.is_resting_or_rolling(&p, &v);
+        let (spin, spin_sigma) = self.spin_from(fit, t);
         BallEstimate {
             state: BallState { t, p, v },
             accel,
+            spin,
+            spin_sigma,
             quality: EstimateQuality {
                 samples: fit.n as u32,
                 span: fit.span,
@@ -414,6 +453,27 @@ impl Estimator {
                 source: EstimateSource::Fit,
             },
         }
+    }
+
+    /// The spin the fit's acceleration implies, at time `t`, and its 1σ (see
+    /// the module docs).
+    fn spin_from(&self, fit: &Fit, t: f64) -> (Vector3<f64>, f64) {
+        let k_m = self.params.magnus_k;
+        let v = fit.velocity(fit.t_ref);
+        let speed2 = v.norm_squared();
+        if k_m == 0.0 || speed2 < 1e-6 {
+            return (Vector3::zeros(), 0.0);
+        }
+        let residual = fit.accel() - acceleration(&self.params, &v);
+        let perpendicular = v.cross(&residual) / (k_m * speed2);
+        let prior = self.spin_prior;
+        let parallel = v * (prior.dot(&v) / speed2);
+        let sigma_a = 2.0 * self.settings.noise_sigma * fit.c2_var.max(0.0).sqrt();
+        let w_mid = perpendicular + parallel;
+        (
+            decayed_spin(&self.params, &w_mid, t - fit.t_ref),
+            sigma_a / (k_m * speed2.sqrt()),
+        )
     }
 
     /// A ball at table-top height with little vertical speed (rolling, held
@@ -530,6 +590,7 @@ impl Estimator {
             .filter(|_| self.settings.hold_through_bounce)
             .map(|f| self.estimate_from(&f))
             .filter(|e| e.quality.in_flight);
+        self.spin_prior = self.spin_after_bounce(s.t);
         self.held = before
             .or(self.held.filter(|_| self.settings.hold_through_bounce))
             .map(|mut e| {
@@ -543,6 +604,25 @@ impl Estimator {
             self.accept(*c);
         }
         self.accept(s);
+    }
+
+    /// The spin just after a bounce detected at the sample time `t_sample`:
+    /// the pre-bounce fit's spin carried to the contact and through the
+    /// bounce model (zero when there is no good pre-bounce fit).
+    fn spin_after_bounce(&self, t_sample: f64) -> Vector3<f64> {
+        let Some(fit) = self.fit else {
+            return Vector3::zeros();
+        };
+        let before = self.estimate_from(&fit);
+        if !before.quality.in_flight || self.params.magnus_k == 0.0 {
+            return Vector3::zeros();
+        }
+        let t_c = fit
+            .descending_time_at(self.params.radius, t_sample)
+            .unwrap_or(before.state.t)
+            .max(before.state.t);
+        let w_c = decayed_spin(&self.params, &before.spin, t_c - before.state.t);
+        spin_bounce_velocity(&self.params, &fit.velocity(t_c), &w_c).1
     }
 
     fn accept(&mut self, s: Sample) {
@@ -569,9 +649,13 @@ impl Estimator {
         // Prior c2 ~ N(a_model / 2, (sigma_a / 2)^2) weighed against the noise.
         let prior = self.settings.accel_prior_sigma.map(|sigma_a| {
             let v_guess = self.fit.map_or_else(Vector3::zeros, |f| f.velocity(t_ref));
+            let mut a_model = acceleration(&self.params, &v_guess);
+            if self.settings.model == BallModel::Spin {
+                a_model += magnus_acceleration(&self.params, &self.spin_prior, &v_guess);
+            }
             Prior {
                 weight: (2.0 * self.settings.noise_sigma / sigma_a).powi(2),
-                mean: acceleration(&self.params, &v_guess) * 0.5,
+                mean: a_model * 0.5,
             }
         });
         Fit::new(self.ring.iter(), t_ref, prior)

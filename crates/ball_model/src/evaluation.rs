@@ -269,3 +269,66 @@ impl EvalSummary {
         })
     }
 }
+
+/// Spin estimation against measured labels: for each labelled trajectory, the
+/// last usable estimate before the first detected bounce, compared on the spin
+/// component perpendicular to the mean pre-bounce velocity (the part seen in flight).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SpinAccuracy {
+    /// Trajectories compared.
+    pub trajectories: usize,
+    /// Angle between estimated and labelled ω⊥, degrees: 10/25/50/75/90 % quantiles.
+    pub angle_deg: [f64; 5],
+    /// |(|ω̂⊥| - |ω⊥|)| / |ω⊥|: 10/25/50/75/90 % quantiles.
+    pub magnitude_rel: [f64; 5],
+}
+
+fn quantiles(v: &mut [f64]) -> [f64; 5] {
+    v.sort_by(f64::total_cmp);
+    [0.1, 0.25, 0.5, 0.75, 0.9].map(|q| {
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            v[((v.len() - 1) as f64 * q).round() as usize]
+        }
+    })
+}
+
+/// Runs the estimator over every labelled trajectory (see [`SpinAccuracy`]).
+pub fn spin_accuracy(
+    trajectories: &[Trajectory],
+    params: &crate::BallParams,
+    table: &crate::Table,
+    settings: &EstimatorSettings,
+) -> Result<SpinAccuracy, EstimatorError> {
+    let (mut angles, mut magnitudes) = (Vec::new(), Vec::new());
+    for traj in trajectories {
+        let Some(label) = traj.spin else { continue };
+        let mut est = Estimator::new(*settings, *params, *table)?;
+        let (mut last, mut v_sum) = (None, nalgebra::Vector3::zeros());
+        for s in &traj.samples {
+            let update = est.push(s.t, s.p.into());
+            if update.event == crate::SampleEvent::Bounce {
+                break;
+            }
+            if let Some(e) = update.estimate.filter(|e| e.is_usable()) {
+                v_sum += e.state.v;
+                last = Some(e);
+            }
+        }
+        let Some(e) = last else { continue };
+        let u = v_sum.normalize();
+        let perp = |w: nalgebra::Vector3<f64>| w - u * w.dot(&u);
+        let (estimate, truth) = (perp(e.spin), perp(label));
+        if truth.norm() < 1e-9 || estimate.norm() < 1e-9 {
+            continue;
+        }
+        angles.push(estimate.angle(&truth).to_degrees());
+        magnitudes.push((estimate.norm() - truth.norm()).abs() / truth.norm());
+    }
+    Ok(SpinAccuracy {
+        trajectories: angles.len(),
+        angle_deg: quantiles(&mut angles),
+        magnitude_rel: quantiles(&mut magnitudes),
+    })
+}

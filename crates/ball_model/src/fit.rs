@@ -15,6 +15,8 @@ pub(crate) struct QuadraticFit {
     pub span: f64,
     /// RMS residual over all axes, m.
     pub rms: f64,
+    /// Variance of `c2` per unit sample variance (`[M⁻¹]₂₂` of the normal matrix).
+    pub c2_var: f64,
 }
 
 /// A Gaussian prior on the quadratic coefficient: `c2 ~ N(mean, σ²)` with
@@ -74,6 +76,7 @@ impl QuadraticFit {
             n,
             span: last - first,
             rms: 0.0,
+            c2_var: inv[(2, 2)],
         };
         let sq: f64 = samples
             .map(|x| (x.p - fit.position(x.t)).norm_squared())

@@ -25,12 +25,16 @@ pub mod estimator;
 pub mod evaluation;
 mod fit;
 pub mod identify;
+pub mod identify_spin;
 pub mod params;
 pub mod predictor;
 pub mod synthetic;
 pub mod trajectory;
 
-pub use dynamics::{acceleration, bounce_velocity, BallState, Integrator};
+pub use dynamics::{
+    acceleration, bounce_velocity, decayed_spin, magnus_acceleration, spin_bounce_velocity,
+    BallModel, BallState, Integrator,
+};
 pub use estimator::{
     BallEstimate, EstimateQuality, EstimateSource, Estimator, EstimatorError, EstimatorSettings,
     EstimatorStats, SampleEvent, Update,

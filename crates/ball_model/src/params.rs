@@ -2,8 +2,11 @@
 //!
 //! The TOML form is the contract of `hitter ball predict --params` and of what
 //! `hitter ball fit` writes: top-level keys `drag_k`, `restitution_h`,
-//! `restitution_v` and optionally `gravity`, `radius`, `racket_restitution`.
-//! Missing keys take the defaults below; unknown keys are an error.
+//! `restitution_v` and optionally `gravity`, `radius`, `racket_restitution`,
+//! and the spin model's `magnus_k`, `spin_decay`, `table_friction`,
+//! `spin_inertia_ratio` (what `hitter ball fit --model spin` adds; the no-spin
+//! model ignores them). Missing keys take the defaults below; unknown keys are
+//! an error.
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -59,6 +62,15 @@ pub struct BallParams {
     pub radius: f64,
     /// Normal coefficient of restitution of the racket, `C_r` (used by the planner).
     pub racket_restitution: f64,
+    /// Spin model: Magnus coefficient `k_m` of `a_M = k_m (ω × v)`, 1/rad.
+    pub magnus_k: f64,
+    /// Spin model: exponential spin decay rate in flight, `ω' = -spin_decay ω`, 1/s.
+    pub spin_decay: f64,
+    /// Spin model: Coulomb friction coefficient `μ` between ball and table.
+    pub table_friction: f64,
+    /// Spin model: the ball's moment of inertia over `m r²` (2/3 for a thin
+    /// shell, which a table tennis ball is to within a few percent).
+    pub spin_inertia_ratio: f64,
 }
 
 impl Default for BallParams {
@@ -70,9 +82,19 @@ impl Default for BallParams {
             gravity: 9.81,
             radius: 0.02,
             racket_restitution: 0.85,
+            magnus_k: SPIN_DEFAULTS[0],
+            spin_decay: SPIN_DEFAULTS[1],
+            table_friction: SPIN_DEFAULTS[2],
+            spin_inertia_ratio: 2.0 / 3.0,
         }
     }
 }
+
+/// Defaults of `magnus_k`, `spin_decay`, `table_friction`: what
+/// `hitter ball fit --model spin` identifies on SpinDOE's launcher shots with
+/// measured spin (`shared/data/ball/cogsys-spindoe`), rounded; the decay is
+/// not identifiable from one label per trajectory and stays 0.
+const SPIN_DEFAULTS: [f64; 3] = [1.9e-3, 0.0, 0.24];
 
 fn check(
     name: &'static str,
@@ -129,6 +151,34 @@ impl BallParams {
             c,
             (0.0..=1.0).contains(&c),
             "must be in [0, 1]",
+        )?;
+        let k = self.magnus_k;
+        check(
+            "magnus_k",
+            k,
+            (0.0..=0.05).contains(&k),
+            "must be in [0, 0.05]",
+        )?;
+        let d = self.spin_decay;
+        check(
+            "spin_decay",
+            d,
+            (0.0..=10.0).contains(&d),
+            "must be in [0, 10] 1/s",
+        )?;
+        let mu = self.table_friction;
+        check(
+            "table_friction",
+            mu,
+            (0.0..=2.0).contains(&mu),
+            "must be in [0, 2]",
+        )?;
+        let a = self.spin_inertia_ratio;
+        check(
+            "spin_inertia_ratio",
+            a,
+            a > 0.0 && a <= 1.0,
+            "must be in (0, 1]",
         )
     }
 
@@ -180,6 +230,9 @@ pub struct Table {
     pub net_height: f64,
     /// How far the net extends beyond each side line, m.
     pub net_overhang: f64,
+    /// Whether a net stands on the table (a launcher set-up may have none:
+    /// SpinDOE's recordings cross the net line below its top).
+    pub has_net: bool,
 }
 
 impl Default for Table {
@@ -190,6 +243,7 @@ impl Default for Table {
             height: 0.76,
             net_height: 0.1525,
             net_overhang: 0.1525,
+            has_net: true,
         }
     }
 }
@@ -199,6 +253,14 @@ impl Table {
     #[inline]
     pub fn contains_xy(&self, x: f64, y: f64) -> bool {
         x.abs() <= 0.5 * self.length && y.abs() <= 0.5 * self.width
+    }
+
+    /// The regulation table with its net taken down.
+    pub fn without_net() -> Self {
+        Self {
+            has_net: false,
+            ..Self::default()
+        }
     }
 
     /// The floor height in the table frame.

@@ -8,9 +8,16 @@
 //! table bounce (the ball centre reaches `z = radius` over the table), the net,
 //! and the floor. A ball that misses the table keeps falling.
 //!
+//! With [`BallModel::Spin`] the ball also carries a spin vector: Magnus
+//! acceleration and spin decay in flight, the friction bounce at the table
+//! (see [`crate::dynamics`]); [`Predictor::predict_estimate`] takes the spin
+//! from the estimate, [`Predictor::predict_to_plane_spin`] from the caller.
+//!
 //! [`Predictor::predict_to_plane`] allocates nothing.
 
-use crate::dynamics::{acceleration, bounce_velocity, BallState, Integrator};
+use crate::dynamics::{
+    acceleration, bounce_velocity, spin_bounce_velocity, BallModel, BallState, Integrator,
+};
 use crate::estimator::BallEstimate;
 use crate::params::{BallParams, ParamsError, Table};
 use nalgebra::Vector3;
@@ -23,6 +30,8 @@ pub const MAX_BOUNCES: usize = 4;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PredictorSettings {
+    /// Ball model: HITTER's no-spin model or the spin model. Default: no spin.
+    pub model: BallModel,
     /// Integration scheme. Default: RK4.
     pub integrator: Integrator,
     /// Fixed step, s. Default 25 ms: RK4 then stays within 0.1 µm of a 0.5 ms
@@ -37,13 +46,16 @@ pub struct PredictorSettings {
     /// Fraction of an estimate's unexplained acceleration (fitted minus drag
     /// and gravity: mostly spin) that [`Predictor::predict_estimate`] carries
     /// on as a constant extra acceleration until the first bounce. 0 is
-    /// HITTER's plain model. Default 0.25 (chosen on the recordings, see the README).
+    /// HITTER's plain model. Default 0.25 (chosen on the recordings, see the
+    /// README). Not used by the spin model, which explains that acceleration
+    /// with the estimated spin.
     pub residual_accel_gain: f64,
 }
 
 impl Default for PredictorSettings {
     fn default() -> Self {
         Self {
+            model: BallModel::NoSpin,
             integrator: Integrator::Rk4,
             dt: 0.025,
             horizon: 3.0,
@@ -59,6 +71,14 @@ impl PredictorSettings {
         Self {
             integrator: Integrator::Euler,
             dt: 0.001,
+            ..Default::default()
+        }
+    }
+
+    /// The spin model with the default integrator.
+    pub fn spin() -> Self {
+        Self {
+            model: BallModel::Spin,
             ..Default::default()
         }
     }
@@ -149,6 +169,8 @@ pub struct Prediction {
     pub bounces: Bounces,
     /// Integration steps taken (event sub-steps not counted).
     pub steps: u32,
+    /// Spin at `state.t`, rad/s (zero with the no-spin model).
+    pub spin: Vector3<f64>,
 }
 
 impl Prediction {
@@ -198,6 +220,22 @@ enum Event {
     Table,
     Net,
     Floor,
+}
+
+/// The terms of the flight model that ride along with the state.
+#[derive(Clone, Copy)]
+struct Flight {
+    /// Constant extra acceleration (the no-spin model's residual), m/s².
+    bias: Vector3<f64>,
+    /// Spin at the state's time (spin model), rad/s.
+    spin: Option<Vector3<f64>>,
+}
+
+impl Flight {
+    const PLAIN: Flight = Flight {
+        bias: Vector3::new(0.0, 0.0, 0.0),
+        spin: None,
+    };
 }
 
 /// Largest residual (m) accepted as "on the event surface".
@@ -290,17 +328,22 @@ impl Predictor {
             state: *start,
             bounces: Bounces::default(),
             steps: 0,
+            spin: Vector3::zeros(),
         })
     }
 
-    /// Predicts from a state estimate to the plane, carrying
-    /// `residual_accel_gain` of its unexplained acceleration until the first
-    /// bounce (see [`PredictorSettings::residual_accel_gain`]).
+    /// Predicts from a state estimate to the plane. The spin model uses the
+    /// estimate's spin; the no-spin model carries `residual_accel_gain` of its
+    /// unexplained acceleration until the first bounce (see
+    /// [`PredictorSettings::residual_accel_gain`]).
     pub fn predict_estimate(
         &self,
         estimate: &BallEstimate,
         plane_x: f64,
     ) -> Result<Prediction, PredictError> {
+        if self.settings.model == BallModel::Spin {
+            return self.predict_to_plane_spin(&estimate.state, &estimate.spin, plane_x);
+        }
         let gain = self.settings.residual_accel_gain;
         if gain == 0.0 {
             return self.predict_to_plane(&estimate.state, plane_x);
@@ -337,11 +380,50 @@ impl Predictor {
         if let Some(done) = Self::trivial(start, plane_x) {
             return Ok(done);
         }
+        let flight = Flight {
+            bias: *bias,
+            spin: None,
+        };
         Ok(self.propagate(
             start,
+            flight,
             Some(plane_x),
             start.t + self.settings.horizon,
-            bias,
+            |_| {},
+        ))
+    }
+
+    /// Predicts a spinning ball (spin `w` at `start.t`, rad/s, table frame) to
+    /// the plane with the spin model's flight and bounce, whatever
+    /// `settings.model` says. Allocation-free.
+    pub fn predict_to_plane_spin(
+        &self,
+        start: &BallState,
+        w: &Vector3<f64>,
+        plane_x: f64,
+    ) -> Result<Prediction, PredictError> {
+        if !w.iter().all(|x| x.is_finite()) {
+            return Err(PredictError::NonFinite {
+                t: start.t,
+                p: start.p.into(),
+                v: start.v.into(),
+                plane_x,
+            });
+        }
+        self.check_finite(start, plane_x)?;
+        if let Some(mut done) = Self::trivial(start, plane_x) {
+            done.spin = *w;
+            return Ok(done);
+        }
+        let flight = Flight {
+            bias: Vector3::zeros(),
+            spin: Some(*w),
+        };
+        Ok(self.propagate(
+            start,
+            flight,
+            Some(plane_x),
+            start.t + self.settings.horizon,
             |_| {},
         ))
     }
@@ -355,7 +437,10 @@ impl Predictor {
         let end = start.t + duration;
         while s.t < end {
             let dt = self.settings.dt.min(end - s.t);
-            s = self.step(&s, dt, &zero);
+            s = self
+                .settings
+                .integrator
+                .step_biased(&self.params, &s, dt, &zero);
         }
         s
     }
@@ -364,7 +449,7 @@ impl Predictor {
     /// net or the floor (see the returned [`StopReason`]; `Horizon` means `t` was reached).
     pub fn predict_until(&self, start: &BallState, t: f64) -> Result<Prediction, PredictError> {
         self.check_finite(start, t)?;
-        Ok(self.propagate(start, None, t.max(start.t), &Vector3::zeros(), |_| {}))
+        Ok(self.propagate(start, Flight::PLAIN, None, t.max(start.t), |_| {}))
     }
 
     /// Like [`Predictor::predict_until`], calling `visit` with the state after
@@ -376,7 +461,7 @@ impl Predictor {
         visit: impl FnMut(&BallState),
     ) -> Result<Prediction, PredictError> {
         self.check_finite(start, t)?;
-        Ok(self.propagate(start, None, t.max(start.t), &Vector3::zeros(), visit))
+        Ok(self.propagate(start, Flight::PLAIN, None, t.max(start.t), visit))
     }
 
     fn check_finite(&self, s: &BallState, x: f64) -> Result<(), PredictError> {
@@ -392,11 +477,26 @@ impl Predictor {
         }
     }
 
+    /// One step of `dt` from `s`; returns the new state and its flight terms.
     #[inline(always)]
-    fn step(&self, s: &BallState, dt: f64, bias: &Vector3<f64>) -> BallState {
-        self.settings
-            .integrator
-            .step_biased(&self.params, s, dt, bias)
+    fn step(&self, s: &BallState, dt: f64, flight: &Flight) -> (BallState, Flight) {
+        let integrator = self.settings.integrator;
+        match flight.spin {
+            None => (
+                integrator.step_biased(&self.params, s, dt, &flight.bias),
+                *flight,
+            ),
+            Some(w) => {
+                let (next, w_next) = integrator.step_spin(&self.params, s, &w, dt);
+                (
+                    next,
+                    Flight {
+                        bias: flight.bias,
+                        spin: Some(w_next),
+                    },
+                )
+            }
+        }
     }
 
     fn event_value(&self, event: Event, s: &BallState, plane_x: f64) -> f64 {
@@ -424,7 +524,8 @@ impl Predictor {
             Event::Plane | Event::Floor => true,
             Event::Table => self.table.contains_xy(s.p.x, s.p.y),
             Event::Net => {
-                s.p.z < self.table.net_height + self.params.radius
+                self.table.has_net
+                    && s.p.z < self.table.net_height + self.params.radius
                     && s.p.z > -self.params.radius
                     && s.p.y.abs() <= 0.5 * self.table.width + self.table.net_overhang
             }
@@ -453,18 +554,19 @@ impl Predictor {
         f0: f64,
         f1: f64,
         plane_x: f64,
-        bias: &Vector3<f64>,
-    ) -> (f64, BallState) {
+        flight: &Flight,
+    ) -> (f64, BallState, Flight) {
         let (mut a, mut fa, mut b, mut fb) = (0.0, f0, dt, f1);
-        let mut best = (dt, self.step(s, dt, bias));
+        let (s_end, f_end) = self.step(s, dt, flight);
+        let mut best = (dt, s_end, f_end);
         if fb == 0.0 {
             return best;
         }
         for _ in 0..64 {
             let c = (b - fb * (b - a) / (fb - fa)).clamp(a.min(b), a.max(b));
-            let sc = self.step(s, c, bias);
+            let (sc, flight_c) = self.step(s, c, flight);
             let fc = self.event_value(event, &sc, plane_x);
-            best = (c, sc);
+            best = (c, sc, flight_c);
             if fc.abs() <= EVENT_TOLERANCE_M || (b - a).abs() <= EVENT_TOLERANCE_S {
                 break;
             }
@@ -483,33 +585,32 @@ impl Predictor {
     fn propagate(
         &self,
         start: &BallState,
+        mut flight: Flight,
         plane_x: Option<f64>,
         t_end: f64,
-        bias: &Vector3<f64>,
         mut visit: impl FnMut(&BallState),
     ) -> Prediction {
-        let zero = Vector3::zeros();
-        let mut bias = bias;
         const EVENTS: [Event; 4] = [Event::Plane, Event::Table, Event::Net, Event::Floor];
         let px = plane_x.unwrap_or(f64::NAN);
         let mut s = *start;
         let mut bounces = Bounces::default();
         let mut steps = 0u32;
-        let finish = |stop, state, bounces, steps| Prediction {
+        let finish = |stop, state, bounces, steps, flight: Flight| Prediction {
             stop,
             state,
             bounces,
             steps,
+            spin: flight.spin.unwrap_or_else(Vector3::zeros),
         };
         loop {
             let remaining = t_end - s.t;
             if remaining <= 0.0 {
-                return finish(StopReason::Horizon, s, bounces, steps);
+                return finish(StopReason::Horizon, s, bounces, steps, flight);
             }
             let dt = self.settings.dt.min(remaining);
-            let next = self.step(&s, dt, bias);
+            let (next, next_flight) = self.step(&s, dt, &flight);
             steps += 1;
-            let mut first: Option<(f64, Event, BallState)> = None;
+            let mut first: Option<(f64, Event, BallState, Flight)> = None;
             for event in EVENTS {
                 if event == Event::Plane && plane_x.is_none() {
                     continue;
@@ -519,27 +620,36 @@ impl Predictor {
                     self.event_value(event, &next, px),
                 );
                 if !Self::fires(event, f0, f1)
-                    || (event == Event::Net && self.clears_net(&s, &next))
+                    || (event == Event::Net && (!self.table.has_net || self.clears_net(&s, &next)))
                 {
                     continue;
                 }
-                let (tau, at) = self.locate(event, &s, dt, f0, f1, px, bias);
-                if self.applies(event, &at) && first.is_none_or(|(t0, _, _)| tau < t0) {
-                    first = Some((tau, event, at));
+                let (tau, at, at_flight) = self.locate(event, &s, dt, f0, f1, px, &flight);
+                if self.applies(event, &at) && first.is_none_or(|(t0, ..)| tau < t0) {
+                    first = Some((tau, event, at, at_flight));
                 }
             }
-            let Some((_, event, at)) = first else {
+            let Some((_, event, at, at_flight)) = first else {
                 s = next;
+                flight = next_flight;
                 visit(&s);
                 continue;
             };
             visit(&at);
             match event {
-                Event::Plane => return finish(StopReason::ReachedPlane, at, bounces, steps),
-                Event::Net => return finish(StopReason::Net, at, bounces, steps),
-                Event::Floor => return finish(StopReason::Floor, at, bounces, steps),
+                Event::Plane => {
+                    return finish(StopReason::ReachedPlane, at, bounces, steps, at_flight)
+                }
+                Event::Net => return finish(StopReason::Net, at, bounces, steps, at_flight),
+                Event::Floor => return finish(StopReason::Floor, at, bounces, steps, at_flight),
                 Event::Table => {
-                    let v_out = bounce_velocity(&self.params, &at.v);
+                    let (v_out, spin_out) = match at_flight.spin {
+                        Some(w) => {
+                            let (v, w) = spin_bounce_velocity(&self.params, &at.v, &w);
+                            (v, Some(w))
+                        }
+                        None => (bounce_velocity(&self.params, &at.v), None),
+                    };
                     let mut p = at.p;
                     p.z = self.params.radius;
                     bounces.push(Bounce {
@@ -553,9 +663,13 @@ impl Predictor {
                         p,
                         v: v_out,
                     };
-                    bias = &zero;
+                    // The residual acceleration of the no-spin model stops at the bounce.
+                    flight = Flight {
+                        bias: Vector3::zeros(),
+                        spin: spin_out,
+                    };
                     if bounces.len() > self.settings.max_bounces {
-                        return finish(StopReason::MaxBounces, s, bounces, steps);
+                        return finish(StopReason::MaxBounces, s, bounces, steps, flight);
                     }
                 }
             }

@@ -1,8 +1,10 @@
 //! Zero allocations on the hot paths after set-up, counted by a global
 //! allocator wrapper: estimator update, prediction to the plane (both
-//! integrators), prediction from an estimate.
+//! integrators), prediction from an estimate; the same for the spin model.
 
-use ball_model::{BallParams, BallState, Estimator, Predictor, PredictorSettings, Table};
+use ball_model::{
+    BallParams, BallState, Estimator, EstimatorSettings, Predictor, PredictorSettings, Table,
+};
 #[global_allocator]
 static GLOBAL: alloc_counter::CountingAllocator = alloc_counter::CountingAllocator;
 
@@ -12,6 +14,8 @@ fn hot_paths_do_not_allocate() {
     let mut est = Estimator::with_params(params).unwrap();
     let rk4 = Predictor::with_params(params).unwrap();
     let euler = Predictor::new(params, Table::default(), PredictorSettings::euler()).unwrap();
+    let spin = Predictor::new(params, Table::default(), PredictorSettings::spin()).unwrap();
+    let mut spin_est = Estimator::new(EstimatorSettings::spin(), params, Table::default()).unwrap();
     let start = BallState::new(0.0, [1.2, 0.1, 0.3], [-6.0, -0.3, 0.5]);
     let samples: Vec<(f64, [f64; 3])> = (0..300)
         .map(|i| {
@@ -33,6 +37,9 @@ fn hot_paths_do_not_allocate() {
             };
             let u = est.push(*t, p);
             est.push(*t, p);
+            if let Some(e) = spin_est.push(*t, p).estimate.filter(|e| e.is_usable()) {
+                hits += spin.predict_estimate(&e, -1.37).unwrap().reached_plane() as usize;
+            }
             if let Some(e) = u.estimate.filter(|e| e.is_usable()) {
                 hits += rk4.predict_estimate(&e, -1.37).unwrap().reached_plane() as usize;
                 hits += euler
@@ -48,4 +55,5 @@ fn hot_paths_do_not_allocate() {
         est.stats().bounces >= 1,
         "the stream should include the bounce path"
     );
+    assert!(spin_est.stats().bounces >= 1);
 }

@@ -2,12 +2,13 @@
 
 use anyhow::{bail, Context, Result};
 use ball_data::Format;
-use ball_model::evaluation::{evaluate_set, EvalSummary, PlaneRule};
+use ball_model::evaluation::{evaluate_set, spin_accuracy, EvalSummary, PlaneRule};
 use ball_model::identify::{identify, IdentifySettings};
+use ball_model::identify_spin::identify_spin;
 use ball_model::synthetic::{self, SyntheticSettings};
 use ball_model::{
-    BallParams, Estimator, EstimatorSettings, Integrator, Predictor, PredictorSettings, Table,
-    Trajectory,
+    BallModel, BallParams, Estimator, EstimatorSettings, Integrator, Predictor, PredictorSettings,
+    Table, Trajectory,
 };
 use clap::{Args, Subcommand, ValueEnum};
 use std::io::Write;
@@ -26,6 +27,26 @@ pub enum BallCommand {
     /// Reproduce HITTER's Fig. 3 on a data set: hit-position and hit-time error
     /// against time before the crossing.
     Eval(EvalArgs),
+    /// Estimate the spin after every input row.
+    ///
+    /// IN.csv has the header `t,x,y,z`. OUT.csv gets one row per input row:
+    /// `t,valid,wx,wy,wz` (rad/s, table frame; valid 0: all fields 0). Only
+    /// the spin perpendicular to the velocity is seen in flight; the parallel
+    /// component is the prior (zero before the first bounce).
+    Spin(SpinArgs),
+}
+
+#[derive(Args)]
+pub struct SpinArgs {
+    /// Input samples, header `t,x,y,z`.
+    #[arg(long, value_name = "IN.csv")]
+    input: PathBuf,
+    /// Ball parameters (TOML; `magnus_k` converts the residual acceleration to spin).
+    #[arg(long, value_name = "P.toml")]
+    params: Option<PathBuf>,
+    /// Output spin estimates, one row per input row.
+    #[arg(long, value_name = "OUT.csv")]
+    output: PathBuf,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -36,11 +57,24 @@ pub enum IntegratorArg {
     Rk4,
 }
 
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModelArg {
+    /// HITTER's model: drag, gravity, restitution bounce.
+    Nospin,
+    /// Adds spin estimated from the flight: Magnus, spin decay, friction bounce.
+    Spin,
+}
+
 #[derive(Args)]
 pub struct ModelArgs {
-    /// Ball parameters (TOML: drag_k, restitution_h, restitution_v, gravity, radius, racket_restitution).
+    /// Ball parameters (TOML: drag_k, restitution_h, restitution_v, gravity,
+    /// radius, racket_restitution, and the spin model's magnus_k, spin_decay,
+    /// table_friction, spin_inertia_ratio).
     #[arg(long, value_name = "P.toml")]
     params: Option<PathBuf>,
+    /// Ball model.
+    #[arg(long, value_enum, default_value = "nospin")]
+    model: ModelArg,
     /// Integration scheme of the predictor.
     #[arg(long, value_enum, default_value = "rk4")]
     integrator: IntegratorArg,
@@ -50,8 +84,12 @@ pub struct ModelArgs {
     residual_accel_gain: f64,
     /// HITTER's plain method for comparison: forward Euler at 1 ms, plain
     /// quadratic fits, no held pre-bounce estimate, no spin term.
-    #[arg(long, conflicts_with_all = ["integrator", "residual_accel_gain"])]
+    #[arg(long, conflicts_with_all = ["integrator", "residual_accel_gain", "model"])]
     hitter_baseline: bool,
+    /// The recordings have no net on the table (SpinDOE's launcher set-up:
+    /// 43% of its balls cross the net line below the net's top).
+    #[arg(long)]
+    no_net: bool,
 }
 
 impl ModelArgs {
@@ -71,18 +109,31 @@ impl ModelArgs {
             },
         };
         settings.residual_accel_gain = self.residual_accel_gain;
+        if self.model == ModelArg::Spin {
+            settings.model = BallModel::Spin;
+        }
         if self.hitter_baseline {
             settings = PredictorSettings {
                 residual_accel_gain: 0.0,
                 ..PredictorSettings::euler()
             };
         }
-        Ok(Predictor::new(params, Table::default(), settings)?)
+        Ok(Predictor::new(params, self.table(), settings)?)
+    }
+
+    fn table(&self) -> Table {
+        if self.no_net {
+            Table::without_net()
+        } else {
+            Table::default()
+        }
     }
 
     fn estimator_settings(&self) -> EstimatorSettings {
         if self.hitter_baseline {
             EstimatorSettings::hitter_baseline()
+        } else if self.model == ModelArg::Spin {
+            EstimatorSettings::spin()
         } else {
             EstimatorSettings::default()
         }
@@ -146,6 +197,10 @@ impl DataArgs {
 pub struct FitArgs {
     #[command(flatten)]
     data: DataArgs,
+    /// `spin` also fits magnus_k, spin_decay and table_friction (and drag_k
+    /// jointly with magnus_k) on the trajectories that carry a spin label.
+    #[arg(long, value_enum, default_value = "nospin")]
+    model: ModelArg,
     /// Where to write the fitted parameters (TOML).
     #[arg(long, value_name = "P.toml")]
     output: PathBuf,
@@ -177,6 +232,7 @@ pub fn run(cmd: BallCommand) -> Result<()> {
         BallCommand::Predict(a) => predict(a),
         BallCommand::Fit(a) => fit(a),
         BallCommand::Eval(a) => eval(a),
+        BallCommand::Spin(a) => spin(a),
     }
 }
 
@@ -195,7 +251,7 @@ fn predict(a: PredictArgs) -> Result<()> {
     let params = a.model.params()?;
     let predictor = a.model.predictor(params)?;
     let traj = ball_data::read_tcsv(&a.input)?;
-    let mut est = Estimator::new(a.model.estimator_settings(), params, Table::default())?;
+    let mut est = Estimator::new(a.model.estimator_settings(), params, a.model.table())?;
     let file = std::fs::File::create(&a.output)
         .with_context(|| format!("cannot create {}", a.output.display()))?;
     let mut out = std::io::BufWriter::new(file);
@@ -221,15 +277,59 @@ fn predict(a: PredictArgs) -> Result<()> {
     Ok(())
 }
 
+fn spin(a: SpinArgs) -> Result<()> {
+    let params = match &a.params {
+        Some(p) => BallParams::from_toml_file(p)
+            .with_context(|| format!("reading --params {}", p.display()))?,
+        None => BallParams::default(),
+    };
+    if params.magnus_k == 0.0 {
+        bail!("magnus_k is 0 in the parameters: the spin cannot be estimated");
+    }
+    let traj = ball_data::read_tcsv(&a.input)?;
+    let mut est = Estimator::new(EstimatorSettings::spin(), params, Table::default())?;
+    let file = std::fs::File::create(&a.output)
+        .with_context(|| format!("cannot create {}", a.output.display()))?;
+    let mut out = std::io::BufWriter::new(file);
+    writeln!(out, "t,valid,wx,wy,wz")?;
+    for s in &traj.samples {
+        match est.push(s.t, s.p.into()).estimate.filter(|e| e.is_usable()) {
+            Some(e) => {
+                let w = e.spin.as_slice().iter().map(|&x| fmt_f(x));
+                writeln!(out, "{},1,{}", fmt_f(s.t), w.collect::<Vec<_>>().join(","))?
+            }
+            None => writeln!(out, "{},0,0,0,0", fmt_f(s.t))?,
+        }
+    }
+    out.flush()
+        .with_context(|| format!("cannot write {}", a.output.display()))?;
+    Ok(())
+}
+
 fn fit(a: FitArgs) -> Result<()> {
     let settings = IdentifySettings::default();
     let trajs = a.data.load(&settings.base)?;
-    let report = identify(&trajs, &settings)?;
+    let mut report = identify(&trajs, &settings)?;
+    let spin = match a.model {
+        ModelArg::Spin => {
+            let spin_settings = IdentifySettings {
+                base: report.params,
+                ..settings
+            };
+            let spin = identify_spin(&trajs, &spin_settings)?;
+            report.params = spin.apply(&report.params);
+            Some(spin)
+        }
+        ModelArg::Nospin => None,
+    };
     std::fs::write(&a.output, report.params.to_toml_string())
         .with_context(|| format!("cannot write {}", a.output.display()))?;
     if a.json {
         let mut v = serde_json::to_value(&report)?;
         v["params"] = serde_json::to_value(report.params)?;
+        if let Some(spin) = &spin {
+            v["spin"] = serde_json::to_value(spin)?;
+        }
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
@@ -262,6 +362,20 @@ fn fit(a: FitArgs) -> Result<()> {
         report.bounce_v.rms,
         bound_note(report.at_bound[2])
     );
+    if let Some(s) = &spin {
+        println!(
+            "spin model on {} labelled trajectories ({} bounces):",
+            s.labelled_trajectories, s.bounces
+        );
+        println!(
+            "  magnus_k       = {:.5}    median over {} pre-bounce flights (quartiles {:.5} .. {:.5}); residual vs w x v: median angle {:.0} deg",
+            s.magnus_k, s.flight_trajectories, s.magnus_k_quartiles[0], s.magnus_k_quartiles[1], s.flight_median_angle_deg
+        );
+        println!(
+            "  table_friction = {:.2}       median tangential bounce error {:.3} m/s (no-spin Ch bounce {:.3})",
+            s.table_friction, s.bounce_median_error, s.bounce_median_error_nospin
+        );
+    }
     println!("wrote {}", a.output.display());
     Ok(())
 }
@@ -284,12 +398,41 @@ fn eval(a: EvalArgs) -> Result<()> {
         None => PlaneRule::default(),
     };
     let (_, summary) = evaluate_set(&trajs, &predictor, &a.model.estimator_settings(), rule)?;
+    let spin = if a.model.model == ModelArg::Spin && trajs.iter().any(|t| t.spin.is_some()) {
+        Some(spin_accuracy(
+            &trajs,
+            &params,
+            &a.model.table(),
+            &a.model.estimator_settings(),
+        )?)
+    } else {
+        None
+    };
     crate::plot::eval_figure(&summary, &a.plot, &source_label(&a.data))
         .with_context(|| format!("cannot write the figure {}", a.plot.display()))?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        let mut v = serde_json::to_value(&summary)?;
+        if let Some(spin) = &spin {
+            v["spin"] = serde_json::to_value(spin)?;
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print_summary(&summary);
+        if let Some(s) = &spin {
+            let q = |x: [f64; 5], scale: f64| x.map(|v| format!("{:.0}", v * scale)).join(" / ");
+            println!(
+                "spin estimate (last before the bounce, component perpendicular to the velocity) on {} labelled trajectories:",
+                s.trajectories
+            );
+            println!(
+                "  angle error deg, 10/25/50/75/90 %: {}",
+                q(s.angle_deg, 1.0)
+            );
+            println!(
+                "  magnitude error %, 10/25/50/75/90 %: {}",
+                q(s.magnitude_rel, 100.0)
+            );
+        }
         println!("figure: {}", a.plot.display());
     }
     Ok(())

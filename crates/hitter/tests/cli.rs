@@ -2,6 +2,7 @@
 //! temporary directory through one `setup()` helper.
 
 use ball_model::{BallParams, BallState, Predictor};
+use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -435,4 +436,71 @@ fn sim_session_prints_the_contract_keys() {
     let again = d.hitter(&["sim", "--balls", "2", "--seed", "3", "--json"]);
     let w: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
     assert_eq!(v["results"], w["results"]);
+}
+
+/// A backspin shot (spin model, fine steps) sampled at 360 Hz until before its bounce.
+fn spinning_csv(w: Vector3<f64>) -> (String, Vec<Vector3<f64>>) {
+    let params = BallParams::default();
+    let mut s = BallState::new(0.0, [1.4, 0.1, 0.35], [-5.0, -0.2, 1.0]);
+    let mut spin = w;
+    let mut text = String::from("t,x,y,z\n");
+    let mut velocities = vec![];
+    for i in 0..100 {
+        let t = i as f64 / 360.0;
+        while s.t < t - 1e-12 {
+            let h = (t - s.t).min(0.0005);
+            (s, spin) = ball_model::Integrator::Rk4.step_spin(&params, &s, &spin, h);
+        }
+        text.push_str(&format!("{t},{},{},{}\n", s.p.x, s.p.y, s.p.z));
+        velocities.push(s.v);
+    }
+    (text, velocities)
+}
+
+#[test]
+fn spin_writes_the_spin_perpendicular_to_the_velocity() {
+    let d = setup();
+    let w = Vector3::new(0.0, 200.0, -60.0);
+    let (csv, velocities) = spinning_csv(w);
+    let input = d.write("spin_in.csv", &csv);
+    let output = d.path("spin_out.csv");
+    let out = d.hitter(&["ball", "spin", "--input", s(&input), "--output", s(&output)]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&output).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next().unwrap(), "t,valid,wx,wy,wz");
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 100);
+    assert!(rows[0][1] == 0.0 && rows[99][1] == 1.0);
+    // Noise-free: the last estimate's perpendicular spin is within 15 %.
+    let u = velocities[84].normalize(); // the window's mean time
+    let perp = |x: Vector3<f64>| x - u * x.dot(&u);
+    let estimate = Vector3::new(rows[99][2], rows[99][3], rows[99][4]);
+    let err = (perp(estimate) - perp(w)).norm();
+    assert!(
+        err < 0.15 * perp(w).norm(),
+        "{estimate} vs {w}: {err} rad/s"
+    );
+}
+
+#[test]
+fn fit_with_the_spin_model_needs_spin_labels() {
+    let d = setup();
+    let p = d.path("p.toml");
+    let out = d.hitter(&[
+        "ball",
+        "fit",
+        "--synthetic",
+        "--model",
+        "spin",
+        "--output",
+        s(&p),
+    ]);
+    assert_fails_with(&out, &["spin label"]);
 }

@@ -1,0 +1,141 @@
+//! The spin model on synthetic spinning balls with known ω:
+//! - the estimator recovers the spin perpendicular to the velocity from 1 mm
+//!   noisy 360 Hz mocap over a 0.25 s window (within 3 of its own reported σ
+//!   plus 10 rad/s, and within 25 % + 15 rad/s of the truth), and reports σ
+//!   below 30 rad/s;
+//! - prediction at the default 25 ms RK4 step with the true ω matches a 0.25 ms
+//!   reference through the friction bounce (< 0.5 mm, < 0.1 ms at the plane);
+//! - spin matters: ignoring it misses by centimetres.
+
+use ball_model::{
+    BallParams, BallState, Estimator, EstimatorSettings, Predictor, PredictorSettings, Table,
+};
+use nalgebra::Vector3;
+use proptest::prelude::*;
+use rand::rngs::StdRng;
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+
+fn spin_predictor(dt: f64) -> Predictor {
+    let settings = PredictorSettings {
+        dt,
+        ..PredictorSettings::spin()
+    };
+    Predictor::new(BallParams::default(), Table::default(), settings).unwrap()
+}
+
+/// An incoming ball from the far side and a spin of up to 300 rad/s per axis.
+fn ball_and_spin() -> impl Strategy<Value = (BallState, Vector3<f64>)> {
+    (
+        1.2f64..1.5,
+        -0.3f64..0.3,
+        0.2f64..0.4,
+        -7.0f64..-4.5,
+        -0.5f64..0.5,
+        0.0f64..1.5,
+        prop::array::uniform3(-300.0f64..300.0),
+    )
+        .prop_map(|(x, y, z, vx, vy, vz, w)| {
+            (
+                BallState::new(0.0, [x, y, z], [vx, vy, vz]),
+                Vector3::from(w),
+            )
+        })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn prediction_with_true_spin_matches_a_fine_integrator((ball, w) in ball_and_spin()) {
+        let coarse = spin_predictor(0.025).predict_to_plane_spin(&ball, &w, -1.37).unwrap();
+        let fine = spin_predictor(0.00025).predict_to_plane_spin(&ball, &w, -1.37).unwrap();
+        prop_assert_eq!(coarse.stop, fine.stop);
+        prop_assert_eq!(coarse.bounces.len(), fine.bounces.len());
+        prop_assert!((coarse.state.p - fine.state.p).norm() < 5e-4,
+            "{} m apart", (coarse.state.p - fine.state.p).norm());
+        prop_assert!((coarse.state.t - fine.state.t).abs() < 1e-4);
+        prop_assert!((coarse.spin - fine.spin).norm() < 1e-6 * (1.0 + w.norm()));
+    }
+
+    #[test]
+    fn the_estimator_recovers_the_perpendicular_spin(
+        (ball, w) in ball_and_spin(),
+        seed in 0u64..1000,
+    ) {
+        let truth = spin_predictor(0.0005);
+        // A 0.25 s window: at 360 Hz and 1 mm the default 31 samples (86 ms)
+        // see the Magnus curvature only to ±70 rad/s.
+        let settings = EstimatorSettings {
+            window: 91,
+            noise_sigma: 0.001,
+            ..EstimatorSettings::spin()
+        };
+        let mut est = Estimator::new(settings, BallParams::default(), Table::default()).unwrap();
+        let noise = Normal::new(0.0, 0.001).unwrap();
+        let mut rng = StdRng::seed_from_u64(seed);
+        // 91 frames at 360 Hz of the flight before the bounce.
+        let mut last = None;
+        for k in 0..91 {
+            let t = k as f64 / 360.0;
+            let exact = spin_state_at(&truth, &ball, &w, t);
+            let noisy = exact.0.map(|x| x + noise.sample(&mut rng));
+            last = est.push(t, noisy.into()).estimate;
+        }
+        // Strong topspin can bring the ball down to the table inside the window.
+        prop_assume!(est.stats().bounces == 0);
+        let e = last.expect("an estimate after 91 frames");
+        // "Perpendicular" is to the velocity at the window's mean time.
+        let u = spin_state_at(&truth, &ball, &w, 45.0 / 360.0).1.normalize();
+        let perp = |x: Vector3<f64>| x - u * x.dot(&u);
+        let w_true = perp(ball_model::decayed_spin(&BallParams::default(), &w, e.state.t));
+        let err = (perp(e.spin) - w_true).norm();
+        prop_assert!(e.spin_sigma < 30.0, "sigma {}", e.spin_sigma);
+        prop_assert!(err < 3.0 * e.spin_sigma * std::f64::consts::SQRT_2 + 10.0,
+            "error {err} rad/s, sigma {}", e.spin_sigma);
+        prop_assert!(err < 0.25 * w_true.norm() + 15.0 + 2.0 * e.spin_sigma,
+            "error {err} of |w_perp| {}", w_true.norm());
+    }
+}
+
+/// Position and velocity of the spinning ball at `t` (fine spin-model flight).
+fn spin_state_at(
+    truth: &Predictor,
+    ball: &BallState,
+    w: &Vector3<f64>,
+    t: f64,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let params = truth.params();
+    let mut s = *ball;
+    let mut spin = *w;
+    let dt: f64 = 0.0005;
+    while s.t < t - 1e-12 {
+        let h = dt.min(t - s.t);
+        let (next, next_w) = truth.settings().integrator.step_spin(params, &s, &spin, h);
+        s = next;
+        spin = next_w;
+    }
+    (s.p, s.v)
+}
+
+#[test]
+fn ignoring_spin_misses_by_centimetres() {
+    let ball = BallState::new(0.0, [1.4, 0.1, 0.35], [-6.0, -0.2, 1.2]);
+    let w = Vector3::new(0.0, -250.0, 60.0); // topspin and some sidespin
+    let spin = spin_predictor(0.025)
+        .predict_to_plane_spin(&ball, &w, -1.37)
+        .unwrap();
+    let plain = spin_predictor(0.025)
+        .predict_to_plane_spin(&ball, &Vector3::zeros(), -1.37)
+        .unwrap();
+    assert!(
+        spin.reached_plane() && plain.reached_plane(),
+        "{:?} {:?}",
+        spin.stop,
+        plain.stop
+    );
+    let miss = (spin.state.p - plain.state.p).norm();
+    assert!(miss > 0.05, "only {miss} m apart");
+    // Topspin dips the ball: it bounces earlier than the spinless ball.
+    assert!(spin.bounces.as_slice()[0].t < plain.bounces.as_slice()[0].t);
+}
