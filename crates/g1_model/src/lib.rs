@@ -436,6 +436,23 @@ pub fn isaac_joint_names() -> [&'static str; NUM_JOINTS] {
     ISAAC_TO_SDK.map(|i| JOINTS[i].name)
 }
 
+/// Rotor armature of joint `sdk` (SDK order), kg m² (SOURCE.md §4,
+/// BeyondMimic's values): 5020, 7520-14, 7520-22 and 4010 motors; the waist
+/// roll/pitch and ankles use two 5020s through a linkage.
+pub fn armature(sdk: usize) -> f64 {
+    const A5020: f64 = 0.003609725;
+    const A7520_14: f64 = 0.01017752;
+    const A7520_22: f64 = 0.025101925;
+    const A4010: f64 = 0.00425;
+    match sdk {
+        0 | 2 | 6 | 8 | 12 => A7520_14,
+        1 | 3 | 7 | 9 => A7520_22,
+        4 | 5 | 10 | 11 | 13 | 14 => 2.0 * A5020,
+        20 | 21 | 27 | 28 => A4010,
+        _ => A5020,
+    }
+}
+
 /// Stiffness of BeyondMimic's real-robot standby controller (SDK order), N·m/rad
 /// (`motion_tracking_controller/config/g1/controllers.yaml`): the gains the
 /// robot holds its default pose with before and after a policy runs. The

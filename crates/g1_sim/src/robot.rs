@@ -163,21 +163,6 @@ impl Default for RobotConfig {
     }
 }
 
-/// Rotor armature per joint, kg m² (SOURCE.md §4, BeyondMimic's values).
-fn armature(index: usize) -> f64 {
-    const A5020: f64 = 0.003609725;
-    const A7520_14: f64 = 0.01017752;
-    const A7520_22: f64 = 0.025101925;
-    const A4010: f64 = 0.00425;
-    match index {
-        0 | 2 | 6 | 8 | 12 => A7520_14,
-        1 | 3 | 7 | 9 => A7520_22,
-        4 | 5 | 10 | 11 | 13 | 14 => 2.0 * A5020,
-        20 | 21 | 27 | 28 => A4010,
-        _ => A5020,
-    }
-}
-
 /// Collision groups: the world (floor, table, net), robot links, the racket.
 pub(crate) const WORLD_GROUP: Group = Group::GROUP_1;
 pub(crate) const ROBOT_GROUP: Group = Group::GROUP_2;
@@ -251,6 +236,10 @@ pub struct Robot {
     follower: BaseFollower,
     command: JointCommand,
     torques: [f64; NUM_JOINTS],
+    /// Joint angles before the last step and the rates from them (encoder-style
+    /// finite differences, see [`Robot::pre_step`]).
+    last_q: Option<[f64; NUM_JOINTS]>,
+    rates: [f64; NUM_JOINTS],
     /// Notes made while building (mesh files not found, ...).
     pub warnings: Vec<String>,
 }
@@ -407,7 +396,8 @@ impl Robot {
             for (sdk, &file) in order.iter().enumerate() {
                 let joint = &desc.joints[desc.actuated[file]];
                 let a = joint.axis.into_inner();
-                extra_inertia[link_body[joint.child].0] += armature(sdk) * a * a.transpose();
+                extra_inertia[link_body[joint.child].0] +=
+                    g1_model::armature(sdk) * a * a.transpose();
             }
         }
 
@@ -599,6 +589,8 @@ impl Robot {
             },
             command,
             torques: [0.0; NUM_JOINTS],
+            last_q: None,
+            rates: [0.0; NUM_JOINTS],
             warnings,
         })
     }
@@ -647,8 +639,8 @@ impl Robot {
         self.follower.target = Vector2::from(xy);
     }
 
-    /// Joint angle and rate of actuated joint `j` (SDK order).
-    fn joint_state(&self, world: &PhysicsWorld, j: usize) -> (f64, f64) {
+    /// Joint angle of actuated joint `j` (SDK order).
+    fn joint_angle(&self, world: &PhysicsWorld, j: usize) -> f64 {
         let joint = &self.joints[j];
         let b1 = &world.bodies[self.bodies[joint.parent]];
         let b2 = &world.bodies[self.bodies[joint.child]];
@@ -660,10 +652,7 @@ impl Robot {
         } else {
             (rel.w, rel.i)
         };
-        let q = 2.0 * x.atan2(w);
-        let axis = r1 * Vector3::x();
-        let dq = (vec_f64(b2.angvel()) - vec_f64(b1.angvel())).dot(&axis);
-        (q, dq)
+        2.0 * x.atan2(w)
     }
 
     /// Applies the PD law for the held command and moves the kinematic pelvis;
@@ -677,12 +666,30 @@ impl Robot {
     /// came out 2–11x below kp depending on the solver iterations, and an
     /// implicit velocity motor for the damping destabilised the 86 g waist-roll
     /// link between pelvis and torso.
+    ///
+    /// Joint rates are finite differences of the joint angles over the last
+    /// step, as a motor driver gets them from its encoder. The bodies' relative
+    /// angular velocity is not used: measured here, after a fast swing the
+    /// wrist pitch body of the impulse-joint chain could report a steady
+    /// -3.8 rad/s about its axis while its angle stayed still; damping that
+    /// phantom rate held the wrist 0.7 rad off its target against the 5 N m
+    /// effort limit.
     pub(crate) fn pre_step(&mut self, world: &mut PhysicsWorld, dt: f64) {
         for &b in &self.bodies {
             world.bodies[b].reset_torques(false);
         }
-        for j in 0..NUM_JOINTS {
-            let (q, dq) = self.joint_state(world, j);
+        let mut q_now = [0.0; NUM_JOINTS];
+        for (j, q) in q_now.iter_mut().enumerate() {
+            *q = self.joint_angle(world, j);
+        }
+        if let Some(last) = self.last_q {
+            for ((rate, now), before) in self.rates.iter_mut().zip(&q_now).zip(&last) {
+                *rate = (now - before) / dt;
+            }
+        }
+        self.last_q = Some(q_now);
+        for (j, &q) in q_now.iter().enumerate() {
+            let dq = self.rates[j];
             let joint = &self.joints[j];
             let c = &self.command;
             let mut tau = c.kp[j] * (c.q[j] - q) - c.kd[j] * dq + c.tau_ff[j];
@@ -717,9 +724,9 @@ impl Robot {
     pub fn state(&self, world: &PhysicsWorld) -> RobotState {
         let mut state = RobotState::standing([0.0; 3]);
         for j in 0..NUM_JOINTS {
-            let (q, dq) = self.joint_state(world, j);
-            state.q[j] = q;
-            state.dq[j] = dq;
+            state.q[j] = self.joint_angle(world, j);
+            // The rate over the last step (see `pre_step`).
+            state.dq[j] = self.rates[j];
         }
         let base = &world.bodies[self.bodies[self.base_body]];
         let pose = pose_f64(base.position());

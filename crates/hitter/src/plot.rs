@@ -81,3 +81,81 @@ pub fn eval_figure(s: &EvalSummary, path: &Path, label: &str) -> Result<()> {
     root.present()?;
     Ok(())
 }
+
+/// HITTER's Fig. 6: every ball of a session at its target on the hit plane
+/// (y across, z up), coloured by outcome, shaped by swing (circle forehand,
+/// triangle backhand, cross when no plan was made), over the launcher's grid.
+pub fn session_figure(
+    report: &crate::session::SessionReport,
+    grid: &g1_sim::game::LauncherConfig,
+    path: &Path,
+) -> Result<()> {
+    use g1_sim::game::Outcome;
+    let root = SVGBackend::new(path, (800, 520)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let title = format!(
+        "Hit plane x = {:.2}: {} of {} returned, {} hit (seed {})",
+        grid.hit_plane_x, report.returns, report.balls, report.hits, report.seed
+    );
+    let root = root.titled(&title, ("sans-serif", 18))?;
+    let pad = 0.05;
+    let mut chart = ChartBuilder::on(&root)
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(
+            (grid.y_range[0] - pad)..(grid.y_range[1] + pad),
+            (grid.z_range[0] - pad)..(grid.z_range[1] + pad),
+        )?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("y [m] (table frame)")
+        .y_desc("z above the table [m]")
+        .draw()?;
+    // The launcher's blocks.
+    let grey = RGBColor(200, 200, 200);
+    let (mut y, mut z) = (grid.y_range[0], grid.z_range[0]);
+    while y <= grid.y_range[1] + 1e-9 {
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(y, grid.z_range[0]), (y, grid.z_range[1])],
+            grey,
+        )))?;
+        y += grid.block;
+    }
+    while z <= grid.z_range[1] + 1e-9 {
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(grid.y_range[0], z), (grid.y_range[1], z)],
+            grey,
+        )))?;
+        z += grid.block;
+    }
+    let colour = |o: Outcome| match o {
+        Outcome::Returned => RGBColor(44, 160, 44),
+        Outcome::HitNotReturned => RGBColor(255, 127, 14),
+        Outcome::Missed => RGBColor(214, 39, 40),
+    };
+    for o in [Outcome::Returned, Outcome::HitNotReturned, Outcome::Missed] {
+        let c = colour(o);
+        let balls: Vec<_> = report.results.iter().filter(|r| r.outcome == o).collect();
+        chart
+            .draw_series(balls.iter().map(|r| {
+                let at = (r.target[0], r.target[1]);
+                match r.swing {
+                    Some(0) => Circle::new(at, 6, c.filled()).into_dyn(),
+                    Some(_) => TriangleMarker::new(at, 7, c.filled()).into_dyn(),
+                    None => Cross::new(at, 6, c.stroke_width(2)).into_dyn(),
+                }
+            }))?
+            .label(format!("{} ({})", o.as_str(), balls.len()))
+            .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.8))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    root.present()?;
+    Ok(())
+}

@@ -2,8 +2,8 @@
 //! controller in the loop, in one process.
 
 use anyhow::Result;
-use g1_sim::game::{protocol, LauncherConfig, Outcome, Referee, Serve};
-use g1_sim::{ModelSource, Sim, SimConfig};
+use g1_sim::game::{protocol, LauncherConfig, Opponent, OpponentConfig, Outcome, Referee, Serve};
+use g1_sim::{Contact, ModelSource, Sim, SimConfig};
 use mocap_io::convert::PlannerPipeline;
 use mocap_io::{MocapFrame, StrikeCommand};
 use planner::PlannerConfig;
@@ -104,8 +104,10 @@ impl Session {
         })
     }
 
-    /// One physics step with the planner on every mocap frame and the controller at its rate.
-    fn step(&mut self, referee: &mut Referee) -> Result<()> {
+    /// One physics step with the planner on every mocap frame and the
+    /// controller at its rate; the step's contacts go to the referee and are
+    /// returned.
+    fn step(&mut self, referee: &mut Referee) -> Result<Vec<Contact>> {
         let before = self.sim.time();
         self.sim.step();
         let frames: Vec<_> = self.sim.drain_mocap().collect();
@@ -116,8 +118,9 @@ impl Session {
                 self.plan = Some(strike);
             }
         }
-        for c in self.sim.drain_contacts() {
-            referee.contact(&c);
+        let contacts: Vec<Contact> = self.sim.drain_contacts().collect();
+        for c in &contacts {
+            referee.contact(c);
         }
         // The racket against the plan when the planned strike time passes.
         if let (Some(plan), None) = (self.plan, self.strike_error) {
@@ -152,20 +155,80 @@ impl Session {
             self.sim.set_command(&self.command)?;
             self.sim.set_base_target(self.base_target);
         }
-        Ok(())
+        Ok(contacts)
+    }
+
+    /// Follows the ball now in play to our referee's verdict; every contact
+    /// also goes to `opponent`.
+    fn follow_to_verdict(
+        &mut self,
+        mut opponent: Option<&mut Opponent>,
+    ) -> Result<(Outcome, &'static str)> {
+        let mut referee = Referee::new();
+        self.plan = None;
+        self.strike_error = None;
+        let start = self.sim.time();
+        while referee.verdict().is_none() && self.sim.time() - start < BALL_TIMEOUT {
+            for c in self.step(&mut referee)? {
+                if let Some(o) = opponent.as_deref_mut() {
+                    o.contact(&c);
+                }
+            }
+        }
+        Ok(referee.verdict().unwrap_or_else(|| referee.time_up()))
+    }
+
+    /// Plays on until the opponent strikes our return (the ball is then
+    /// re-launched from its racket); false if it never does.
+    fn opponent_returns(&mut self, opponent: &mut Opponent) -> Result<bool> {
+        let mut idle = Referee::new();
+        let start = self.sim.time();
+        while self.sim.time() - start < BALL_TIMEOUT {
+            for c in self.step(&mut idle)? {
+                opponent.contact(&c);
+            }
+            let Some(ball) = self.sim.ball().filter(|b| b.alive) else {
+                return Ok(false);
+            };
+            if let Some(shot) = opponent.maybe_strike(&ball.state) {
+                self.sim.launch(&shot)?;
+                return Ok(true);
+            }
+        }
+        Ok(false)
+    }
+
+    /// A rally against the scripted opponent from `serve` until it ends or
+    /// we have returned `max_shots` balls.
+    pub fn rally(
+        &mut self,
+        serve: &Serve,
+        opponent: &mut Opponent,
+        max_shots: usize,
+        mut progress: impl FnMut(usize),
+    ) -> Result<(usize, String)> {
+        self.sim.launch(&serve.launch)?;
+        let mut shots = 0;
+        loop {
+            let (outcome, reason) = self.follow_to_verdict(Some(opponent))?;
+            if outcome != Outcome::Returned {
+                return Ok((shots, format!("{}: {reason}", outcome.as_str())));
+            }
+            shots += 1;
+            progress(shots);
+            if shots >= max_shots {
+                return Ok((shots, "shot_limit".to_string()));
+            }
+            if !self.opponent_returns(opponent)? {
+                return Ok((shots, "opponent_missed".to_string()));
+            }
+        }
     }
 
     /// Plays one serve to its verdict.
     pub fn play(&mut self, serve: &Serve) -> Result<BallResult> {
-        let mut referee = Referee::new();
-        self.plan = None;
-        self.strike_error = None;
         self.sim.launch(&serve.launch)?;
-        let start = self.sim.time();
-        while referee.verdict().is_none() && self.sim.time() - start < BALL_TIMEOUT {
-            self.step(&mut referee)?;
-        }
-        let (outcome, reason) = referee.verdict().unwrap_or_else(|| referee.time_up());
+        let (outcome, reason) = self.follow_to_verdict(None)?;
         self.sim.remove_ball();
         let settle = self.sim.time();
         let mut idle = Referee::new();
@@ -240,5 +303,55 @@ pub fn run_protocol(
         sim_s: session.sim().time(),
         wall_s: started.elapsed().as_secs_f64(),
         results,
+    })
+}
+
+/// The result of `hitter sim rally`.
+#[derive(Debug, Clone, Serialize)]
+pub struct RallyReport {
+    /// Consecutive balls our robot returned.
+    pub shots: usize,
+    /// Why the rally ended: `missed: ...`, `hit_not_returned: ...`,
+    /// `opponent_missed` or `shot_limit`.
+    pub ended_by: String,
+    pub seed: u64,
+    pub opponent: &'static str,
+    pub max_shots: usize,
+    pub sim_s: f64,
+    pub wall_s: f64,
+}
+
+/// A rally against the scripted opponent: the launcher's first protocol serve,
+/// then the opponent returns every ball that bounces on its half.
+pub fn run_rally(
+    seed: u64,
+    max_shots: usize,
+    settings: StrikeSettings,
+    progress: impl FnMut(usize),
+) -> Result<RallyReport> {
+    let started = std::time::Instant::now();
+    let config = SimConfig {
+        seed,
+        ..SimConfig::default()
+    };
+    let serve = protocol(
+        &LauncherConfig::default(),
+        &config.ball,
+        &config.table,
+        1,
+        seed,
+    )?
+    .remove(0);
+    let mut opponent = Opponent::new(OpponentConfig::default(), config.ball, config.table, seed);
+    let mut session = Session::new(config, &ModelSource::Builtin, settings)?;
+    let (shots, ended_by) = session.rally(&serve, &mut opponent, max_shots, progress)?;
+    Ok(RallyReport {
+        shots,
+        ended_by,
+        seed,
+        opponent: "scripted",
+        max_shots,
+        sim_s: session.sim().time(),
+        wall_s: started.elapsed().as_secs_f64(),
     })
 }

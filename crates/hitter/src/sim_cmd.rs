@@ -34,6 +34,10 @@ pub struct SessionArgs {
     /// `strike_control::StrikeSettings`, missing keys take the defaults).
     #[arg(long, value_name = "S.toml")]
     controller_config: Option<PathBuf>,
+    /// Save HITTER's Fig. 6 (each ball at its target on the hit plane,
+    /// coloured by outcome, shaped by swing) as SVG.
+    #[arg(long, value_name = "FIG.svg")]
+    plot: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -43,10 +47,40 @@ pub enum SimCommand {
     /// Prints one JSON object (with --json) with pelvis_z_min, pelvis_z_max,
     /// max_joint_error_rad, max_limit_violation_rad, finite, steps, wall_s, ...
     Stand(StandArgs),
+    /// A rally against the scripted opponent until it ends: prints the number
+    /// of consecutive returns and why it ended (`--json`: `{"shots", "ended_by", ...}`).
+    Rally(RallyArgs),
     /// Fly one ball alone in the simulated world (table, net, floor) and write
     /// its states at 360 Hz: header `t,x,y,z,vx,vy,vz`, first row t = 0 with
     /// the given state.
     Ball(BallArgs),
+}
+
+#[derive(Args)]
+pub struct RallyArgs {
+    /// Seed of the first serve, the opponent and the mocap noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Stop after this many returns (a rally that reaches it ends `shot_limit`).
+    #[arg(long, default_value_t = 150)]
+    max_shots: usize,
+    /// The opponent. Only the scripted one exists so far.
+    #[arg(long, value_enum, default_value = "scripted")]
+    opponent: OpponentArg,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// Settings of the striking controller (TOML).
+    #[arg(long, value_name = "S.toml")]
+    controller_config: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OpponentArg {
+    /// A scripted opponent returning every ball to a random point of our hit plane.
+    Scripted,
+    /// A second simulated G1 (not built yet: exits with an error).
+    G1,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -116,11 +150,59 @@ pub fn run(args: SimArgs) -> Result<()> {
     match args.command {
         Some(SimCommand::Stand(a)) => stand_cmd(&a),
         Some(SimCommand::Ball(a)) => ball_cmd(&a),
+        Some(SimCommand::Rally(a)) => rally_cmd(&a),
         None => session_cmd(&args.session),
     }
 }
 
+fn controller_settings(path: &Option<PathBuf>) -> Result<strike_control::StrikeSettings> {
+    match path {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read {}", p.display()))?;
+            Ok(toml::from_str(&text).with_context(|| format!("{}", p.display()))?)
+        }
+        None => Ok(strike_control::StrikeSettings::default()),
+    }
+}
+
+fn rally_cmd(a: &RallyArgs) -> Result<()> {
+    if a.opponent == OpponentArg::G1 {
+        bail!("--opponent g1 (two simulated G1s) is not implemented yet; use --opponent scripted");
+    }
+    let settings = controller_settings(&a.controller_config)?;
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} rally: {pos} returns")
+            .expect("a valid template"),
+    );
+    if a.json {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let report = crate::session::run_rally(a.seed, a.max_shots, settings, |n| {
+        bar.set_position(n as u64)
+    })?;
+    bar.finish_and_clear();
+    if a.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        println!(
+            "rally of {} returns, ended by {}; seed {}, scripted opponent, kinematic base (legs stand in for a trained policy); {:.1} s simulated in {:.1} s",
+            report.shots, report.ended_by, report.seed, report.sim_s, report.wall_s
+        );
+    }
+    Ok(())
+}
+
 fn session_cmd(a: &SessionArgs) -> Result<()> {
+    if let Some(p) = &a.plot {
+        if p.extension().and_then(|e| e.to_str()) != Some("svg") {
+            bail!(
+                "--plot writes SVG: give a path ending in .svg, not {}",
+                p.display()
+            );
+        }
+    }
     let bar = indicatif::ProgressBar::new(a.balls as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} balls {msg}")
@@ -130,14 +212,7 @@ fn session_cmd(a: &SessionArgs) -> Result<()> {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     let mut returns = 0;
-    let settings = match &a.controller_config {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("cannot read {}", p.display()))?;
-            toml::from_str(&text).with_context(|| format!("{}", p.display()))?
-        }
-        None => strike_control::StrikeSettings::default(),
-    };
+    let settings = controller_settings(&a.controller_config)?;
     let report = crate::session::run_protocol(a.balls, a.seed, settings, |r| {
         returns += (r.outcome == g1_sim::game::Outcome::Returned) as usize;
         bar.set_message(format!("{returns} returned"));
@@ -157,6 +232,10 @@ fn session_cmd(a: &SessionArgs) -> Result<()> {
         }
     })?;
     bar.finish_and_clear();
+    if let Some(path) = &a.plot {
+        crate::plot::session_figure(&report, &g1_sim::game::LauncherConfig::default(), path)
+            .with_context(|| format!("cannot write the figure {}", path.display()))?;
+    }
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {

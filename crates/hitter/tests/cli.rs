@@ -504,3 +504,42 @@ fn fit_with_the_spin_model_needs_spin_labels() {
     ]);
     assert_fails_with(&out, &["spin label"]);
 }
+
+#[test]
+fn sim_rally_prints_shots_and_why_it_ended() {
+    let d = setup();
+    let out = d.hitter(&["sim", "rally", "--seed", "3", "--max-shots", "2", "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let shots = v["shots"].as_u64().unwrap();
+    let ended_by = v["ended_by"].as_str().unwrap();
+    assert!(shots <= 2, "{v}");
+    // Seed 3 returns the first two balls (measured), so the limit ends it.
+    assert_eq!((shots, ended_by), (2, "shot_limit"), "{v}");
+    let g1 = d.hitter(&["sim", "rally", "--opponent", "g1"]);
+    assert_fails_with(&g1, &["not implemented"]);
+}
+
+#[test]
+fn sim_plot_writes_the_hit_plane_figure() {
+    let d = setup();
+    let fig = d.path("fig6.svg");
+    let out = d.hitter(&["sim", "--balls", "3", "--plot", s(&fig), "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let svg = std::fs::read_to_string(&fig).unwrap();
+    assert!(
+        svg.contains("<svg") && svg.contains("returned ("),
+        "{}",
+        &svg[..200.min(svg.len())]
+    );
+    let png = d.hitter(&["sim", "--balls", "1", "--plot", s(&d.path("fig.png"))]);
+    assert_fails_with(&png, &["SVG"]);
+}
