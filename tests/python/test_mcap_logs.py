@@ -90,3 +90,17 @@ def test_a_wrong_schema_name_is_refused(hitter, tmp_path):
     proc = hitter("replay", path, check=False)
     assert proc.returncode == 1
     assert "other.Thing" in proc.stderr and "hitter.MocapFrame" in proc.stderr
+
+
+def test_sim_session_log_validates_and_replays(hitter, tmp_path):
+    run = tmp_path / "sim.mcap"
+    hitter("sim", "--balls", "2", "--log", run, "--json")
+    counts = check_log(run)
+    for topic in ("hitter/mocap", "hitter/estimate", "hitter/strike", "hitter/robot_state",
+                  "hitter/joint_cmd", "/scene", "/tf", "/racket_target", "hitter/log"):
+        assert counts.get(topic, 0) > 0, topic
+    # 360 Hz mocap, 250 Hz control.
+    assert counts["hitter/strike"] == counts["hitter/mocap"]
+    assert 0.6 < counts["hitter/joint_cmd"] / counts["hitter/mocap"] < 0.75
+    report = json.loads(hitter("replay", run, "--json").stdout)
+    assert report["reproduced"] is True, report["first_difference"]

@@ -113,13 +113,17 @@ pub struct ReplayArgs {
     /// Write the replay's outputs (mocap, estimates, strike commands, 3-D scene) here.
     #[arg(long, value_name = "OUT.mcap")]
     output: Option<PathBuf>,
-    /// Planner configuration.
+    /// Planner configuration. Default: the one the log recorded (a
+    /// `planner_config` note, written by `hitter sim --log`), else the defaults.
     #[arg(long, value_name = "C.toml")]
     config: Option<PathBuf>,
     /// Print one JSON object.
     #[arg(long)]
     json: bool,
 }
+
+/// Kind of the log note that carries the planner configuration (TOML).
+pub(crate) const PLANNER_CONFIG_NOTE: &str = "planner_config";
 
 fn planner_config(path: &Option<PathBuf>) -> Result<PlannerConfig> {
     Ok(match path {
@@ -334,7 +338,7 @@ fn planner_node(a: &PlannerNodeArgs, settings: &BusSettings) -> Result<()> {
 }
 
 /// Foxglove scene and transforms for a frame and the latest plan.
-struct SceneWriter {
+pub(crate) struct SceneWriter {
     predictor: Predictor,
     last_scene: f64,
 }
@@ -343,7 +347,7 @@ impl SceneWriter {
     /// 30 Hz is plenty for a viewer.
     const PERIOD: f64 = 1.0 / 30.0;
 
-    fn new(recorder: &mut Recorder<impl Write + Seek>) -> Result<Self> {
+    pub(crate) fn new(recorder: &mut Recorder<impl Write + Seek>) -> Result<Self> {
         let table = ball_model::Table::default();
         let scene = foxglove::static_scene(
             0.0,
@@ -365,7 +369,7 @@ impl SceneWriter {
         })
     }
 
-    fn frame(
+    pub(crate) fn frame(
         &mut self,
         recorder: &mut Recorder<impl Write + Seek>,
         f: &MocapFrame,
@@ -687,7 +691,17 @@ pub fn replay(a: &ReplayArgs) -> Result<ExitCode> {
         .into_iter()
         .map(|s| (s.frame, s))
         .collect();
-    let mut pipeline = PlannerPipeline::new(planner_config(&a.config)?)?;
+    let recorded = log
+        .notes()
+        .into_iter()
+        .find(|(kind, _)| kind == PLANNER_CONFIG_NOTE);
+    let config = match (&a.config, recorded) {
+        (None, Some((_, text))) => {
+            PlannerConfig::from_toml_str(&text, "the log's planner_config note")?
+        }
+        _ => planner_config(&a.config)?,
+    };
+    let mut pipeline = PlannerPipeline::new(config)?;
     let mut recorder = a.output.as_ref().map(|p| Recorder::create(p)).transpose()?;
     let mut scene = match recorder.as_mut() {
         Some(r) => Some(SceneWriter::new(r)?),

@@ -1,15 +1,21 @@
 //! `hitter sim`: HITTER's protocol in the simulator, planner and striking
 //! controller in the loop, in one process.
 
-use anyhow::Result;
+use crate::io_cmd::SceneWriter;
+use anyhow::{Context, Result};
+use ball_model::evaluation::{summarize, EvalSummary, FrameResult, TrajectoryEval};
+use ball_model::Predictor;
 use g1_sim::game::{protocol, LauncherConfig, Opponent, OpponentConfig, Outcome, Referee, Serve};
 use g1_sim::{Contact, ModelSource, Sim, SimConfig};
 use mocap_io::convert::PlannerPipeline;
+use mocap_io::{messages, Recorder};
 use mocap_io::{MocapFrame, StrikeCommand};
 use planner::PlannerConfig;
 use policy_runtime::control::{Controller, JointCommand};
 use policy_runtime::obs::TaskCommand;
 use serde::Serialize;
+use std::io::BufWriter;
+use std::path::Path;
 use strike_control::{StrikeController, StrikeSettings};
 
 /// Longest a ball may take from the serve to the verdict, s.
@@ -36,6 +42,9 @@ pub struct BallResult {
     pub racket_pos_error: Option<f64>,
     /// Racket velocity error at contact against the last plan, m/s.
     pub racket_vel_error: Option<f64>,
+    /// Every frame's predicted hit point against the true crossing.
+    #[serde(skip)]
+    pub prediction: Option<TrajectoryEval>,
 }
 
 /// The session's results.
@@ -51,6 +60,13 @@ pub struct SessionReport {
     pub base: &'static str,
     pub sim_s: f64,
     pub wall_s: f64,
+    /// Racket error at the planned strike time over the balls that had a
+    /// plan: median position (m) and velocity (m/s) error.
+    pub racket_pos_error_median: Option<f64>,
+    pub racket_vel_error_median: Option<f64>,
+    /// HITTER's Fig. 3 over the session: hit-point prediction error against
+    /// the time before the true crossing (0.1 s bins, ±25 ms).
+    pub prediction: EvalSummary,
     pub results: Vec<BallResult>,
 }
 
@@ -66,6 +82,76 @@ pub struct Session {
     strike_error: Option<(f64, f64)>,
     base_target: [f64; 2],
     control_every: u64,
+    log: Option<SessionLog>,
+    /// This ball's per-frame predictions (time, strike time, hit point) and the
+    /// truth they are scored against (HITTER's Fig. 3).
+    predictions: Vec<(f64, f64, [f64; 3])>,
+    planner: PlannerConfig,
+}
+
+/// The MCAP log of a session: every topic the processes would publish, and
+/// the Foxglove scene.
+struct SessionLog {
+    recorder: Recorder<BufWriter<std::fs::File>>,
+    scene: SceneWriter,
+}
+
+impl SessionLog {
+    fn create(path: &Path, planner: &PlannerConfig) -> Result<Self> {
+        let mut recorder =
+            Recorder::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+        let scene = SceneWriter::new(&mut recorder)?;
+        // `hitter replay` reads the planner configuration back from this note.
+        recorder.note(
+            0.0,
+            crate::io_cmd::PLANNER_CONFIG_NOTE,
+            &planner.to_toml_string(),
+        )?;
+        Ok(Self { recorder, scene })
+    }
+
+    fn frame(
+        &mut self,
+        frame: &MocapFrame,
+        estimate: &messages::BallEstimate,
+        strike: &StrikeCommand,
+    ) -> Result<()> {
+        self.recorder.write(frame)?;
+        self.recorder.write(estimate)?;
+        self.recorder.write(strike)?;
+        self.scene.frame(
+            &mut self.recorder,
+            frame,
+            estimate.valid.then_some(estimate),
+            Some(strike),
+        )
+    }
+
+    fn control(
+        &mut self,
+        t: f64,
+        state: &policy_runtime::obs::RobotState,
+        command: &JointCommand,
+    ) -> Result<()> {
+        self.recorder.write(&messages::RobotState {
+            t,
+            q: state.q,
+            dq: state.dq,
+            imu_quat_wxyz: state.base_quat_wxyz,
+            imu_ang_vel: state.base_ang_vel,
+            base_pos: state.base_pos,
+            base_quat_wxyz: state.base_quat_wxyz,
+            base_valid: true,
+        })?;
+        self.recorder.write(&messages::JointCommand {
+            t,
+            q: command.q,
+            kp: command.kp,
+            kd: command.kd,
+            tau_ff: command.tau_ff,
+        })?;
+        Ok(())
+    }
 }
 
 fn mocap_message(s: &g1_sim::MocapSample) -> MocapFrame {
@@ -81,19 +167,26 @@ fn mocap_message(s: &g1_sim::MocapSample) -> MocapFrame {
 }
 
 impl Session {
-    pub fn new(config: SimConfig, model: &ModelSource, settings: StrikeSettings) -> Result<Self> {
+    /// A session; `log` names an MCAP file that receives every topic.
+    pub fn new(
+        config: SimConfig,
+        model: &ModelSource,
+        settings: StrikeSettings,
+        log: Option<&Path>,
+    ) -> Result<Self> {
         let sim = Sim::new(config, model)?;
         let control_every = (settings.dt / config.dt).round().max(1.0) as u64;
         let mut controller = StrikeController::new(settings)?;
         controller.reset(&sim.robot_state());
         let base = sim.robot_state().base_pos;
+        // The model controller strikes with the right arm on its own side.
+        let planner = PlannerConfig {
+            forehand_only: true,
+            ..PlannerConfig::default()
+        };
         Ok(Self {
             sim,
-            // The model controller strikes with the right arm on its own side.
-            pipeline: PlannerPipeline::new(PlannerConfig {
-                forehand_only: true,
-                ..PlannerConfig::default()
-            })?,
+            pipeline: PlannerPipeline::new(planner)?,
             controller,
             command: JointCommand::default(),
             latest: StrikeCommand::default(),
@@ -101,6 +194,25 @@ impl Session {
             strike_error: None,
             base_target: [base[0], base[1]],
             control_every,
+            log: log.map(|p| SessionLog::create(p, &planner)).transpose()?,
+            predictions: Vec::new(),
+            planner,
+        })
+    }
+
+    /// Writes a note to the log, if any.
+    fn note(&mut self, kind: &str, text: &str) -> Result<()> {
+        if let Some(log) = &mut self.log {
+            log.recorder.note(self.sim.time(), kind, text)?;
+        }
+        Ok(())
+    }
+
+    /// Closes the log; returns the message count per topic.
+    pub fn finish_log(&mut self) -> Result<Option<std::collections::BTreeMap<String, u64>>> {
+        Ok(match self.log.take() {
+            Some(log) => Some(log.recorder.finish()?),
+            None => None,
         })
     }
 
@@ -112,10 +224,16 @@ impl Session {
         self.sim.step();
         let frames: Vec<_> = self.sim.drain_mocap().collect();
         for f in &frames {
-            let (_, strike) = self.pipeline.step(&mocap_message(f));
+            let frame = mocap_message(f);
+            let (estimate, strike) = self.pipeline.step(&frame);
+            if let Some(log) = &mut self.log {
+                log.frame(&frame, &estimate, &strike)?;
+            }
             self.latest = strike;
             if strike.valid {
                 self.plan = Some(strike);
+                self.predictions
+                    .push((frame.t, strike.t_strike, strike.racket_pos));
             }
         }
         let contacts: Vec<Contact> = self.sim.drain_contacts().collect();
@@ -152,6 +270,9 @@ impl Session {
             };
             let state = self.sim.robot_state();
             self.controller.step(&state, &task, &mut self.command)?;
+            if let Some(log) = &mut self.log {
+                log.control(now, &state, &self.command)?;
+            }
             self.sim.set_command(&self.command)?;
             self.sim.set_base_target(self.base_target);
         }
@@ -167,6 +288,7 @@ impl Session {
         let mut referee = Referee::new();
         self.plan = None;
         self.strike_error = None;
+        self.predictions.clear();
         let start = self.sim.time();
         while referee.verdict().is_none() && self.sim.time() - start < BALL_TIMEOUT {
             for c in self.step(&mut referee)? {
@@ -211,6 +333,10 @@ impl Session {
         let mut shots = 0;
         loop {
             let (outcome, reason) = self.follow_to_verdict(Some(opponent))?;
+            self.note(
+                "shot",
+                &format!("shot {} {}: {reason}", shots + 1, outcome.as_str()),
+            )?;
             if outcome != Outcome::Returned {
                 return Ok((shots, format!("{}: {reason}", outcome.as_str())));
             }
@@ -228,7 +354,13 @@ impl Session {
     /// Plays one serve to its verdict.
     pub fn play(&mut self, serve: &Serve) -> Result<BallResult> {
         self.sim.launch(&serve.launch)?;
+        let launched_at = self.sim.time();
         let (outcome, reason) = self.follow_to_verdict(None)?;
+        let prediction = self.score_predictions(serve, launched_at)?;
+        self.note(
+            "ball",
+            &format!("ball {} {}: {reason}", serve.index, outcome.as_str()),
+        )?;
         self.sim.remove_ball();
         let settle = self.sim.time();
         let mut idle = Referee::new();
@@ -248,7 +380,46 @@ impl Session {
             swing,
             racket_pos_error: pos_err,
             racket_vel_error: vel_err,
+            prediction,
         })
+    }
+
+    /// Scores this ball's predictions of the hit point against its true
+    /// crossing of the hit plane: the noise-free launch state flown by the
+    /// ball model (the simulator's ball follows it to < 1 cm, tested in g1_sim),
+    /// so the racket's touch does not hide the truth.
+    fn score_predictions(&self, serve: &Serve, launched_at: f64) -> Result<Option<TrajectoryEval>> {
+        let predictor = Predictor::new(
+            self.sim.config().ball,
+            self.sim.config().table,
+            Default::default(),
+        )?;
+        let mut start = serve.launch;
+        start.t = launched_at;
+        let truth = predictor.predict_to_plane(&start, self.planner.hit_plane_x)?;
+        if !truth.reached_plane() {
+            return Ok(None);
+        }
+        let (t_cross, p) = (truth.state.t, truth.state.p);
+        let frames = self
+            .predictions
+            .iter()
+            .filter(|(t, _, _)| *t < t_cross)
+            .map(|&(t, t_strike, hit)| FrameResult {
+                t,
+                time_to_cross: t_cross - t,
+                valid: true,
+                pos_err: ((hit[1] - p.y).powi(2) + (hit[2] - p.z).powi(2)).sqrt(),
+                time_err: (t_strike - t_cross).abs(),
+            })
+            .collect();
+        Ok(Some(TrajectoryEval {
+            name: format!("ball {}", serve.index),
+            plane_x: self.planner.hit_plane_x,
+            t_cross,
+            yz_cross: [p.y, p.z],
+            frames,
+        }))
     }
 
     pub fn sim(&self) -> &Sim {
@@ -261,6 +432,7 @@ pub fn run_protocol(
     balls: usize,
     seed: u64,
     settings: StrikeSettings,
+    log: Option<&Path>,
     mut progress: impl FnMut(&BallResult),
 ) -> Result<SessionReport> {
     let started = std::time::Instant::now();
@@ -275,7 +447,7 @@ pub fn run_protocol(
         balls,
         seed,
     )?;
-    let mut session = Session::new(config, &ModelSource::Builtin, settings)?;
+    let mut session = Session::new(config, &ModelSource::Builtin, settings, log)?;
     let mut results = Vec::with_capacity(balls);
     for serve in &serves {
         let r = session.play(serve)?;
@@ -290,7 +462,21 @@ pub fn run_protocol(
         .iter()
         .filter(|r| r.outcome == Outcome::Returned)
         .count();
+    session.note(
+        "summary",
+        &format!("{} balls, {hits} hit, {returns} returned", results.len()),
+    )?;
+    session.finish_log()?;
     let n = results.len().max(1) as f64;
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        (!v.is_empty()).then(|| v[v.len() / 2])
+    };
+    let evals: Vec<TrajectoryEval> = results
+        .iter()
+        .filter_map(|r| r.prediction.clone())
+        .collect();
+    let prediction = summarize(&evals, results.len() - evals.len(), 0.1, 0.025, 0.8);
     Ok(SessionReport {
         balls: results.len(),
         hits,
@@ -302,6 +488,13 @@ pub fn run_protocol(
         base: config.robot.base.as_str(),
         sim_s: session.sim().time(),
         wall_s: started.elapsed().as_secs_f64(),
+        racket_pos_error_median: median(
+            results.iter().filter_map(|r| r.racket_pos_error).collect(),
+        ),
+        racket_vel_error_median: median(
+            results.iter().filter_map(|r| r.racket_vel_error).collect(),
+        ),
+        prediction,
         results,
     })
 }
@@ -327,6 +520,7 @@ pub fn run_rally(
     seed: u64,
     max_shots: usize,
     settings: StrikeSettings,
+    log: Option<&Path>,
     progress: impl FnMut(usize),
 ) -> Result<RallyReport> {
     let started = std::time::Instant::now();
@@ -343,8 +537,10 @@ pub fn run_rally(
     )?
     .remove(0);
     let mut opponent = Opponent::new(OpponentConfig::default(), config.ball, config.table, seed);
-    let mut session = Session::new(config, &ModelSource::Builtin, settings)?;
+    let mut session = Session::new(config, &ModelSource::Builtin, settings, log)?;
     let (shots, ended_by) = session.rally(&serve, &mut opponent, max_shots, progress)?;
+    session.note("summary", &format!("{shots} shots, ended by {ended_by}"))?;
+    session.finish_log()?;
     Ok(RallyReport {
         shots,
         ended_by,

@@ -35,9 +35,15 @@ pub struct SessionArgs {
     #[arg(long, value_name = "S.toml")]
     controller_config: Option<PathBuf>,
     /// Save HITTER's Fig. 6 (each ball at its target on the hit plane,
-    /// coloured by outcome, shaped by swing) as SVG.
+    /// coloured by outcome, shaped by swing) as SVG, and HITTER's Fig. 3 (the
+    /// hit-point prediction error against the time before the crossing) beside
+    /// it as FIG_prediction.svg.
     #[arg(long, value_name = "FIG.svg")]
     plot: Option<PathBuf>,
+    /// Record every topic (mocap, ball estimates, strike commands, robot
+    /// state, joint commands, ball notes) and the Foxglove scene to MCAP.
+    #[arg(long, value_name = "RUN.mcap")]
+    log: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -73,6 +79,9 @@ pub struct RallyArgs {
     /// Settings of the striking controller (TOML).
     #[arg(long, value_name = "S.toml")]
     controller_config: Option<PathBuf>,
+    /// Record every topic and the Foxglove scene to MCAP.
+    #[arg(long, value_name = "RUN.mcap")]
+    log: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -179,7 +188,7 @@ fn rally_cmd(a: &RallyArgs) -> Result<()> {
     if a.json {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    let report = crate::session::run_rally(a.seed, a.max_shots, settings, |n| {
+    let report = crate::session::run_rally(a.seed, a.max_shots, settings, a.log.as_deref(), |n| {
         bar.set_position(n as u64)
     })?;
     bar.finish_and_clear();
@@ -213,7 +222,7 @@ fn session_cmd(a: &SessionArgs) -> Result<()> {
     }
     let mut returns = 0;
     let settings = controller_settings(&a.controller_config)?;
-    let report = crate::session::run_protocol(a.balls, a.seed, settings, |r| {
+    let report = crate::session::run_protocol(a.balls, a.seed, settings, a.log.as_deref(), |r| {
         returns += (r.outcome == g1_sim::game::Outcome::Returned) as usize;
         bar.set_message(format!("{returns} returned"));
         bar.inc(1);
@@ -235,6 +244,12 @@ fn session_cmd(a: &SessionArgs) -> Result<()> {
     if let Some(path) = &a.plot {
         crate::plot::session_figure(&report, &g1_sim::game::LauncherConfig::default(), path)
             .with_context(|| format!("cannot write the figure {}", path.display()))?;
+        let fig3 = path.with_file_name(format!(
+            "{}_prediction.svg",
+            path.file_stem().and_then(|s| s.to_str()).unwrap_or("fig")
+        ));
+        crate::plot::eval_figure(&report.prediction, &fig3, "hitter sim (simulated mocap)")
+            .with_context(|| format!("cannot write the figure {}", fig3.display()))?;
     }
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -252,6 +267,24 @@ fn session_cmd(a: &SessionArgs) -> Result<()> {
             report.sim_s,
             report.wall_s
         );
+        if let (Some(p), Some(v)) = (
+            report.racket_pos_error_median,
+            report.racket_vel_error_median,
+        ) {
+            println!(
+                "racket at the planned strike time: median {:.1} cm, {:.2} m/s from the plan",
+                100.0 * p,
+                v
+            );
+        }
+        if let Some(b) = report.prediction.bin(0.3).filter(|b| b.valid > 0) {
+            println!(
+                "hit-point prediction 0.3 s before the crossing: median {:.1} cm, {:.1} ms ({} frames)",
+                100.0 * b.pos_median,
+                1e3 * b.time_median,
+                b.valid
+            );
+        }
     }
     Ok(())
 }
