@@ -368,7 +368,23 @@ impl Predictor {
         plane_x: f64,
         bias: &Vector3<f64>,
     ) -> Result<Prediction, PredictError> {
-        if !bias.iter().all(|b| b.is_finite()) {
+        let flight = Flight {
+            bias: *bias,
+            spin: None,
+        };
+        self.predict_flight(start, flight, bias, plane_x)
+    }
+
+    /// The plane prediction shared by the no-spin and spin entry points:
+    /// `extra` (bias or spin) must be finite like the state.
+    fn predict_flight(
+        &self,
+        start: &BallState,
+        flight: Flight,
+        extra: &Vector3<f64>,
+        plane_x: f64,
+    ) -> Result<Prediction, PredictError> {
+        if !extra.iter().all(|x| x.is_finite()) {
             return Err(PredictError::NonFinite {
                 t: start.t,
                 p: start.p.into(),
@@ -377,13 +393,10 @@ impl Predictor {
             });
         }
         self.check_finite(start, plane_x)?;
-        if let Some(done) = Self::trivial(start, plane_x) {
+        if let Some(mut done) = Self::trivial(start, plane_x) {
+            done.spin = flight.spin.unwrap_or_else(Vector3::zeros);
             return Ok(done);
         }
-        let flight = Flight {
-            bias: *bias,
-            spin: None,
-        };
         Ok(self.propagate(
             start,
             flight,
@@ -402,30 +415,11 @@ impl Predictor {
         w: &Vector3<f64>,
         plane_x: f64,
     ) -> Result<Prediction, PredictError> {
-        if !w.iter().all(|x| x.is_finite()) {
-            return Err(PredictError::NonFinite {
-                t: start.t,
-                p: start.p.into(),
-                v: start.v.into(),
-                plane_x,
-            });
-        }
-        self.check_finite(start, plane_x)?;
-        if let Some(mut done) = Self::trivial(start, plane_x) {
-            done.spin = *w;
-            return Ok(done);
-        }
         let flight = Flight {
             bias: Vector3::zeros(),
             spin: Some(*w),
         };
-        Ok(self.propagate(
-            start,
-            flight,
-            Some(plane_x),
-            start.t + self.settings.horizon,
-            |_| {},
-        ))
+        self.predict_flight(start, flight, w, plane_x)
     }
 
     /// Free flight for `duration` seconds: drag and gravity only, no table,

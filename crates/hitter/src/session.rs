@@ -18,6 +18,44 @@ use std::io::BufWriter;
 use std::path::Path;
 use strike_control::{StrikeController, StrikeSettings};
 
+/// A trained policy's control period: HITTER runs its policy at 50 Hz.
+pub const POLICY_DT: f64 = 0.02;
+
+/// Which controller plays.
+#[derive(Debug, Clone)]
+pub enum ControllerSpec {
+    /// The model-based striking controller (no training needed).
+    Model(Box<StrikeSettings>),
+    /// A trained ONNX policy through `policy_runtime` (104-float HITTER
+    /// actor observation, 29 actions), at [`POLICY_DT`]; `metadata` is an
+    /// optional TOML sidecar.
+    Policy {
+        path: std::path::PathBuf,
+        metadata: Option<std::path::PathBuf>,
+    },
+}
+
+impl ControllerSpec {
+    fn build(&self) -> Result<(Box<dyn Controller>, f64)> {
+        Ok(match self {
+            ControllerSpec::Model(settings) => {
+                (Box::new(StrikeController::new(**settings)?), settings.dt)
+            }
+            ControllerSpec::Policy { path, metadata } => {
+                let policy = policy_runtime::Policy::load(
+                    path,
+                    metadata.as_deref(),
+                    policy_runtime::WeightPrecision::F32,
+                )
+                .with_context(|| format!("loading the policy {}", path.display()))?;
+                let mlp = policy_runtime::control::MlpPolicy::new(policy, Default::default())
+                    .with_context(|| format!("the policy {}", path.display()))?;
+                (Box::new(mlp), POLICY_DT)
+            }
+        })
+    }
+}
+
 /// Longest a ball may take from the serve to the verdict, s.
 const BALL_TIMEOUT: f64 = 3.0;
 /// Time between balls for the robot to settle, s.
@@ -56,7 +94,7 @@ pub struct SessionReport {
     pub hit_rate: f64,
     pub return_rate: f64,
     pub seed: u64,
-    pub controller: &'static str,
+    pub controller: String,
     pub base: &'static str,
     pub sim_s: f64,
     pub wall_s: f64,
@@ -74,7 +112,7 @@ pub struct SessionReport {
 pub struct Session {
     sim: Sim,
     pipeline: PlannerPipeline,
-    controller: StrikeController,
+    controller: Box<dyn Controller>,
     command: JointCommand,
     latest: StrikeCommand,
     /// The last valid plan of this ball, and the racket error once its strike time passed.
@@ -171,12 +209,12 @@ impl Session {
     pub fn new(
         config: SimConfig,
         model: &ModelSource,
-        settings: StrikeSettings,
+        spec: &ControllerSpec,
         log: Option<&Path>,
     ) -> Result<Self> {
         let sim = Sim::new(config, model)?;
-        let control_every = (settings.dt / config.dt).round().max(1.0) as u64;
-        let mut controller = StrikeController::new(settings)?;
+        let (mut controller, dt) = spec.build()?;
+        let control_every = (dt / config.dt).round().max(1.0) as u64;
         controller.reset(&sim.robot_state());
         let base = sim.robot_state().base_pos;
         // The model controller strikes with the right arm on its own side.
@@ -431,7 +469,7 @@ impl Session {
 pub fn run_protocol(
     balls: usize,
     seed: u64,
-    settings: StrikeSettings,
+    spec: &ControllerSpec,
     log: Option<&Path>,
     mut progress: impl FnMut(&BallResult),
 ) -> Result<SessionReport> {
@@ -447,7 +485,7 @@ pub fn run_protocol(
         balls,
         seed,
     )?;
-    let mut session = Session::new(config, &ModelSource::Builtin, settings, log)?;
+    let mut session = Session::new(config, &ModelSource::Builtin, spec, log)?;
     let mut results = Vec::with_capacity(balls);
     for serve in &serves {
         let r = session.play(serve)?;
@@ -484,7 +522,7 @@ pub fn run_protocol(
         hit_rate: hits as f64 / n,
         return_rate: returns as f64 / n,
         seed,
-        controller: "model",
+        controller: session.controller.name().to_string(),
         base: config.robot.base.as_str(),
         sim_s: session.sim().time(),
         wall_s: started.elapsed().as_secs_f64(),
@@ -519,7 +557,7 @@ pub struct RallyReport {
 pub fn run_rally(
     seed: u64,
     max_shots: usize,
-    settings: StrikeSettings,
+    spec: &ControllerSpec,
     log: Option<&Path>,
     progress: impl FnMut(usize),
 ) -> Result<RallyReport> {
@@ -537,7 +575,7 @@ pub fn run_rally(
     )?
     .remove(0);
     let mut opponent = Opponent::new(OpponentConfig::default(), config.ball, config.table, seed);
-    let mut session = Session::new(config, &ModelSource::Builtin, settings, log)?;
+    let mut session = Session::new(config, &ModelSource::Builtin, spec, log)?;
     let (shots, ended_by) = session.rally(&serve, &mut opponent, max_shots, progress)?;
     session.note("summary", &format!("{shots} shots, ended by {ended_by}"))?;
     session.finish_log()?;

@@ -34,6 +34,13 @@ pub struct SessionArgs {
     /// `strike_control::StrikeSettings`, missing keys take the defaults).
     #[arg(long, value_name = "S.toml")]
     controller_config: Option<PathBuf>,
+    /// `model` (the model-based striking controller) or the path of a trained
+    /// ONNX policy (HITTER's 104-float observation, 29 actions, run at 50 Hz).
+    #[arg(long, value_name = "model|PATH.onnx", default_value = "model")]
+    controller: String,
+    /// Metadata sidecar (TOML) of the ONNX policy, when the file has none.
+    #[arg(long, value_name = "META.toml")]
+    policy_metadata: Option<PathBuf>,
     /// Save HITTER's Fig. 6 (each ball at its target on the hit plane,
     /// coloured by outcome, shaped by swing) as SVG, and HITTER's Fig. 3 (the
     /// hit-point prediction error against the time before the crossing) beside
@@ -164,6 +171,22 @@ pub fn run(args: SimArgs) -> Result<()> {
     }
 }
 
+fn controller_spec(a: &SessionArgs) -> Result<crate::session::ControllerSpec> {
+    use crate::session::ControllerSpec;
+    if a.controller == "model" {
+        return Ok(ControllerSpec::Model(Box::new(controller_settings(
+            &a.controller_config,
+        )?)));
+    }
+    if a.controller_config.is_some() {
+        bail!("--controller-config sets the model controller; it does not apply to a policy");
+    }
+    Ok(ControllerSpec::Policy {
+        path: PathBuf::from(&a.controller),
+        metadata: a.policy_metadata.clone(),
+    })
+}
+
 fn controller_settings(path: &Option<PathBuf>) -> Result<strike_control::StrikeSettings> {
     match path {
         Some(p) => {
@@ -179,7 +202,8 @@ fn rally_cmd(a: &RallyArgs) -> Result<()> {
     if a.opponent == OpponentArg::G1 {
         bail!("--opponent g1 (two simulated G1s) is not implemented yet; use --opponent scripted");
     }
-    let settings = controller_settings(&a.controller_config)?;
+    let spec =
+        crate::session::ControllerSpec::Model(Box::new(controller_settings(&a.controller_config)?));
     let bar = indicatif::ProgressBar::new_spinner();
     bar.set_style(
         indicatif::ProgressStyle::with_template("{spinner} rally: {pos} returns")
@@ -188,7 +212,7 @@ fn rally_cmd(a: &RallyArgs) -> Result<()> {
     if a.json {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    let report = crate::session::run_rally(a.seed, a.max_shots, settings, a.log.as_deref(), |n| {
+    let report = crate::session::run_rally(a.seed, a.max_shots, &spec, a.log.as_deref(), |n| {
         bar.set_position(n as u64)
     })?;
     bar.finish_and_clear();
@@ -221,8 +245,8 @@ fn session_cmd(a: &SessionArgs) -> Result<()> {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     let mut returns = 0;
-    let settings = controller_settings(&a.controller_config)?;
-    let report = crate::session::run_protocol(a.balls, a.seed, settings, a.log.as_deref(), |r| {
+    let spec = controller_spec(a)?;
+    let report = crate::session::run_protocol(a.balls, a.seed, &spec, a.log.as_deref(), |r| {
         returns += (r.outcome == g1_sim::game::Outcome::Returned) as usize;
         bar.set_message(format!("{returns} returned"));
         bar.inc(1);
