@@ -91,7 +91,9 @@ impl Default for StrikeSettings {
             velocity_fraction: 0.9,
             limit_margin: 0.05,
             follow_through: 0.12,
-            return_time: 0.25,
+            // 0.15 s (was 0.25): in rallies the next ball comes before a slower
+            // return settles (seeds 1-14: median rally 26 shots instead of 20.5).
+            return_time: 0.15,
             inertia_feedforward: 0.5,
             // waist yaw/roll/pitch, shoulder pitch/roll/yaw, elbow, wrist roll/pitch/yaw
             // Twice the first tuning's stiffness (damping ×1.4, the same
