@@ -25,6 +25,33 @@ fn stream(model: &Predictor, n: usize) -> Vec<(f64, [f64; 3])> {
         .collect()
 }
 
+/// Replays the samples forever, shifting time on each pass so it only grows.
+struct Replay<'a> {
+    samples: &'a [(f64, [f64; 3])],
+    i: usize,
+    offset: f64,
+}
+
+impl<'a> Replay<'a> {
+    fn new(samples: &'a [(f64, [f64; 3])]) -> Self {
+        Self {
+            samples,
+            i: 0,
+            offset: 0.0,
+        }
+    }
+
+    fn next(&mut self) -> (f64, [f64; 3]) {
+        let (t, p) = self.samples[self.i];
+        self.i += 1;
+        if self.i == self.samples.len() {
+            self.i = 0;
+            self.offset += self.samples[self.samples.len() - 1].0 + 1.0;
+        }
+        (t + self.offset, p)
+    }
+}
+
 fn benches(c: &mut Criterion) {
     let params = BallParams::default();
     let rk4 = Predictor::with_params(params).unwrap();
@@ -33,16 +60,10 @@ fn benches(c: &mut Criterion) {
 
     c.bench_function("estimator/push (31-sample window)", |b| {
         let mut est = Estimator::with_params(params).unwrap();
-        let mut i = 0usize;
-        let mut offset = 0.0;
+        let mut feed = Replay::new(&samples);
         b.iter(|| {
-            let (t, p) = samples[i];
-            let u = est.push(t + offset, p);
-            i += 1;
-            if i == samples.len() {
-                i = 0;
-                offset += samples.last().unwrap().0 + 1.0;
-            }
+            let (t, p) = feed.next();
+            let u = est.push(t, p);
             black_box(u)
         })
     });
@@ -90,32 +111,20 @@ fn benches(c: &mut Criterion) {
     });
     c.bench_function("estimator/push with spin (31-sample window)", |b| {
         let mut est = Estimator::new(EstimatorSettings::spin(), params, Table::default()).unwrap();
-        let mut i = 0usize;
-        let mut offset = 0.0;
+        let mut feed = Replay::new(&samples);
         b.iter(|| {
-            let (t, p) = samples[i];
-            let u = est.push(t + offset, p);
-            i += 1;
-            if i == samples.len() {
-                i = 0;
-                offset += samples.last().unwrap().0 + 1.0;
-            }
+            let (t, p) = feed.next();
+            let u = est.push(t, p);
             black_box(u)
         })
     });
 
     c.bench_function("frame/estimator push + prediction", |b| {
         let mut est = Estimator::with_params(params).unwrap();
-        let mut i = 0usize;
-        let mut offset = 0.0;
+        let mut feed = Replay::new(&samples);
         b.iter(|| {
-            let (t, p) = samples[i];
-            let u = est.push(t + offset, p);
-            i += 1;
-            if i == samples.len() {
-                i = 0;
-                offset += samples.last().unwrap().0 + 1.0;
-            }
+            let (t, p) = feed.next();
+            let u = est.push(t, p);
             u.estimate
                 .filter(|e| e.is_usable())
                 .map(|e| rk4.predict_estimate(&e, -1.37).unwrap())

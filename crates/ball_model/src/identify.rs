@@ -21,6 +21,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
 };
+use nalgebra::Vector3;
 use serde::Serialize;
 
 /// Settings of the identification.
@@ -161,19 +162,25 @@ fn flight_rows(seg: &[Sample], s: &IdentifySettings, rows: &mut Vec<(f64, f64)>)
     }
 }
 
-fn bounce_rows(pre: &[Sample], post: &[Sample], s: &IdentifySettings, rows: &mut Rows) -> bool {
+/// The velocities just before and after a bounce and the contact time, from
+/// quadratic fits of up to `bounce_window` samples on each side (`pre` ends
+/// and `post` starts at the bounce); `None` when a side is short, a fit is
+/// poor, or the ball is not clearly falling in and rising out.
+pub(crate) fn bounce_velocities(
+    pre: &[Sample],
+    post: &[Sample],
+    s: &IdentifySettings,
+) -> Option<(Vector3<f64>, Vector3<f64>, f64)> {
     let n = s.bounce_window;
     let pre = &pre[pre.len().saturating_sub(n)..];
     let post = &post[..post.len().min(n)];
     if pre.len() < 5 || post.len() < 5 {
-        return false;
+        return None;
     }
     let t_mid = 0.5 * (pre[pre.len() - 1].t + post[0].t);
-    let (Some(before), Some(after)) = (local_fit(pre, t_mid), local_fit(post, t_mid)) else {
-        return false;
-    };
+    let (before, after) = (local_fit(pre, t_mid)?, local_fit(post, t_mid)?);
     if before.rms > s.max_fit_rms || after.rms > s.max_fit_rms {
-        return false;
+        return None;
     }
     // Contact: where the descending pre-bounce flight reaches z = radius.
     let t_c = before
@@ -182,9 +189,13 @@ fn bounce_rows(pre: &[Sample], post: &[Sample], s: &IdentifySettings, rows: &mut
         .filter(|t| (pre[pre.len() - 1].t - 0.02..=post[0].t + 0.02).contains(t))
         .unwrap_or(t_mid);
     let (vm, vp) = (before.velocity(t_c), after.velocity(t_c));
-    if vm.z >= -0.3 || vp.z <= 0.3 {
+    (vm.z < -0.3 && vp.z > 0.3).then_some((vm, vp, t_c))
+}
+
+fn bounce_rows(pre: &[Sample], post: &[Sample], s: &IdentifySettings, rows: &mut Rows) -> bool {
+    let Some((vm, vp, _)) = bounce_velocities(pre, post, s) else {
         return false;
-    }
+    };
     rows.bounce_h.push((vm.xy().norm(), vp.xy().norm()));
     rows.bounce_v.push((-vm.z, vp.z));
     true

@@ -20,7 +20,7 @@
 
 use crate::dynamics::{acceleration, decayed_spin, spin_bounce_velocity};
 use crate::fit::QuadraticFit;
-use crate::identify::{detect_bounces, IdentifyError, IdentifySettings};
+use crate::identify::{bounce_velocities, detect_bounces, IdentifyError, IdentifySettings};
 use crate::params::BallParams;
 use crate::trajectory::{Sample, Trajectory};
 use nalgebra::Vector3;
@@ -164,25 +164,8 @@ fn bounce_row(
     t0: f64,
     s: &IdentifySettings,
 ) -> Option<BounceRow> {
-    let n = s.bounce_window;
-    let pre = &pre[pre.len().saturating_sub(n)..];
-    let post = &post[..post.len().min(n)];
-    if pre.len() < 5 || post.len() < 5 {
-        return None;
-    }
-    let t_mid = 0.5 * (pre[pre.len() - 1].t + post[0].t);
-    let before = QuadraticFit::new(pre.iter(), t_mid, None)?;
-    let after = QuadraticFit::new(post.iter(), t_mid, None)?;
-    if before.rms > s.max_fit_rms || after.rms > s.max_fit_rms {
-        return None;
-    }
-    let t_c = before
-        .z_roots(s.base.radius)
-        .map(|(_, late)| late)
-        .filter(|t| (pre[pre.len() - 1].t - 0.02..=post[0].t + 0.02).contains(t))
-        .unwrap_or(t_mid);
-    let (v_in, v_out) = (before.velocity(t_c), after.velocity(t_c));
-    (v_in.z < -0.3 && v_out.z > 0.3).then_some(BounceRow {
+    let (v_in, v_out, t_c) = bounce_velocities(pre, post, s)?;
+    Some(BounceRow {
         v_in,
         v_out,
         w_label: *w,
