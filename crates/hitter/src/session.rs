@@ -465,15 +465,14 @@ impl Session {
     }
 }
 
-/// Runs HITTER's protocol: `balls` serves from `seed`.
-pub fn run_protocol(
-    balls: usize,
+/// The simulator configuration, the first `balls` protocol serves and a
+/// session on the built-in G1, all from `seed`.
+fn seeded_session(
     seed: u64,
+    balls: usize,
     spec: &ControllerSpec,
     log: Option<&Path>,
-    mut progress: impl FnMut(&BallResult),
-) -> Result<SessionReport> {
-    let started = std::time::Instant::now();
+) -> Result<(SimConfig, Vec<Serve>, Session)> {
     let config = SimConfig {
         seed,
         ..SimConfig::default()
@@ -485,7 +484,20 @@ pub fn run_protocol(
         balls,
         seed,
     )?;
-    let mut session = Session::new(config, &ModelSource::Builtin, spec, log)?;
+    let session = Session::new(config, &ModelSource::Builtin, spec, log)?;
+    Ok((config, serves, session))
+}
+
+/// Runs HITTER's protocol: `balls` serves from `seed`.
+pub fn run_protocol(
+    balls: usize,
+    seed: u64,
+    spec: &ControllerSpec,
+    log: Option<&Path>,
+    mut progress: impl FnMut(&BallResult),
+) -> Result<SessionReport> {
+    let started = std::time::Instant::now();
+    let (config, serves, mut session) = seeded_session(seed, balls, spec, log)?;
     let mut results = Vec::with_capacity(balls);
     for serve in &serves {
         let r = session.play(serve)?;
@@ -562,21 +574,10 @@ pub fn run_rally(
     progress: impl FnMut(usize),
 ) -> Result<RallyReport> {
     let started = std::time::Instant::now();
-    let config = SimConfig {
-        seed,
-        ..SimConfig::default()
-    };
-    let serve = protocol(
-        &LauncherConfig::default(),
-        &config.ball,
-        &config.table,
-        1,
-        seed,
-    )?
-    .remove(0);
+    let (config, serves, mut session) = seeded_session(seed, 1, spec, log)?;
+    let serve = &serves[0];
     let mut opponent = Opponent::new(OpponentConfig::default(), config.ball, config.table, seed);
-    let mut session = Session::new(config, &ModelSource::Builtin, spec, log)?;
-    let (shots, ended_by) = session.rally(&serve, &mut opponent, max_shots, progress)?;
+    let (shots, ended_by) = session.rally(serve, &mut opponent, max_shots, progress)?;
     session.note("summary", &format!("{shots} shots, ended by {ended_by}"))?;
     session.finish_log()?;
     Ok(RallyReport {
