@@ -18,10 +18,18 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
+// Indices into `mocap_io::messages::ROLES`.
 const ROLE_MOCAP: u8 = 0;
 const ROLE_PLANNER: u8 = 1;
 const ROLE_RECORDER: u8 = 2;
-const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
+pub(crate) const ROLE_CONTROLLER: u8 = 3;
+pub(crate) const ROLE_SIM: u8 = 4;
+pub(crate) const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
+
+/// A heartbeat that ends a data source's stream (recorded mocap or the simulator).
+fn source_finished(hb: &Heartbeat) -> bool {
+    (hb.role == ROLE_MOCAP || hb.role == ROLE_SIM) && hb.state == 1
+}
 
 #[derive(Subcommand)]
 pub enum NodeCommand {
@@ -31,6 +39,14 @@ pub enum NodeCommand {
     Planner(PlannerNodeArgs),
     /// Write every topic to an MCAP log until the sources finish or SIGINT/SIGTERM.
     Recorder(RecorderNodeArgs),
+    /// The simulator playing HITTER's protocol (the options of `hitter sim`):
+    /// publishes mocap and robot state, waits in lock-step for the planner's
+    /// strike command per frame and the controller's joint command per
+    /// control tick; prints the session's report.
+    Sim(crate::lockstep::SimNodeArgs),
+    /// The striking controller (or a trained policy): `hitter/robot_state`
+    /// and `hitter/strike` in, `hitter/joint_cmd` out.
+    Controller(crate::lockstep::ControllerNodeArgs),
 }
 
 #[derive(Args)]
@@ -69,6 +85,10 @@ pub struct RecorderNodeArgs {
     /// Report a planner silent this long while mocap flows, ms.
     #[arg(long, default_value_t = 100)]
     gap_ms: u64,
+    /// The planner's configuration (TOML), stored in the log as a
+    /// `planner_config` note so `hitter replay` plans as the planner did.
+    #[arg(long, value_name = "C.toml")]
+    planner_config: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -87,20 +107,54 @@ pub enum LogCommand {
     },
 }
 
+/// `hitter run`: recorded mocap through planner and recorder (no
+/// subcommand), or `hitter run sim`.
 #[derive(Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct RunArgs {
+    #[command(subcommand)]
+    command: Option<RunCommand>,
+    #[command(flatten)]
+    replay: RunReplayArgs,
+}
+
+#[derive(Subcommand)]
+pub enum RunCommand {
+    /// Rehearse in the simulator: `hitter node sim`, `node planner`, `node
+    /// controller` (and `node recorder` with --output) as separate processes
+    /// in lock-step. Prints the report `hitter sim` prints for the same
+    /// options, ball for ball.
+    Sim(RunSimArgs),
+}
+
+#[derive(Args)]
+pub struct RunReplayArgs {
     /// Mocap source (CSV or MCAP), as for `hitter node mocap --from`.
-    #[arg(long, value_name = "FILE")]
-    from: PathBuf,
+    #[arg(long, value_name = "FILE", required = true)]
+    from: Option<PathBuf>,
     /// Output MCAP log.
-    #[arg(long, value_name = "OUT.mcap")]
-    output: PathBuf,
+    #[arg(long, value_name = "OUT.mcap", required = true)]
+    output: Option<PathBuf>,
     /// Replay speed (0: as fast as possible).
     #[arg(long, default_value_t = 1.0)]
     speed: f64,
     /// Planner configuration.
     #[arg(long, value_name = "C.toml")]
     config: Option<PathBuf>,
+    /// iceoryx2 root directory shared by the processes (default: a fresh one per run).
+    #[arg(long, value_name = "DIR")]
+    ipc_root: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct RunSimArgs {
+    #[command(flatten)]
+    protocol: crate::sim_cmd::ProtocolArgs,
+    #[command(flatten)]
+    report: crate::sim_cmd::ReportArgs,
+    /// Record every topic and the Foxglove scene to MCAP (a recorder process).
+    #[arg(long, value_name = "OUT.mcap")]
+    output: Option<PathBuf>,
     /// iceoryx2 root directory shared by the processes (default: a fresh one per run).
     #[arg(long, value_name = "DIR")]
     ipc_root: Option<PathBuf>,
@@ -154,7 +208,7 @@ pub fn read_frames(path: &Path) -> Result<Vec<MocapFrame>> {
         .collect())
 }
 
-fn heartbeat(role: u8, state: u8, t: f64, seq: &mut u64) -> Heartbeat {
+pub(crate) fn heartbeat(role: u8, state: u8, t: f64, seq: &mut u64) -> Heartbeat {
     *seq += 1;
     Heartbeat {
         t,
@@ -165,7 +219,7 @@ fn heartbeat(role: u8, state: u8, t: f64, seq: &mut u64) -> Heartbeat {
     }
 }
 
-fn node_name(role: u8) -> String {
+pub(crate) fn node_name(role: u8) -> String {
     format!("hitter-{}-{}", ROLES[role as usize], std::process::id())
 }
 
@@ -175,6 +229,8 @@ pub fn run_node(cmd: NodeCommand) -> Result<()> {
         NodeCommand::Mocap(a) => mocap_node(&a, &settings),
         NodeCommand::Planner(a) => planner_node(&a, &settings),
         NodeCommand::Recorder(a) => recorder_node(&a, &settings),
+        NodeCommand::Sim(a) => crate::lockstep::sim_node(&a, &settings),
+        NodeCommand::Controller(a) => crate::lockstep::controller_node(&a, &settings),
     }
 }
 
@@ -280,7 +336,7 @@ fn planner_node(a: &PlannerNodeArgs, settings: &BusSettings) -> Result<()> {
             let mut source_done = false;
             beats_in.clear_wakeups();
             while let Some(hb) = beats_in.receive()? {
-                source_done |= hb.role == ROLE_MOCAP && hb.state == 1;
+                source_done |= source_finished(&hb);
             }
             if source_done || wake == Wake::Stop {
                 t_latest = process()?.unwrap_or(t_latest); // everything sent before the source ended
@@ -443,6 +499,10 @@ fn recorder_node(a: &RecorderNodeArgs, settings: &BusSettings) -> Result<()> {
     };
     let mut recorder = Recorder::create(&a.output)?;
     let mut scene = SceneWriter::new(&mut recorder)?;
+    if let Some(path) = &a.planner_config {
+        let config = PlannerConfig::from_toml_file(path)?;
+        recorder.note(0.0, PLANNER_CONFIG_NOTE, &config.to_toml_string())?;
+    }
     let gap = Duration::from_millis(a.gap_ms);
     let mut state = RecorderState::default();
     let mut failure = None;
@@ -493,9 +553,11 @@ struct RecorderState {
     estimate: Option<BallEstimate>,
     strike: Option<StrikeCommand>,
     planner_pid: Option<u32>,
-    mocap_done: bool,
+    source_done: bool,
     planner_done: bool,
     planner_seen: bool,
+    controller_done: bool,
+    controller_seen: bool,
 }
 
 trait Elapsed {
@@ -579,7 +641,11 @@ impl RecorderState {
         recorder: &mut Recorder<impl Write + Seek>,
     ) -> Result<()> {
         match hb.role {
-            ROLE_MOCAP => self.mocap_done |= hb.state == 1,
+            ROLE_MOCAP | ROLE_SIM => self.source_done |= source_finished(hb),
+            ROLE_CONTROLLER => {
+                self.controller_seen = true;
+                self.controller_done = hb.state == 1;
+            }
             ROLE_PLANNER => {
                 self.planner_seen = true;
                 self.planner_done = hb.state == 1;
@@ -594,9 +660,12 @@ impl RecorderState {
         Ok(())
     }
 
-    /// The source finished and, when a planner runs, it finished too.
+    /// The source finished and, when a planner or a controller runs, it
+    /// finished too.
     fn all_done(&self) -> bool {
-        self.mocap_done && (!self.planner_seen || self.planner_done)
+        self.source_done
+            && (!self.planner_seen || self.planner_done)
+            && (!self.controller_seen || self.controller_done)
     }
 }
 
@@ -789,82 +858,175 @@ fn terminate(child: &std::process::Child) {
 }
 
 pub fn run(a: &RunArgs) -> Result<()> {
-    let root = match &a.ipc_root {
-        Some(r) => r.clone(),
-        None => std::env::temp_dir().join(format!("hitter-ipc-{}", std::process::id())),
-    };
-    let exe = std::env::current_exe()?;
-    let spawn = |args: &[&str]| -> Result<std::process::Child> {
-        std::process::Command::new(&exe)
+    match &a.command {
+        Some(RunCommand::Sim(sim)) => run_sim(sim),
+        None => run_replay(&a.replay),
+    }
+}
+
+/// Child processes of `hitter run` sharing one iceoryx2 root.
+struct Processes {
+    root: PathBuf,
+    fresh_root: bool,
+    exe: PathBuf,
+    children: Vec<(&'static str, std::process::Child)>,
+}
+
+impl Processes {
+    fn new(ipc_root: &Option<PathBuf>) -> Result<Self> {
+        let root = match ipc_root {
+            Some(r) => r.clone(),
+            None => std::env::temp_dir().join(format!("hitter-ipc-{}", std::process::id())),
+        };
+        Ok(Self {
+            root,
+            fresh_root: ipc_root.is_none(),
+            exe: std::env::current_exe()?,
+            children: Vec::new(),
+        })
+    }
+
+    /// Starts `hitter node <role> args...`.
+    fn spawn(&mut self, role: &'static str, args: &[String]) -> Result<()> {
+        let child = std::process::Command::new(&self.exe)
+            .args(["node", role])
             .args(args)
-            .env("HITTER_IPC_ROOT", &root)
+            .env("HITTER_IPC_ROOT", &self.root)
             .spawn()
-            .with_context(|| format!("cannot start hitter {}", args.join(" ")))
-    };
-    let out = a.output.display().to_string();
-    let from = a.from.display().to_string();
-    let speed = a.speed.to_string();
-    let mut planner_args = vec!["node", "planner"];
-    let config = a.config.as_ref().map(|c| c.display().to_string());
-    if let Some(c) = &config {
-        planner_args.extend(["--config", c.as_str()]);
+            .with_context(|| format!("cannot start hitter node {role} {}", args.join(" ")))?;
+        self.children.push((role, child));
+        Ok(())
     }
-    let settings = BusSettings {
-        root: Some(root.clone()),
-        buffer: None,
-    };
-    let bus = Bus::open(&format!("hitter-run-{}", std::process::id()), &settings)?;
-    let mut children = vec![
-        ("recorder", spawn(&["node", "recorder", "--output", &out])?),
-        ("planner", spawn(&planner_args)?),
-        (
-            "mocap",
-            spawn(&[
-                "node",
-                "mocap",
-                "--from",
-                &from,
-                "--speed",
-                &speed,
-                "--wait-subscribers",
-                "2",
-            ])?,
-        ),
-    ];
-    let mut failed = None;
-    let mut stopping = false;
-    while !children.is_empty() {
-        if !stopping && !bus.wait(Duration::from_millis(20)) {
-            stopping = true; // SIGINT/SIGTERM: stop the roles, the recorder closes its log
-            for (_, c) in &children {
-                terminate(c);
+
+    /// Waits for every child; on SIGINT/SIGTERM or when one fails, stops the
+    /// others (the recorder then closes its log).
+    fn supervise(mut self) -> Result<()> {
+        let settings = BusSettings {
+            root: Some(self.root.clone()),
+            buffer: None,
+        };
+        let bus = Bus::open(&format!("hitter-run-{}", std::process::id()), &settings)?;
+        let mut failed = None;
+        let mut stopping = false;
+        while !self.children.is_empty() {
+            if !stopping && !bus.wait(Duration::from_millis(20)) {
+                stopping = true;
+                self.children.iter().for_each(|(_, c)| terminate(c));
             }
-        }
-        if stopping {
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let mut i = 0;
-        while i < children.len() {
-            if let Some(status) = children[i].1.try_wait()? {
-                let (name, _) = children.remove(i);
-                if !status.success() && failed.is_none() && !stopping {
-                    failed = Some(format!("hitter node {name} failed: {status}"));
-                    stopping = true;
-                    for (_, c) in &children {
-                        terminate(c);
+            if stopping {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let mut i = 0;
+            while i < self.children.len() {
+                if let Some(status) = self.children[i].1.try_wait()? {
+                    let (name, _) = self.children.remove(i);
+                    if !status.success() && failed.is_none() && !stopping {
+                        failed = Some(format!("hitter node {name} failed: {status}"));
+                        stopping = true;
+                        self.children.iter().for_each(|(_, c)| terminate(c));
                     }
+                } else {
+                    i += 1;
                 }
-            } else {
-                i += 1;
             }
         }
+        drop(bus);
+        if self.fresh_root {
+            let _ = std::fs::remove_dir_all(&self.root);
+        }
+        match failed {
+            Some(f) => bail!(f),
+            None => Ok(()),
+        }
     }
-    drop(bus);
-    if a.ipc_root.is_none() {
-        let _ = std::fs::remove_dir_all(&root);
+}
+
+fn strings<const N: usize>(args: [&str; N]) -> Vec<String> {
+    args.iter().map(|a| a.to_string()).collect()
+}
+
+fn run_replay(a: &RunReplayArgs) -> Result<()> {
+    let (Some(from), Some(output)) = (&a.from, &a.output) else {
+        bail!("hitter run needs --from FILE and --output OUT.mcap (or `hitter run sim`)");
+    };
+    let mut processes = Processes::new(&a.ipc_root)?;
+    let out = output.display().to_string();
+    let from = from.display().to_string();
+    let (mut recorder, mut planner) = (strings(["--output", &out]), vec![]);
+    if let Some(c) = &a.config {
+        let c = c.display().to_string();
+        recorder.extend(strings(["--planner-config", &c]));
+        planner.extend(strings(["--config", &c]));
     }
-    if let Some(f) = failed {
-        bail!(f);
+    processes.spawn("recorder", &recorder)?;
+    processes.spawn("planner", &planner)?;
+    let mocap = [
+        "--from",
+        &from,
+        "--speed",
+        &a.speed.to_string(),
+        "--wait-subscribers",
+        "2",
+    ];
+    processes.spawn("mocap", &strings(mocap))?;
+    processes.supervise()
+}
+
+/// The command-line options that start a controller like `c`.
+fn controller_options(c: &crate::sim_cmd::ControllerArgs) -> Vec<String> {
+    let mut out = strings(["--controller", &c.controller]);
+    if let Some(p) = &c.controller_config {
+        out.extend(strings(["--controller-config", &p.display().to_string()]));
     }
-    Ok(())
+    if let Some(p) = &c.policy_metadata {
+        out.extend(strings(["--policy-metadata", &p.display().to_string()]));
+    }
+    out
+}
+
+fn run_sim(a: &RunSimArgs) -> Result<()> {
+    // Check the options here, where a mistake is one clear error.
+    let (protocol, _) = a.protocol.resolve()?;
+    let mut processes = Processes::new(&a.ipc_root)?;
+    std::fs::create_dir_all(&processes.root)
+        .with_context(|| format!("cannot create {}", processes.root.display()))?;
+    // Planner and simulator read one configuration file: the session's.
+    let config = match &a.protocol.config {
+        Some(p) => p.clone(),
+        None => {
+            let path = processes.root.join("planner.toml");
+            std::fs::write(&path, protocol.planner.to_toml_string())
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            path
+        }
+    };
+    let config = config.display().to_string();
+    let mut sim = strings([
+        "--seed",
+        &a.protocol.seed.to_string(),
+        "--balls",
+        &a.protocol.balls.to_string(),
+        "--config",
+        &config,
+        "--wait-subscribers",
+    ]);
+    sim.push(if a.output.is_some() { "2" } else { "1" }.to_string());
+    sim.extend(controller_options(&a.protocol.controller));
+    if a.report.json {
+        sim.push("--json".to_string());
+    }
+    if let Some(p) = &a.report.plot {
+        sim.extend(strings(["--plot", &p.display().to_string()]));
+    }
+    if let Some(out) = &a.output {
+        let out = out.display().to_string();
+        processes.spawn(
+            "recorder",
+            &strings(["--output", &out, "--planner-config", &config]),
+        )?;
+    }
+    processes.spawn("planner", &strings(["--config", &config]))?;
+    processes.spawn("controller", &controller_options(&a.protocol.controller))?;
+    processes.spawn("sim", &sim)?;
+    processes.supervise()
 }

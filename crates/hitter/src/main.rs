@@ -7,6 +7,7 @@
 mod ball_cmd;
 mod bench_cmd;
 mod io_cmd;
+mod lockstep;
 mod plan_cmd;
 mod plot;
 mod policy_cmd;
@@ -40,7 +41,8 @@ enum Command {
     /// Process roles over iceoryx2 shared memory (run them together with `hitter run`).
     #[command(subcommand)]
     Node(io_cmd::NodeCommand),
-    /// Start mocap replay, planner and recorder as separate processes; stop them cleanly on SIGINT/SIGTERM.
+    /// Start the roles as separate processes: recorded mocap, planner and recorder, or (`run sim`)
+    /// the simulator, planner, controller and recorder; stop them cleanly on SIGINT/SIGTERM.
     Run(io_cmd::RunArgs),
     /// MCAP logs: convert a CSV, list topics.
     #[command(subcommand)]
@@ -78,13 +80,27 @@ fn restore_sigpipe() {
     }
 }
 
+/// The error and its causes, `: `-separated; a cause whose text already
+/// ends the message (library errors that print their source) is not repeated.
+fn error_text(err: &anyhow::Error) -> String {
+    let mut text = err.to_string();
+    for cause in err.chain().skip(1) {
+        let cause = cause.to_string();
+        if !text.ends_with(&cause) {
+            text.push_str(": ");
+            text.push_str(&cause);
+        }
+    }
+    text
+}
+
 fn main() -> ExitCode {
     restore_sigpipe();
     let cli = Cli::parse();
     match run(cli) {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", error_text(&err));
             ExitCode::from(1)
         }
     }

@@ -5,14 +5,14 @@ use crate::io_cmd::SceneWriter;
 use anyhow::{Context, Result};
 use ball_model::evaluation::{summarize, EvalSummary, FrameResult, TrajectoryEval};
 use ball_model::Predictor;
-use g1_sim::game::{protocol, LauncherConfig, Opponent, OpponentConfig, Outcome, Referee, Serve};
+use g1_sim::game::{LauncherConfig, Opponent, OpponentConfig, Outcome, Referee, Serve};
 use g1_sim::{Contact, ModelSource, Sim, SimConfig};
 use mocap_io::convert::PlannerPipeline;
 use mocap_io::{messages, Recorder};
 use mocap_io::{MocapFrame, StrikeCommand};
 use planner::PlannerConfig;
 use policy_runtime::control::{Controller, JointCommand};
-use policy_runtime::obs::TaskCommand;
+use policy_runtime::obs::{RobotState, TaskCommand};
 use serde::Serialize;
 use std::io::BufWriter;
 use std::path::Path;
@@ -36,7 +36,24 @@ pub enum ControllerSpec {
 }
 
 impl ControllerSpec {
-    fn build(&self) -> Result<(Box<dyn Controller>, f64)> {
+    /// The control period, s.
+    pub fn dt(&self) -> f64 {
+        match self {
+            ControllerSpec::Model(settings) => settings.dt,
+            ControllerSpec::Policy { .. } => POLICY_DT,
+        }
+    }
+
+    /// The name the controller reports (`model` or `mlp`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            ControllerSpec::Model(_) => "model",
+            ControllerSpec::Policy { .. } => "mlp",
+        }
+    }
+
+    /// Loads the controller.
+    pub fn build(&self) -> Result<(Box<dyn Controller>, f64)> {
         Ok(match self {
             ControllerSpec::Model(settings) => {
                 (Box::new(StrikeController::new(**settings)?), settings.dt)
@@ -53,6 +70,150 @@ impl ControllerSpec {
                 (Box::new(mlp), POLICY_DT)
             }
         })
+    }
+}
+
+/// The planner's configuration in a session: the model controller strikes
+/// with the right arm on its own side, so forehands only.
+pub fn session_planner() -> PlannerConfig {
+    PlannerConfig {
+        forehand_only: true,
+        ..PlannerConfig::default()
+    }
+}
+
+/// The task a controller follows, from the planner's strike commands: the
+/// latest command's racket target while a strike is planned, else no target
+/// and the last base target. The in-process session and the controller
+/// process (`hitter node controller`) both build their tasks with it, so the
+/// two runs give the controller the same input.
+#[derive(Debug, Clone, Copy)]
+pub struct TaskTracker {
+    latest: StrikeCommand,
+    base_target: [f64; 2],
+}
+
+impl TaskTracker {
+    /// Before any command: hold the base at `base_xy`.
+    pub fn new(base_xy: [f64; 2]) -> Self {
+        Self {
+            latest: StrikeCommand::default(),
+            base_target: base_xy,
+        }
+    }
+
+    /// Takes the planner's answer to one mocap frame.
+    pub fn observe(&mut self, strike: &StrikeCommand) {
+        self.latest = *strike;
+    }
+
+    /// The task at time `now` (a control tick).
+    pub fn task(&mut self, now: f64) -> TaskCommand {
+        let s = &self.latest;
+        if s.valid {
+            self.base_target = s.base_target;
+            TaskCommand {
+                base_target_xy: s.base_target,
+                racket_pos: s.racket_pos,
+                racket_vel: s.racket_vel,
+                time_to_strike: s.t_strike - now,
+            }
+        } else {
+            TaskCommand {
+                base_target_xy: self.base_target,
+                racket_pos: [0.0; 3],
+                racket_vel: [0.0; 3],
+                time_to_strike: -1.0,
+            }
+        }
+    }
+
+    /// Where the base should go (the last planned base target).
+    pub fn base_target(&self) -> [f64; 2] {
+        self.base_target
+    }
+}
+
+/// The planner and the controller a session talks to: in this process
+/// ([`InProcess`]), or other processes over iceoryx2 in lock-step
+/// (`crate::lockstep::Remote`).
+pub trait Agents {
+    /// The controller's period, s.
+    fn control_dt(&self) -> f64;
+    /// The controller's name for the report.
+    fn controller_name(&self) -> String;
+    /// Starts the controller from the robot's state at `t`.
+    fn reset(&mut self, t: f64, state: &RobotState) -> Result<()>;
+    /// The planner's answer to one mocap frame (and its ball estimate when
+    /// the planner runs here).
+    fn plan(
+        &mut self,
+        frame: &MocapFrame,
+    ) -> Result<(Option<messages::BallEstimate>, StrikeCommand)>;
+    /// The controller's joint command for the state at `t`; `task` is the
+    /// session's own [`TaskTracker`] task for it.
+    fn control(
+        &mut self,
+        t: f64,
+        state: &RobotState,
+        task: &TaskCommand,
+        out: &mut JointCommand,
+    ) -> Result<()>;
+    /// The session is over.
+    fn finish(&mut self) -> Result<()> {
+        Ok(())
+    }
+}
+
+/// Planner and controller in this process.
+pub struct InProcess {
+    pipeline: PlannerPipeline,
+    controller: Box<dyn Controller>,
+    dt: f64,
+}
+
+impl InProcess {
+    /// The planner with `planner` and the controller `spec` describes.
+    pub fn boxed(spec: &ControllerSpec, planner: PlannerConfig) -> Result<Box<dyn Agents>> {
+        let (controller, dt) = spec.build()?;
+        Ok(Box::new(Self {
+            pipeline: PlannerPipeline::new(planner)?,
+            controller,
+            dt,
+        }))
+    }
+}
+
+impl Agents for InProcess {
+    fn control_dt(&self) -> f64 {
+        self.dt
+    }
+
+    fn controller_name(&self) -> String {
+        self.controller.name().to_string()
+    }
+
+    fn reset(&mut self, _t: f64, state: &RobotState) -> Result<()> {
+        self.controller.reset(state);
+        Ok(())
+    }
+
+    fn plan(
+        &mut self,
+        frame: &MocapFrame,
+    ) -> Result<(Option<messages::BallEstimate>, StrikeCommand)> {
+        let (estimate, strike) = self.pipeline.step(frame);
+        Ok((Some(estimate), strike))
+    }
+
+    fn control(
+        &mut self,
+        _t: f64,
+        state: &RobotState,
+        task: &TaskCommand,
+        out: &mut JointCommand,
+    ) -> Result<()> {
+        Ok(self.controller.step(state, task, out)?)
     }
 }
 
@@ -111,14 +272,12 @@ pub struct SessionReport {
 /// Everything in the loop.
 pub struct Session {
     sim: Sim,
-    pipeline: PlannerPipeline,
-    controller: Box<dyn Controller>,
+    agents: Box<dyn Agents>,
+    tasks: TaskTracker,
     command: JointCommand,
-    latest: StrikeCommand,
     /// The last valid plan of this ball, and the racket error once its strike time passed.
     plan: Option<StrikeCommand>,
     strike_error: Option<(f64, f64)>,
-    base_target: [f64; 2],
     control_every: u64,
     log: Option<SessionLog>,
     /// This ball's per-frame predictions (time, strike time, hit point) and the
@@ -151,16 +310,18 @@ impl SessionLog {
     fn frame(
         &mut self,
         frame: &MocapFrame,
-        estimate: &messages::BallEstimate,
+        estimate: Option<&messages::BallEstimate>,
         strike: &StrikeCommand,
     ) -> Result<()> {
         self.recorder.write(frame)?;
-        self.recorder.write(estimate)?;
+        if let Some(e) = estimate {
+            self.recorder.write(e)?;
+        }
         self.recorder.write(strike)?;
         self.scene.frame(
             &mut self.recorder,
             frame,
-            estimate.valid.then_some(estimate),
+            estimate.filter(|e| e.valid),
             Some(strike),
         )
     }
@@ -171,24 +332,58 @@ impl SessionLog {
         state: &policy_runtime::obs::RobotState,
         command: &JointCommand,
     ) -> Result<()> {
-        self.recorder.write(&messages::RobotState {
-            t,
-            q: state.q,
-            dq: state.dq,
-            imu_quat_wxyz: state.base_quat_wxyz,
-            imu_ang_vel: state.base_ang_vel,
-            base_pos: state.base_pos,
-            base_quat_wxyz: state.base_quat_wxyz,
-            base_valid: true,
-        })?;
-        self.recorder.write(&messages::JointCommand {
-            t,
-            q: command.q,
-            kp: command.kp,
-            kd: command.kd,
-            tau_ff: command.tau_ff,
-        })?;
+        self.recorder.write(&state_message(t, state))?;
+        self.recorder.write(&command_message(t, command))?;
         Ok(())
+    }
+}
+
+/// The robot state as the `hitter/robot_state` topic carries it.
+pub fn state_message(t: f64, state: &RobotState) -> messages::RobotState {
+    messages::RobotState {
+        t,
+        q: state.q,
+        dq: state.dq,
+        imu_quat_wxyz: state.base_quat_wxyz,
+        imu_ang_vel: state.base_ang_vel,
+        base_pos: state.base_pos,
+        base_quat_wxyz: state.base_quat_wxyz,
+        base_valid: true,
+    }
+}
+
+/// A controller's view of a `hitter/robot_state` message. The topic does not
+/// carry the base's linear velocity (a real robot does not measure it; only a
+/// critic sees it), so it is zero here.
+pub fn state_from_message(m: &messages::RobotState) -> RobotState {
+    RobotState {
+        q: m.q,
+        dq: m.dq,
+        base_quat_wxyz: m.base_quat_wxyz,
+        base_ang_vel: m.imu_ang_vel,
+        base_pos: m.base_pos,
+        base_lin_vel: [0.0; 3],
+    }
+}
+
+/// A joint command as the `hitter/joint_cmd` topic carries it.
+pub fn command_message(t: f64, c: &JointCommand) -> messages::JointCommand {
+    messages::JointCommand {
+        t,
+        q: c.q,
+        kp: c.kp,
+        kd: c.kd,
+        tau_ff: c.tau_ff,
+    }
+}
+
+/// The PD loop's view of a `hitter/joint_cmd` message.
+pub fn command_from_message(m: &messages::JointCommand) -> JointCommand {
+    JointCommand {
+        q: m.q,
+        kp: m.kp,
+        kd: m.kd,
+        tau_ff: m.tau_ff,
     }
 }
 
@@ -205,32 +400,26 @@ fn mocap_message(s: &g1_sim::MocapSample) -> MocapFrame {
 }
 
 impl Session {
-    /// A session; `log` names an MCAP file that receives every topic.
+    /// A session of `agents` on the simulator; `log` names an MCAP file that
+    /// receives every topic.
     pub fn new(
         config: SimConfig,
         model: &ModelSource,
-        spec: &ControllerSpec,
+        planner: PlannerConfig,
+        mut agents: Box<dyn Agents>,
         log: Option<&Path>,
     ) -> Result<Self> {
         let sim = Sim::new(config, model)?;
-        let (mut controller, dt) = spec.build()?;
-        let control_every = (dt / config.dt).round().max(1.0) as u64;
-        controller.reset(&sim.robot_state());
-        let base = sim.robot_state().base_pos;
-        // The model controller strikes with the right arm on its own side.
-        let planner = PlannerConfig {
-            forehand_only: true,
-            ..PlannerConfig::default()
-        };
+        let control_every = (agents.control_dt() / config.dt).round().max(1.0) as u64;
+        let state = sim.robot_state();
+        agents.reset(sim.time(), &state)?;
         Ok(Self {
             sim,
-            pipeline: PlannerPipeline::new(planner)?,
-            controller,
+            agents,
+            tasks: TaskTracker::new([state.base_pos[0], state.base_pos[1]]),
             command: JointCommand::default(),
-            latest: StrikeCommand::default(),
             plan: None,
             strike_error: None,
-            base_target: [base[0], base[1]],
             control_every,
             log: log.map(|p| SessionLog::create(p, &planner)).transpose()?,
             predictions: Vec::new(),
@@ -263,11 +452,11 @@ impl Session {
         let frames: Vec<_> = self.sim.drain_mocap().collect();
         for f in &frames {
             let frame = mocap_message(f);
-            let (estimate, strike) = self.pipeline.step(&frame);
+            let (estimate, strike) = self.agents.plan(&frame)?;
             if let Some(log) = &mut self.log {
-                log.frame(&frame, &estimate, &strike)?;
+                log.frame(&frame, estimate.as_ref(), &strike)?;
             }
-            self.latest = strike;
+            self.tasks.observe(&strike);
             if strike.valid {
                 self.plan = Some(strike);
                 self.predictions
@@ -289,30 +478,14 @@ impl Session {
         }
         if self.sim.steps().is_multiple_of(self.control_every) {
             let now = self.sim.time();
-            let s = &self.latest;
-            let task = if s.valid {
-                self.base_target = s.base_target;
-                TaskCommand {
-                    base_target_xy: s.base_target,
-                    racket_pos: s.racket_pos,
-                    racket_vel: s.racket_vel,
-                    time_to_strike: s.t_strike - now,
-                }
-            } else {
-                TaskCommand {
-                    base_target_xy: self.base_target,
-                    racket_pos: [0.0; 3],
-                    racket_vel: [0.0; 3],
-                    time_to_strike: -1.0,
-                }
-            };
+            let task = self.tasks.task(now);
             let state = self.sim.robot_state();
-            self.controller.step(&state, &task, &mut self.command)?;
+            self.agents.control(now, &state, &task, &mut self.command)?;
             if let Some(log) = &mut self.log {
                 log.control(now, &state, &self.command)?;
             }
             self.sim.set_command(&self.command)?;
-            self.sim.set_base_target(self.base_target);
+            self.sim.set_base_target(self.tasks.base_target());
         }
         Ok(contacts)
     }
@@ -465,39 +638,47 @@ impl Session {
     }
 }
 
+/// What a protocol session plays: the seed of the serves and the mocap
+/// noise, how many balls, and the planner's configuration.
+#[derive(Debug, Clone, Copy)]
+pub struct Protocol {
+    pub seed: u64,
+    pub balls: usize,
+    pub planner: PlannerConfig,
+}
+
 /// The simulator configuration, the first `balls` protocol serves and a
-/// session on the built-in G1, all from `seed`.
+/// session of `agents` on the built-in G1, all from `seed`.
 fn seeded_session(
-    seed: u64,
-    balls: usize,
-    spec: &ControllerSpec,
+    protocol: &Protocol,
+    agents: Box<dyn Agents>,
     log: Option<&Path>,
 ) -> Result<(SimConfig, Vec<Serve>, Session)> {
     let config = SimConfig {
-        seed,
+        seed: protocol.seed,
         ..SimConfig::default()
     };
-    let serves = protocol(
+    let serves = g1_sim::game::protocol(
         &LauncherConfig::default(),
         &config.ball,
         &config.table,
-        balls,
-        seed,
+        protocol.balls,
+        protocol.seed,
     )?;
-    let session = Session::new(config, &ModelSource::Builtin, spec, log)?;
+    let session = Session::new(config, &ModelSource::Builtin, protocol.planner, agents, log)?;
     Ok((config, serves, session))
 }
 
-/// Runs HITTER's protocol: `balls` serves from `seed`.
+/// Runs HITTER's protocol with `agents` (in this process or others).
 pub fn run_protocol(
-    balls: usize,
-    seed: u64,
-    spec: &ControllerSpec,
+    protocol: &Protocol,
+    agents: Box<dyn Agents>,
     log: Option<&Path>,
     mut progress: impl FnMut(&BallResult),
 ) -> Result<SessionReport> {
     let started = std::time::Instant::now();
-    let (config, serves, mut session) = seeded_session(seed, balls, spec, log)?;
+    let (balls, seed) = (protocol.balls, protocol.seed);
+    let (config, serves, mut session) = seeded_session(protocol, agents, log)?;
     let mut results = Vec::with_capacity(balls);
     for serve in &serves {
         let r = session.play(serve)?;
@@ -517,6 +698,7 @@ pub fn run_protocol(
         &format!("{} balls, {hits} hit, {returns} returned", results.len()),
     )?;
     session.finish_log()?;
+    session.agents.finish()?;
     let n = results.len().max(1) as f64;
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
@@ -534,7 +716,7 @@ pub fn run_protocol(
         hit_rate: hits as f64 / n,
         return_rate: returns as f64 / n,
         seed,
-        controller: session.controller.name().to_string(),
+        controller: session.agents.controller_name(),
         base: config.robot.base.as_str(),
         sim_s: session.sim().time(),
         wall_s: started.elapsed().as_secs_f64(),
@@ -574,7 +756,13 @@ pub fn run_rally(
     progress: impl FnMut(usize),
 ) -> Result<RallyReport> {
     let started = std::time::Instant::now();
-    let (config, serves, mut session) = seeded_session(seed, 1, spec, log)?;
+    let protocol = Protocol {
+        seed,
+        balls: 1,
+        planner: session_planner(),
+    };
+    let agents = InProcess::boxed(spec, protocol.planner)?;
+    let (config, serves, mut session) = seeded_session(&protocol, agents, log)?;
     let serve = &serves[0];
     let mut opponent = Opponent::new(OpponentConfig::default(), config.ball, config.table, seed);
     let (shots, ended_by) = session.rally(serve, &mut opponent, max_shots, progress)?;

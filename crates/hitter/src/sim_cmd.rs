@@ -18,35 +18,76 @@ pub struct SimArgs {
     session: SessionArgs,
 }
 
-/// The protocol session (the main job).
-#[derive(Args)]
-pub struct SessionArgs {
-    /// Seed of the serves and the mocap noise.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Number of balls.
-    #[arg(long, default_value_t = 26)]
-    balls: usize,
-    /// Print one JSON summary instead of the table.
-    #[arg(long)]
-    json: bool,
+/// Which controller plays.
+#[derive(Args, Clone)]
+pub struct ControllerArgs {
     /// Settings of the model-based striking controller (TOML; keys of
     /// `strike_control::StrikeSettings`, missing keys take the defaults).
     #[arg(long, value_name = "S.toml")]
-    controller_config: Option<PathBuf>,
+    pub controller_config: Option<PathBuf>,
     /// `model` (the model-based striking controller) or the path of a trained
     /// ONNX policy (HITTER's 104-float observation, 29 actions, run at 50 Hz).
     #[arg(long, value_name = "model|PATH.onnx", default_value = "model")]
-    controller: String,
+    pub controller: String,
     /// Metadata sidecar (TOML) of the ONNX policy, when the file has none.
     #[arg(long, value_name = "META.toml")]
-    policy_metadata: Option<PathBuf>,
+    pub policy_metadata: Option<PathBuf>,
+}
+
+/// What a protocol session plays.
+#[derive(Args, Clone)]
+pub struct ProtocolArgs {
+    /// Seed of the serves and the mocap noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Number of balls.
+    #[arg(long, default_value_t = 26)]
+    pub balls: usize,
+    /// Planner configuration (TOML, see `hitter plan --config`). Default: the
+    /// defaults with forehands only (the model controller swings the right arm).
+    #[arg(long, value_name = "C.toml")]
+    pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub controller: ControllerArgs,
+}
+
+impl ProtocolArgs {
+    /// The session's protocol and controller.
+    pub fn resolve(&self) -> Result<(crate::session::Protocol, crate::session::ControllerSpec)> {
+        let planner = match &self.config {
+            Some(p) => planner::PlannerConfig::from_toml_file(p)?,
+            None => crate::session::session_planner(),
+        };
+        let protocol = crate::session::Protocol {
+            seed: self.seed,
+            balls: self.balls,
+            planner,
+        };
+        Ok((protocol, controller_spec(&self.controller)?))
+    }
+}
+
+/// How a session's report is shown.
+#[derive(Args, Clone)]
+pub struct ReportArgs {
+    /// Print one JSON summary instead of the table.
+    #[arg(long)]
+    pub json: bool,
     /// Save HITTER's Fig. 6 (each ball at its target on the hit plane,
     /// coloured by outcome, shaped by swing) as SVG, and HITTER's Fig. 3 (the
     /// hit-point prediction error against the time before the crossing) beside
     /// it as FIG_prediction.svg.
     #[arg(long, value_name = "FIG.svg")]
-    plot: Option<PathBuf>,
+    pub plot: Option<PathBuf>,
+}
+
+/// The protocol session (the main job).
+#[derive(Args)]
+pub struct SessionArgs {
+    #[command(flatten)]
+    protocol: ProtocolArgs,
+    #[command(flatten)]
+    report: ReportArgs,
     /// Record every topic (mocap, ball estimates, strike commands, robot
     /// state, joint commands, ball notes) and the Foxglove scene to MCAP.
     #[arg(long, value_name = "RUN.mcap")]
@@ -171,7 +212,7 @@ pub fn run(args: SimArgs) -> Result<()> {
     }
 }
 
-fn controller_spec(a: &SessionArgs) -> Result<crate::session::ControllerSpec> {
+pub fn controller_spec(a: &ControllerArgs) -> Result<crate::session::ControllerSpec> {
     use crate::session::ControllerSpec;
     if a.controller == "model" {
         return Ok(ControllerSpec::Model(Box::new(controller_settings(
@@ -228,6 +269,19 @@ fn rally_cmd(a: &RallyArgs) -> Result<()> {
 }
 
 fn session_cmd(a: &SessionArgs) -> Result<()> {
+    let (protocol, spec) = a.protocol.resolve()?;
+    let agents = crate::session::InProcess::boxed(&spec, protocol.planner)?;
+    play_and_report(&protocol, agents, &a.report, a.log.as_deref())
+}
+
+/// Plays the protocol with `agents`, printing each ball as it ends (or a
+/// progress bar with `--json`), then the report and the figures.
+pub fn play_and_report(
+    protocol: &crate::session::Protocol,
+    agents: Box<dyn crate::session::Agents>,
+    a: &ReportArgs,
+    log: Option<&std::path::Path>,
+) -> Result<()> {
     if let Some(p) = &a.plot {
         if p.extension().and_then(|e| e.to_str()) != Some("svg") {
             bail!(
@@ -236,7 +290,7 @@ fn session_cmd(a: &SessionArgs) -> Result<()> {
             );
         }
     }
-    let bar = indicatif::ProgressBar::new(a.balls as u64);
+    let bar = indicatif::ProgressBar::new(protocol.balls as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} balls {msg}")
             .expect("a valid template"),
@@ -245,8 +299,7 @@ fn session_cmd(a: &SessionArgs) -> Result<()> {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     let mut returns = 0;
-    let spec = controller_spec(a)?;
-    let report = crate::session::run_protocol(a.balls, a.seed, &spec, a.log.as_deref(), |r| {
+    let report = crate::session::run_protocol(protocol, agents, log, |r| {
         returns += (r.outcome == g1_sim::game::Outcome::Returned) as usize;
         bar.set_message(format!("{returns} returned"));
         bar.inc(1);
@@ -266,51 +319,59 @@ fn session_cmd(a: &SessionArgs) -> Result<()> {
     })?;
     bar.finish_and_clear();
     if let Some(path) = &a.plot {
-        crate::plot::session_figure(&report, &g1_sim::game::LauncherConfig::default(), path)
-            .with_context(|| format!("cannot write the figure {}", path.display()))?;
-        let fig3 = path.with_file_name(format!(
-            "{}_prediction.svg",
-            path.file_stem().and_then(|s| s.to_str()).unwrap_or("fig")
-        ));
-        crate::plot::eval_figure(&report.prediction, &fig3, "hitter sim (simulated mocap)")
-            .with_context(|| format!("cannot write the figure {}", fig3.display()))?;
+        write_figures(&report, path)?;
     }
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
-        println!(
-            "{} balls: {} hit ({:.1}%), {} returned ({:.1}%); seed {}, {} controller, {} base (legs stand in for a trained policy); {:.1} s simulated in {:.1} s",
-            report.balls,
-            report.hits,
-            100.0 * report.hit_rate,
-            report.returns,
-            100.0 * report.return_rate,
-            report.seed,
-            report.controller,
-            report.base,
-            report.sim_s,
-            report.wall_s
-        );
-        if let (Some(p), Some(v)) = (
-            report.racket_pos_error_median,
-            report.racket_vel_error_median,
-        ) {
-            println!(
-                "racket at the planned strike time: median {:.1} cm, {:.2} m/s from the plan",
-                100.0 * p,
-                v
-            );
-        }
-        if let Some(b) = report.prediction.bin(0.3).filter(|b| b.valid > 0) {
-            println!(
-                "hit-point prediction 0.3 s before the crossing: median {:.1} cm, {:.1} ms ({} frames)",
-                100.0 * b.pos_median,
-                1e3 * b.time_median,
-                b.valid
-            );
-        }
+        print_summary(&report);
     }
     Ok(())
+}
+
+fn write_figures(report: &crate::session::SessionReport, path: &std::path::Path) -> Result<()> {
+    crate::plot::session_figure(report, &g1_sim::game::LauncherConfig::default(), path)
+        .with_context(|| format!("cannot write the figure {}", path.display()))?;
+    let fig3 = path.with_file_name(format!(
+        "{}_prediction.svg",
+        path.file_stem().and_then(|s| s.to_str()).unwrap_or("fig")
+    ));
+    crate::plot::eval_figure(&report.prediction, &fig3, "hitter sim (simulated mocap)")
+        .with_context(|| format!("cannot write the figure {}", fig3.display()))
+}
+
+fn print_summary(report: &crate::session::SessionReport) {
+    println!(
+        "{} balls: {} hit ({:.1}%), {} returned ({:.1}%); seed {}, {} controller, {} base (legs stand in for a trained policy); {:.1} s simulated in {:.1} s",
+        report.balls,
+        report.hits,
+        100.0 * report.hit_rate,
+        report.returns,
+        100.0 * report.return_rate,
+        report.seed,
+        report.controller,
+        report.base,
+        report.sim_s,
+        report.wall_s
+    );
+    if let (Some(p), Some(v)) = (
+        report.racket_pos_error_median,
+        report.racket_vel_error_median,
+    ) {
+        println!(
+            "racket at the planned strike time: median {:.1} cm, {:.2} m/s from the plan",
+            100.0 * p,
+            v
+        );
+    }
+    if let Some(b) = report.prediction.bin(0.3).filter(|b| b.valid > 0) {
+        println!(
+            "hit-point prediction 0.3 s before the crossing: median {:.1} cm, {:.1} ms ({} frames)",
+            100.0 * b.pos_median,
+            1e3 * b.time_median,
+            b.valid
+        );
+    }
 }
 
 pub fn model_source(urdf: &Option<PathBuf>) -> ModelSource {

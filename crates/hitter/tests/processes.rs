@@ -255,3 +255,116 @@ fn a_cut_log_is_read_to_its_last_chunk_and_bad_files_are_refused() {
     assert_eq!(missing.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&missing.stderr).contains("nope.csv"));
 }
+
+/// A child process killed when the test ends, passed or failed (a leftover
+/// node would hold the test harness' output pipe open).
+struct Reaped(Child);
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// A session's JSON report without its wall-clock time.
+fn without_wall_time(mut v: serde_json::Value) -> serde_json::Value {
+    v.as_object_mut().unwrap().remove("wall_s");
+    v
+}
+
+#[test]
+fn the_simulated_session_over_processes_plays_ball_for_ball_like_one_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("ipc");
+    let session = ["--seed", "3", "--balls", "3", "--json"];
+    let one = run(&[&["sim"][..], &session].concat(), &root);
+    assert!(one.status.success());
+    let log = dir.path().join("rehearsal.mcap");
+    let args = [&["run", "sim"][..], &session, &["--output", s(&log)]].concat();
+    let many = run(&args, &root);
+    assert!(many.status.success());
+    let (one, many) = (
+        without_wall_time(json(&one)),
+        without_wall_time(json(&many)),
+    );
+    assert_eq!(one["balls"], 3);
+    assert!(one["hits"].as_u64().unwrap() >= 2, "{one}");
+    // Every field: outcomes, reasons, swings, racket errors at contact, the
+    // prediction bins and the simulated time, bit for bit.
+    assert_eq!(one, many);
+    // The recorder logged every topic, one joint command per robot state.
+    let info = run(&["log", "info", s(&log)], &root);
+    let text = String::from_utf8_lossy(&info.stdout).to_string();
+    let count = |topic: &str| -> u64 {
+        let line = text.lines().find(|l| l.starts_with(&format!("{topic}\t")));
+        line.unwrap_or_else(|| panic!("{topic} missing: {text}"))
+            .split('\t')
+            .nth(1)
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    assert!(count("hitter/robot_state") > 500, "{text}");
+    assert_eq!(count("hitter/robot_state"), count("hitter/joint_cmd"));
+    assert_eq!(count("hitter/mocap"), count("hitter/strike"));
+    // The planner's configuration went into the log: replay reproduces it.
+    let v = json(&run(&["replay", s(&log), "--json"], &root));
+    assert_eq!(v["reproduced"], true, "{v}");
+}
+
+#[test]
+fn a_simulator_without_peers_or_with_a_dead_controller_fails_with_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("ipc");
+    let alone = run(
+        &["node", "sim", "--balls", "1", "--connect-timeout", "0.3"],
+        &root,
+    );
+    assert_eq!(alone.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&alone.stderr);
+    assert!(text.contains("hitter node planner"), "{text}");
+
+    let mut planner = Reaped(spawn(&["node", "planner"], &root));
+    let mut controller = Reaped(spawn(&["node", "controller"], &root));
+    std::thread::sleep(Duration::from_millis(300));
+    let mut sim = Reaped(
+        hitter()
+            .args([
+                "node",
+                "sim",
+                "--balls",
+                "3",
+                "--json",
+                "--reply-timeout",
+                "1",
+            ])
+            .env("HITTER_IPC_ROOT", &root)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    std::thread::sleep(Duration::from_millis(1500)); // mid-session on an idle machine
+    controller.0.kill().unwrap();
+    controller.0.wait().unwrap();
+    let status = wait_for(&mut sim.0, Duration::from_secs(20));
+    assert_eq!(status.code(), Some(1));
+    let mut text = String::new();
+    std::io::Read::read_to_string(&mut sim.0.stderr.take().unwrap(), &mut text).unwrap();
+    assert!(
+        text.contains(
+            "no answer on hitter/joint_cmd within 1.0 s: the controller's joint command for t ="
+        ),
+        "{text}"
+    );
+    // The failed simulator still announced its end: the planner stops by itself.
+    assert!(wait_for(&mut planner.0, Duration::from_secs(10)).success());
+    // A bad controller stops the whole rehearsal at once, naming the file.
+    let bad = run(
+        &["run", "sim", "--balls", "1", "--controller", "missing.onnx"],
+        &root,
+    );
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("missing.onnx"));
+}
