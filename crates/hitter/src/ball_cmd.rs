@@ -219,8 +219,12 @@ pub struct EvalArgs {
     plane_x: Option<f64>,
     #[command(flatten)]
     model: ModelArgs,
-    /// Where to save the figure (SVG).
-    #[arg(long, value_name = "FIG.svg", default_value = "hitter_ball_eval.svg")]
+    /// Where to save the figure (SVG or PNG, by the extension).
+    #[arg(
+        long,
+        value_name = "FIG.svg|FIG.png",
+        default_value = "hitter_ball_eval.svg"
+    )]
     plot: PathBuf,
     /// Print the summary as JSON instead of a table.
     #[arg(long)]

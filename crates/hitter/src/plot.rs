@@ -1,14 +1,79 @@
-//! Figures (plotters, SVG).
+//! Figures (plotters): SVG, or PNG with the embedded DejaVu Sans.
 
-use anyhow::Result;
+use anyhow::{bail, Result};
 use ball_model::evaluation::EvalSummary;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
+
+/// The figure formats, chosen by the path's extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    Svg,
+    Png,
+}
+
+impl Format {
+    /// The format `path` names; an error for any other extension.
+    pub fn of(path: &Path) -> Result<Self> {
+        match path.extension().and_then(|e| e.to_str()) {
+            Some(e) if e.eq_ignore_ascii_case("svg") => Ok(Format::Svg),
+            Some(e) if e.eq_ignore_ascii_case("png") => Ok(Format::Png),
+            _ => bail!(
+                "figures are SVG or PNG: give a path ending in .svg or .png, not {}",
+                path.display()
+            ),
+        }
+    }
+}
+
+/// Text in a figure needs a font: DejaVu Sans (embedded in the binary, so a
+/// machine without system fonts draws the same figure), registered once.
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // The embedded bytes are a valid TrueType font; registering cannot fail for them.
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+    });
+}
+
+/// Draws with `draw` on a `size` canvas saved at `path` in its format.
+fn save(
+    path: &Path,
+    size: (u32, u32),
+    draw: impl Fn(DrawingArea<SVGBackend, Shift>) -> Result<()>,
+    draw_png: impl Fn(DrawingArea<BitMapBackend, Shift>) -> Result<()>,
+) -> Result<()> {
+    register_font();
+    match Format::of(path)? {
+        Format::Svg => draw(SVGBackend::new(path, size).into_drawing_area()),
+        Format::Png => draw_png(BitMapBackend::new(path, size).into_drawing_area()),
+    }
+}
 
 /// HITTER's Fig. 3: hit-position and hit-time error (mean ± std, and median)
 /// against the time before the crossing.
 pub fn eval_figure(s: &EvalSummary, path: &Path, label: &str) -> Result<()> {
-    let root = SVGBackend::new(path, (1100, 450)).into_drawing_area();
+    save(
+        path,
+        (1100, 450),
+        |root| draw_eval(root, s, label),
+        |root| draw_eval(root, s, label),
+    )
+}
+
+fn draw_eval<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    s: &EvalSummary,
+    label: &str,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
     root.fill(&WHITE)?;
     let root = root.titled(
         &format!("Prediction error vs time before crossing: {label}"),
@@ -90,8 +155,23 @@ pub fn session_figure(
     grid: &g1_sim::game::LauncherConfig,
     path: &Path,
 ) -> Result<()> {
+    save(
+        path,
+        (800, 520),
+        |root| draw_session(root, report, grid),
+        |root| draw_session(root, report, grid),
+    )
+}
+
+fn draw_session<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    report: &crate::session::SessionReport,
+    grid: &g1_sim::game::LauncherConfig,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
     use g1_sim::game::Outcome;
-    let root = SVGBackend::new(path, (800, 520)).into_drawing_area();
     root.fill(&WHITE)?;
     let title = format!(
         "Hit plane x = {:.2}: {} of {} returned, {} hit (seed {})",

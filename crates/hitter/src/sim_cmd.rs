@@ -74,10 +74,10 @@ pub struct ReportArgs {
     #[arg(long)]
     pub json: bool,
     /// Save HITTER's Fig. 6 (each ball at its target on the hit plane,
-    /// coloured by outcome, shaped by swing) as SVG, and HITTER's Fig. 3 (the
-    /// hit-point prediction error against the time before the crossing) beside
-    /// it as FIG_prediction.svg.
-    #[arg(long, value_name = "FIG.svg")]
+    /// coloured by outcome, shaped by swing) as SVG or PNG (by the extension),
+    /// and HITTER's Fig. 3 (the hit-point prediction error against the time
+    /// before the crossing) beside it as FIG_prediction.svg|png.
+    #[arg(long, value_name = "FIG.svg|FIG.png")]
     pub plot: Option<PathBuf>,
 }
 
@@ -283,12 +283,7 @@ pub fn play_and_report(
     log: Option<&std::path::Path>,
 ) -> Result<()> {
     if let Some(p) = &a.plot {
-        if p.extension().and_then(|e| e.to_str()) != Some("svg") {
-            bail!(
-                "--plot writes SVG: give a path ending in .svg, not {}",
-                p.display()
-            );
-        }
+        crate::plot::Format::of(p).context("--plot")?;
     }
     let bar = indicatif::ProgressBar::new(protocol.balls as u64);
     bar.set_style(
@@ -333,8 +328,9 @@ fn write_figures(report: &crate::session::SessionReport, path: &std::path::Path)
     crate::plot::session_figure(report, &g1_sim::game::LauncherConfig::default(), path)
         .with_context(|| format!("cannot write the figure {}", path.display()))?;
     let fig3 = path.with_file_name(format!(
-        "{}_prediction.svg",
-        path.file_stem().and_then(|s| s.to_str()).unwrap_or("fig")
+        "{}_prediction.{}",
+        path.file_stem().and_then(|s| s.to_str()).unwrap_or("fig"),
+        path.extension().and_then(|s| s.to_str()).unwrap_or("svg")
     ));
     crate::plot::eval_figure(&report.prediction, &fig3, "hitter sim (simulated mocap)")
         .with_context(|| format!("cannot write the figure {}", fig3.display()))

@@ -540,6 +540,26 @@ fn sim_plot_writes_the_hit_plane_figure() {
         "{}",
         &svg[..200.min(svg.len())]
     );
-    let png = d.hitter(&["sim", "--balls", "1", "--plot", s(&d.path("fig.png"))]);
-    assert_fails_with(&png, &["SVG"]);
+    // PNG by the extension, text drawn with the embedded font.
+    let png = d.path("fig.png");
+    let out = d.hitter(&["sim", "--balls", "2", "--plot", s(&png)]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for path in [png.clone(), d.path("fig_prediction.png")] {
+        let bytes = std::fs::read(&path).unwrap();
+        assert!(
+            bytes.starts_with(b"\x89PNG\r\n\x1a\n"),
+            "{}",
+            path.display()
+        );
+        // 800 x 520 and 1100 x 450 RGB, mostly white: far from empty, far from raw.
+        assert!(bytes.len() > 10_000, "{} bytes", bytes.len());
+    }
+    let width = u32::from_be_bytes(std::fs::read(&png).unwrap()[16..20].try_into().unwrap());
+    assert_eq!(width, 800);
+    let jpg = d.hitter(&["sim", "--balls", "1", "--plot", s(&d.path("fig.jpg"))]);
+    assert_fails_with(&jpg, &[".svg or .png", "fig.jpg"]);
 }
