@@ -24,6 +24,7 @@ pub use g1_model::description;
 pub mod game;
 pub mod mocap;
 pub mod robot;
+pub mod side;
 pub mod sim;
 pub mod stand;
 pub mod stl;
@@ -33,6 +34,7 @@ pub use ball::{Contact, ContactKind, SimBall};
 pub use description::{Description, DescriptionError};
 pub use mocap::{MocapConfig, MocapSample};
 pub use robot::{BaseMode, JointModel, RacketConfig, RobotConfig};
+pub use side::Side;
 pub use sim::{ModelSource, Sim, SimConfig};
 
 /// Errors from building or driving the simulator.

@@ -4,6 +4,7 @@ use crate::ball::{Contact, RacketState, SimBall};
 use crate::description::Description;
 use crate::mocap::{MocapConfig, MocapSample, MocapSim};
 use crate::robot::{Robot, RobotConfig, RobotSpawn};
+use crate::side::Side;
 use crate::SimError;
 use ball_model::{BallParams, BallState, Table};
 use g1_model::{JOINTS, NUM_JOINTS};
@@ -106,18 +107,32 @@ pub enum ModelSource {
     Urdf(PathBuf),
 }
 
-/// The G1 in the table-tennis world.
+/// The G1 in the table-tennis world (and, after [`Sim::add_opponent`], a
+/// second G1 at the other end).
 pub struct Sim {
     config: SimConfig,
     world: PhysicsWorld,
     robot: Robot,
+    /// The opponent G1, mirrored at the x > 0 end.
+    opponent: Option<Robot>,
     description: Description,
+    mesh_dir: Option<PathBuf>,
+    /// Our robot's pelvis pose at the start.
+    spawn_pose: Isometry3<f64>,
     ball: Option<SimBall>,
     mocap: MocapSim,
     t: f64,
     steps: u64,
     contacts: Vec<Contact>,
     frames: Vec<MocapSample>,
+}
+
+/// A racket's frame (z = face normal), face-centre velocity and angular
+/// velocity, world frame.
+pub type RacketMotion = (Isometry3<f64>, Vector3<f64>, Vector3<f64>);
+
+fn no_opponent() -> SimError {
+    SimError::Config("there is no opponent G1: call Sim::add_opponent first".into())
 }
 
 /// Lowest point of the sole boxes below the pelvis at `q`, m (negative).
@@ -197,13 +212,85 @@ impl Sim {
             config,
             world,
             robot,
+            opponent: None,
             description,
+            mesh_dir,
+            spawn_pose: base_pose,
             ball: None,
             t: 0.0,
             steps: 0,
             contacts: Vec::with_capacity(64),
             frames: Vec::with_capacity(64),
         })
+    }
+
+    /// Adds a second G1 at the other end, standing where ours stands seen
+    /// from that end (mirrored: facing -x), with the same model and settings.
+    /// It plays in its own frame (see [`crate::side`]); the ball touches the
+    /// racket of the robot on whose half of the room it is.
+    pub fn add_opponent(&mut self) -> Result<(), SimError> {
+        if self.opponent.is_some() {
+            return Err(SimError::Config("the opponent G1 is already there".into()));
+        }
+        let p = self.spawn_pose.translation.vector;
+        let [x, y, z] = crate::side::mirror_point(p.into());
+        let [w, i, j, k] = crate::side::mirror_quat_wxyz({
+            let q = self.spawn_pose.rotation;
+            [q.w, q.i, q.j, q.k]
+        });
+        let pose = Isometry3::from_parts(
+            Translation3::new(x, y, z),
+            UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, i, j, k)),
+        );
+        let spawn = RobotSpawn {
+            description: &self.description,
+            mesh_dir: self.mesh_dir.as_deref(),
+            base_pose: pose,
+            q0: JOINTS.map(|j| j.default_q),
+        };
+        self.opponent = Some(Robot::build(&mut self.world, &spawn, &self.config.robot)?);
+        Ok(())
+    }
+
+    /// True once [`Sim::add_opponent`] added the second G1.
+    pub fn has_opponent(&self) -> bool {
+        self.opponent.is_some()
+    }
+
+    fn robot_of(&self, side: Side) -> Result<&Robot, SimError> {
+        match side {
+            Side::Ours => Ok(&self.robot),
+            Side::Theirs => self.opponent.as_ref().ok_or_else(no_opponent),
+        }
+    }
+
+    fn robot_of_mut(&mut self, side: Side) -> Result<&mut Robot, SimError> {
+        match side {
+            Side::Ours => Ok(&mut self.robot),
+            Side::Theirs => self.opponent.as_mut().ok_or_else(no_opponent),
+        }
+    }
+
+    /// Holds a joint command on one robot's PD actuators.
+    pub fn set_command_of(&mut self, side: Side, command: &JointCommand) -> Result<(), SimError> {
+        self.robot_of_mut(side)?.set_command(command)
+    }
+
+    /// One robot's kinematic pelvis target (x, y), world (our table) frame.
+    pub fn set_base_target_of(&mut self, side: Side, xy: [f64; 2]) -> Result<(), SimError> {
+        self.robot_of_mut(side)?.set_base_target(xy);
+        Ok(())
+    }
+
+    /// One robot's state, world (our table) frame: mirror the opponent's
+    /// with [`crate::side::mirror_state`] for its own controller.
+    pub fn robot_state_of(&self, side: Side) -> Result<RobotState, SimError> {
+        Ok(self.robot_of(side)?.state(&self.world))
+    }
+
+    /// One robot's racket frame, face-centre velocity and angular velocity (world).
+    pub fn racket_of(&self, side: Side) -> Result<RacketMotion, SimError> {
+        Ok(self.robot_of(side)?.racket(&self.world))
     }
 
     /// Settings.
@@ -280,12 +367,20 @@ impl Sim {
         let dt = self.config.dt;
         let t0 = self.t;
         self.robot.pre_step(&mut self.world, dt);
+        if let Some(o) = &mut self.opponent {
+            o.pre_step(&mut self.world, dt);
+        }
         let ball_start = self.ball.as_ref().map(|b| b.state);
         let base_start = self.world.bodies[self.robot.base_handle()]
             .position()
             .translation;
         if let Some(ball) = &mut self.ball {
-            let (frame, v, w) = self.robot.racket(&self.world);
+            // The racket of the robot on the ball's half of the room.
+            let player = match &mut self.opponent {
+                Some(o) if ball.state.p.x > 0.0 => o,
+                _ => &mut self.robot,
+            };
+            let (frame, v, w) = player.racket(&self.world);
             let racket = RacketState {
                 frame,
                 velocity: v,
@@ -299,7 +394,7 @@ impl Sim {
                     .find(|c| matches!(c.kind, crate::ball::ContactKind::Racket { .. }))
                     .map(|c| Vector3::from(c.p))
                     .unwrap_or(frame.translation.vector);
-                self.robot.push_racket(&mut self.world, &j, &point);
+                player.push_racket(&mut self.world, &j, &point);
             }
             self.contacts.extend(contacts.iter().copied());
         }
@@ -354,7 +449,7 @@ impl Sim {
     }
 
     /// Racket frame (z = face normal), face-centre velocity and angular velocity.
-    pub fn racket(&self) -> (Isometry3<f64>, Vector3<f64>, Vector3<f64>) {
+    pub fn racket(&self) -> RacketMotion {
         self.robot.racket(&self.world)
     }
 
@@ -367,7 +462,12 @@ impl Sim {
 
     /// True when every body and the ball are finite.
     pub fn is_finite(&self) -> bool {
-        self.robot.is_finite(&self.world) && self.ball.as_ref().is_none_or(|b| b.state.is_finite())
+        self.robot.is_finite(&self.world)
+            && self
+                .opponent
+                .as_ref()
+                .is_none_or(|o| o.is_finite(&self.world))
+            && self.ball.as_ref().is_none_or(|b| b.state.is_finite())
     }
 
     /// A hash of the full physical state (bit-exact comparisons across runs).

@@ -311,3 +311,56 @@ fn protocol_serves_cross_the_hit_plane_at_their_targets_in_the_sim() {
         );
     }
 }
+
+#[test]
+fn the_opponent_g1_mirrors_ours_and_its_racket_meets_balls_on_its_half() {
+    use g1_sim::side::{mirror_state, Side};
+    let mut sim = Sim::new(SimConfig::default(), &ModelSource::Builtin).unwrap();
+    let err = sim.robot_state_of(Side::Theirs).unwrap_err();
+    assert!(err.to_string().contains("add_opponent"), "{err}");
+    sim.add_opponent().unwrap();
+    assert!(sim.add_opponent().is_err(), "only one opponent");
+    // Seen from its own end, it stands exactly where and how ours stands...
+    let close = |a: &[f64], b: &[f64], tol: f64, what: &str| {
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).abs() < tol, "{what}: {a:?} vs {b:?}");
+        }
+    };
+    let check = |sim: &Sim, tol: f64| {
+        let ours = sim.robot_state();
+        let theirs = mirror_state(&sim.robot_state_of(Side::Theirs).unwrap());
+        close(&ours.base_pos, &theirs.base_pos, tol, "base position");
+        close(
+            &ours.base_quat_wxyz,
+            &theirs.base_quat_wxyz,
+            tol,
+            "base orientation",
+        );
+        close(&ours.q, &theirs.q, 100.0 * tol, "joint angles");
+    };
+    check(&sim, 1e-9);
+    // ... and under the same commands it moves as ours does (rounding apart).
+    let command = Gains::Standby.command();
+    sim.set_command(&command).unwrap();
+    sim.set_command_of(Side::Theirs, &command).unwrap();
+    for _ in 0..300 {
+        sim.step();
+    }
+    check(&sim, 1e-4);
+    // A ball flown at its racket face from 0.25 m meets that racket.
+    let (frame, _, _) = sim.racket_of(Side::Theirs).unwrap();
+    let normal = frame.rotation * Vector3::z();
+    let centre = frame.translation.vector;
+    assert!(centre.x > 1.0, "its racket is at the far end: {centre}");
+    let t_fly = 0.25 / 6.0;
+    let aim = centre + Vector3::new(0.0, 0.0, 0.5 * 9.81 * t_fly * t_fly);
+    let start = BallState::new(0.0, (aim + normal * 0.25).into(), (-normal * 6.0).into());
+    sim.launch(&start).unwrap();
+    let hit = (0..100).find_map(|_| {
+        sim.step();
+        sim.drain_contacts()
+            .find(|c| matches!(c.kind, ContactKind::Racket { .. }))
+    });
+    let hit = hit.expect("the ball never met the opponent's racket");
+    assert!(hit.p[0] > 1.0, "{hit:?}");
+}

@@ -6,6 +6,7 @@ use anyhow::{Context, Result};
 use ball_model::evaluation::{summarize, EvalSummary, FrameResult, TrajectoryEval};
 use ball_model::Predictor;
 use g1_sim::game::{LauncherConfig, Opponent, OpponentConfig, Outcome, Referee, Serve};
+use g1_sim::side::{mirror_contact, mirror_point, mirror_quat_wxyz, mirror_state, mirror_xy, Side};
 use g1_sim::{Contact, ModelSource, Sim, SimConfig};
 use mocap_io::convert::PlannerPipeline;
 use mocap_io::{messages, Recorder};
@@ -217,6 +218,49 @@ impl Agents for InProcess {
     }
 }
 
+/// The opponent G1's planner and controller, playing in its own (mirrored)
+/// table frame: the same code as ours sees its end at x < 0.
+struct Rival {
+    agents: Box<dyn Agents>,
+    tasks: TaskTracker,
+    command: JointCommand,
+}
+
+impl Rival {
+    /// Plans on one mocap frame seen from the opponent's end (`base`: its
+    /// robot's state, world frame).
+    fn plan(&mut self, frame: &MocapFrame, base: &RobotState) -> Result<()> {
+        let seen = MocapFrame {
+            ball: mirror_point(frame.ball),
+            base_pos: mirror_point(base.base_pos),
+            base_quat_wxyz: mirror_quat_wxyz(base.base_quat_wxyz),
+            ..*frame
+        };
+        let (_, strike) = self.agents.plan(&seen)?;
+        self.tasks.observe(&strike);
+        Ok(())
+    }
+
+    /// One control tick of the opponent robot.
+    fn control(&mut self, now: f64, sim: &mut Sim) -> Result<()> {
+        let state = mirror_state(&sim.robot_state_of(Side::Theirs)?);
+        let task = self.tasks.task(now);
+        self.agents.control(now, &state, &task, &mut self.command)?;
+        sim.set_command_of(Side::Theirs, &self.command)?;
+        sim.set_base_target_of(Side::Theirs, mirror_xy(self.tasks.base_target()))?;
+        Ok(())
+    }
+}
+
+/// Who returns our shots in a rally.
+pub enum RallyOpponent {
+    /// `g1_sim`'s scripted opponent (re-launches the ball from its racket).
+    Scripted(Box<Opponent>),
+    /// A second simulated G1 with its own planner and controller
+    /// ([`Session::add_rival`]).
+    G1,
+}
+
 /// Longest a ball may take from the serve to the verdict, s.
 const BALL_TIMEOUT: f64 = 3.0;
 /// Time between balls for the robot to settle, s.
@@ -284,6 +328,7 @@ pub struct Session {
     /// truth they are scored against (HITTER's Fig. 3).
     predictions: Vec<(f64, f64, [f64; 3])>,
     planner: PlannerConfig,
+    rival: Option<Rival>,
 }
 
 /// The MCAP log of a session: every topic the processes would publish, and
@@ -424,7 +469,23 @@ impl Session {
             log: log.map(|p| SessionLog::create(p, &planner)).transpose()?,
             predictions: Vec::new(),
             planner,
+            rival: None,
         })
+    }
+
+    /// Adds the opponent G1 at the other end with its own planner
+    /// (`planner`, in its frame) and controller (`spec`).
+    pub fn add_rival(&mut self, spec: &ControllerSpec, planner: PlannerConfig) -> Result<()> {
+        self.sim.add_opponent()?;
+        let state = mirror_state(&self.sim.robot_state_of(Side::Theirs)?);
+        let mut agents = InProcess::boxed(spec, planner)?;
+        agents.reset(self.sim.time(), &state)?;
+        self.rival = Some(Rival {
+            agents,
+            tasks: TaskTracker::new([state.base_pos[0], state.base_pos[1]]),
+            command: JointCommand::default(),
+        });
+        Ok(())
     }
 
     /// Writes a note to the log, if any.
@@ -450,6 +511,12 @@ impl Session {
         let before = self.sim.time();
         self.sim.step();
         let frames: Vec<_> = self.sim.drain_mocap().collect();
+        if let Some(rival) = &mut self.rival {
+            let base = self.sim.robot_state_of(Side::Theirs)?;
+            for f in &frames {
+                rival.plan(&mocap_message(f), &base)?;
+            }
+        }
         for f in &frames {
             let frame = mocap_message(f);
             let (estimate, strike) = self.agents.plan(&frame)?;
@@ -486,6 +553,9 @@ impl Session {
             }
             self.sim.set_command(&self.command)?;
             self.sim.set_base_target(self.tasks.base_target());
+            if let Some(rival) = &mut self.rival {
+                rival.control(now, &mut self.sim)?;
+            }
         }
         Ok(contacts)
     }
@@ -531,34 +601,66 @@ impl Session {
         Ok(false)
     }
 
-    /// A rally against the scripted opponent from `serve` until it ends or
-    /// we have returned `max_shots` balls.
+    /// Follows our return to the opponent G1's verdict (its referee sees the
+    /// contacts in its frame).
+    fn follow_rival_to_verdict(&mut self) -> Result<(Outcome, &'static str)> {
+        let mut theirs = Referee::new();
+        let mut idle = Referee::new();
+        let start = self.sim.time();
+        while theirs.verdict().is_none() && self.sim.time() - start < BALL_TIMEOUT {
+            for c in self.step(&mut idle)? {
+                theirs.contact(&mirror_contact(&c));
+            }
+        }
+        Ok(theirs.verdict().unwrap_or_else(|| theirs.time_up()))
+    }
+
+    /// A rally from `serve` until it ends or we have returned `max_shots`
+    /// balls: our returns, the opponent's returns and why it ended.
     pub fn rally(
         &mut self,
         serve: &Serve,
-        opponent: &mut Opponent,
+        opponent: &mut RallyOpponent,
         max_shots: usize,
         mut progress: impl FnMut(usize),
-    ) -> Result<(usize, String)> {
+    ) -> Result<(usize, usize, String)> {
         self.sim.launch(&serve.launch)?;
-        let mut shots = 0;
+        let (mut ours, mut theirs) = (0, 0);
         loop {
-            let (outcome, reason) = self.follow_to_verdict(Some(opponent))?;
+            let scripted = match opponent {
+                RallyOpponent::Scripted(o) => Some(o.as_mut()),
+                RallyOpponent::G1 => None,
+            };
+            let (outcome, reason) = self.follow_to_verdict(scripted)?;
+            let shot = ours + theirs + 1;
             self.note(
                 "shot",
-                &format!("shot {} {}: {reason}", shots + 1, outcome.as_str()),
+                &format!("shot {shot} (ours) {}: {reason}", outcome.as_str()),
             )?;
             if outcome != Outcome::Returned {
-                return Ok((shots, format!("{}: {reason}", outcome.as_str())));
+                return Ok((ours, theirs, format!("{}: {reason}", outcome.as_str())));
             }
-            shots += 1;
-            progress(shots);
-            if shots >= max_shots {
-                return Ok((shots, "shot_limit".to_string()));
+            ours += 1;
+            progress(ours);
+            if ours >= max_shots {
+                return Ok((ours, theirs, "shot_limit".to_string()));
             }
-            if !self.opponent_returns(opponent)? {
-                return Ok((shots, "opponent_missed".to_string()));
+            match opponent {
+                RallyOpponent::Scripted(o) => {
+                    if !self.opponent_returns(o)? {
+                        return Ok((ours, theirs, "opponent_missed".to_string()));
+                    }
+                }
+                RallyOpponent::G1 => {
+                    let (outcome, reason) = self.follow_rival_to_verdict()?;
+                    let text = format!("opponent {}: {reason}", outcome.as_str());
+                    self.note("shot", &format!("shot {} (opponent) {text}", shot + 1))?;
+                    if outcome != Outcome::Returned {
+                        return Ok((ours, theirs, text));
+                    }
+                }
             }
+            theirs += 1;
         }
     }
 
@@ -736,8 +838,11 @@ pub fn run_protocol(
 pub struct RallyReport {
     /// Consecutive balls our robot returned.
     pub shots: usize,
+    /// Balls the opponent returned in the rally.
+    pub opponent_shots: usize,
     /// Why the rally ended: `missed: ...`, `hit_not_returned: ...`,
-    /// `opponent_missed` or `shot_limit`.
+    /// `opponent_missed` (scripted), `opponent missed: ...` /
+    /// `opponent hit_not_returned: ...` (G1) or `shot_limit`.
     pub ended_by: String,
     pub seed: u64,
     pub opponent: &'static str,
@@ -746,12 +851,13 @@ pub struct RallyReport {
     pub wall_s: f64,
 }
 
-/// A rally against the scripted opponent: the launcher's first protocol serve,
-/// then the opponent returns every ball that bounces on its half.
+/// A rally: the launcher's first protocol serve, then the opponent
+/// (`g1`: a second G1 with the same controller) returns our returns.
 pub fn run_rally(
     seed: u64,
     max_shots: usize,
     spec: &ControllerSpec,
+    g1_opponent: bool,
     log: Option<&Path>,
     progress: impl FnMut(usize),
 ) -> Result<RallyReport> {
@@ -763,16 +869,23 @@ pub fn run_rally(
     };
     let agents = InProcess::boxed(spec, protocol.planner)?;
     let (config, serves, mut session) = seeded_session(&protocol, agents, log)?;
-    let serve = &serves[0];
-    let mut opponent = Opponent::new(OpponentConfig::default(), config.ball, config.table, seed);
-    let (shots, ended_by) = session.rally(serve, &mut opponent, max_shots, progress)?;
+    let mut opponent = if g1_opponent {
+        session.add_rival(spec, protocol.planner)?;
+        RallyOpponent::G1
+    } else {
+        let o = Opponent::new(OpponentConfig::default(), config.ball, config.table, seed);
+        RallyOpponent::Scripted(Box::new(o))
+    };
+    let (shots, opponent_shots, ended_by) =
+        session.rally(&serves[0], &mut opponent, max_shots, progress)?;
     session.note("summary", &format!("{shots} shots, ended by {ended_by}"))?;
     session.finish_log()?;
     Ok(RallyReport {
         shots,
+        opponent_shots,
         ended_by,
         seed,
-        opponent: "scripted",
+        opponent: if g1_opponent { "g1" } else { "scripted" },
         max_shots,
         sim_s: session.sim().time(),
         wall_s: started.elapsed().as_secs_f64(),

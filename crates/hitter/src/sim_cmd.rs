@@ -101,8 +101,9 @@ pub enum SimCommand {
     /// Prints one JSON object (with --json) with pelvis_z_min, pelvis_z_max,
     /// max_joint_error_rad, max_limit_violation_rad, finite, steps, wall_s, ...
     Stand(StandArgs),
-    /// A rally against the scripted opponent until it ends: prints the number
-    /// of consecutive returns and why it ended (`--json`: `{"shots", "ended_by", ...}`).
+    /// A rally against the scripted opponent (or a second G1) until it ends:
+    /// prints the number of consecutive returns and why it ended (`--json`:
+    /// `{"shots", "opponent_shots", "ended_by", ...}`).
     Rally(RallyArgs),
     /// Fly one ball alone in the simulated world (table, net, floor) and write
     /// its states at 360 Hz: header `t,x,y,z,vx,vy,vz`, first row t = 0 with
@@ -118,7 +119,7 @@ pub struct RallyArgs {
     /// Stop after this many returns (a rally that reaches it ends `shot_limit`).
     #[arg(long, default_value_t = 150)]
     max_shots: usize,
-    /// The opponent. Only the scripted one exists so far.
+    /// Who returns our returns.
     #[arg(long, value_enum, default_value = "scripted")]
     opponent: OpponentArg,
     /// Print one JSON object.
@@ -136,7 +137,8 @@ pub struct RallyArgs {
 pub enum OpponentArg {
     /// A scripted opponent returning every ball to a random point of our hit plane.
     Scripted,
-    /// A second simulated G1 (not built yet: exits with an error).
+    /// A second simulated G1 at the other end, with its own planner and
+    /// controller in its mirrored frame (the same ones as ours).
     G1,
 }
 
@@ -240,9 +242,6 @@ fn controller_settings(path: &Option<PathBuf>) -> Result<strike_control::StrikeS
 }
 
 fn rally_cmd(a: &RallyArgs) -> Result<()> {
-    if a.opponent == OpponentArg::G1 {
-        bail!("--opponent g1 (two simulated G1s) is not implemented yet; use --opponent scripted");
-    }
     let spec =
         crate::session::ControllerSpec::Model(Box::new(controller_settings(&a.controller_config)?));
     let bar = indicatif::ProgressBar::new_spinner();
@@ -253,16 +252,24 @@ fn rally_cmd(a: &RallyArgs) -> Result<()> {
     if a.json {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    let report = crate::session::run_rally(a.seed, a.max_shots, &spec, a.log.as_deref(), |n| {
-        bar.set_position(n as u64)
-    })?;
+    let g1 = a.opponent == OpponentArg::G1;
+    let report =
+        crate::session::run_rally(a.seed, a.max_shots, &spec, g1, a.log.as_deref(), |n| {
+            bar.set_position(n as u64)
+        })?;
     bar.finish_and_clear();
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
         println!(
-            "rally of {} returns, ended by {}; seed {}, scripted opponent, kinematic base (legs stand in for a trained policy); {:.1} s simulated in {:.1} s",
-            report.shots, report.ended_by, report.seed, report.sim_s, report.wall_s
+            "rally of {} returns ({} by the opponent), ended by {}; seed {}, {} opponent, kinematic base (legs stand in for a trained policy); {:.1} s simulated in {:.1} s",
+            report.shots,
+            report.opponent_shots,
+            report.ended_by,
+            report.seed,
+            report.opponent,
+            report.sim_s,
+            report.wall_s
         );
     }
     Ok(())

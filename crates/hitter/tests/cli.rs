@@ -520,8 +520,32 @@ fn sim_rally_prints_shots_and_why_it_ended() {
     assert!(shots <= 2, "{v}");
     // Seed 3 returns the first two balls (measured), so the limit ends it.
     assert_eq!((shots, ended_by), (2, "shot_limit"), "{v}");
-    let g1 = d.hitter(&["sim", "rally", "--opponent", "g1"]);
-    assert_fails_with(&g1, &["not implemented"]);
+    // Two G1s: the opponent plays with its own planner and controller.
+    let args = [
+        "sim",
+        "rally",
+        "--opponent",
+        "g1",
+        "--seed",
+        "3",
+        "--max-shots",
+        "2",
+    ];
+    let out = d.hitter(&[&args[..], &["--json"]].concat());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["opponent"], "g1", "{v}");
+    let (ours, theirs) = (
+        v["shots"].as_u64().unwrap(),
+        v["opponent_shots"].as_u64().unwrap(),
+    );
+    // Each side returns at most one more ball than the other has.
+    assert!(ours <= 2 && theirs <= ours && ours <= theirs + 1, "{v}");
+    assert!(v["sim_s"].as_f64().unwrap() > 0.5, "{v}");
 }
 
 #[test]
