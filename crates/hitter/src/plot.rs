@@ -41,29 +41,43 @@ fn register_font() {
     });
 }
 
-/// Draws with `draw` on a `size` canvas saved at `path` in its format.
-fn save(
-    path: &Path,
-    size: (u32, u32),
-    draw: impl Fn(DrawingArea<SVGBackend, Shift>) -> Result<()>,
-    draw_png: impl Fn(DrawingArea<BitMapBackend, Shift>) -> Result<()>,
-) -> Result<()> {
+/// A figure that draws on any plotters backend.
+trait Figure {
+    /// Canvas size, pixels.
+    const SIZE: (u32, u32);
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// Draws `figure` into `path` in the format its extension names.
+fn save<F: Figure>(path: &Path, figure: &F) -> Result<()> {
     register_font();
     match Format::of(path)? {
-        Format::Svg => draw(SVGBackend::new(path, size).into_drawing_area()),
-        Format::Png => draw_png(BitMapBackend::new(path, size).into_drawing_area()),
+        Format::Svg => figure.draw(SVGBackend::new(path, F::SIZE).into_drawing_area()),
+        Format::Png => figure.draw(BitMapBackend::new(path, F::SIZE).into_drawing_area()),
     }
 }
 
 /// HITTER's Fig. 3: hit-position and hit-time error (mean ± std, and median)
 /// against the time before the crossing.
 pub fn eval_figure(s: &EvalSummary, path: &Path, label: &str) -> Result<()> {
-    save(
-        path,
-        (1100, 450),
-        |root| draw_eval(root, s, label),
-        |root| draw_eval(root, s, label),
-    )
+    save(path, &EvalFigure { s, label })
+}
+
+struct EvalFigure<'a> {
+    s: &'a EvalSummary,
+    label: &'a str,
+}
+
+impl Figure for EvalFigure<'_> {
+    const SIZE: (u32, u32) = (1100, 450);
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw_eval(root, self.s, self.label)
+    }
 }
 
 fn draw_eval<DB: DrawingBackend>(
@@ -155,12 +169,22 @@ pub fn session_figure(
     grid: &g1_sim::game::LauncherConfig,
     path: &Path,
 ) -> Result<()> {
-    save(
-        path,
-        (800, 520),
-        |root| draw_session(root, report, grid),
-        |root| draw_session(root, report, grid),
-    )
+    save(path, &SessionFigure { report, grid })
+}
+
+struct SessionFigure<'a> {
+    report: &'a crate::session::SessionReport,
+    grid: &'a g1_sim::game::LauncherConfig,
+}
+
+impl Figure for SessionFigure<'_> {
+    const SIZE: (u32, u32) = (800, 520);
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw_session(root, self.report, self.grid)
+    }
 }
 
 fn draw_session<DB: DrawingBackend>(
