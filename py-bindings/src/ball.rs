@@ -3,7 +3,8 @@
 use crate::util::{matrix, parallel, row, thread_count, vector};
 use ball_model::identify::{identify, IdentifySettings};
 use ball_model::{
-    BallEstimate, BallParams, BallState, EstimateSource, Estimator, EstimatorSettings, Integrator,
+    BallEstimate, BallModel, BallParams, BallState, EstimateSource, Estimator, EstimatorSettings,
+    Integrator,
     Predictor, PredictorSettings, Sample, StopReason, Table, Trajectory,
 };
 use numpy::ndarray::Array2;
@@ -302,6 +303,7 @@ pub fn predict_batch<'py>(
 pub struct PyBallEstimate {
     pub inner: BallEstimate,
     params: BallParams,
+    model: BallModel,
 }
 
 #[pymethods]
@@ -335,6 +337,24 @@ impl PyBallEstimate {
     fn in_flight(&self) -> bool {
         self.inner.quality.in_flight
     }
+    /// Estimated spin, rad/s, table frame: the component perpendicular to
+    /// the velocity that the fit's residual acceleration implies (the
+    /// parallel one is not observed in flight). Both models report it; only
+    /// the `spin` model uses it, as its prior and to predict.
+    #[getter]
+    fn spin<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        self.inner.spin.as_slice().to_vec().into_pyarray(py)
+    }
+    /// Standard deviation of each perpendicular spin component, rad/s.
+    #[getter]
+    fn spin_sigma(&self) -> f64 {
+        self.inner.spin_sigma
+    }
+    /// The ball model that made the estimate: "nospin" or "spin".
+    #[getter]
+    fn model(&self) -> &'static str {
+        model_name(self.model)
+    }
     /// "fit" or "held_before_bounce".
     #[getter]
     fn source(&self) -> &'static str {
@@ -343,11 +363,16 @@ impl PyBallEstimate {
             EstimateSource::HeldBeforeBounce => "held_before_bounce",
         }
     }
-    /// Predicts this estimate to the plane exactly as `hitter ball predict` does
-    /// (RK4, spin term from the fitted acceleration).
+    /// Predicts this estimate to the plane exactly as `hitter ball predict
+    /// --model M` does for the estimator's model M (RK4; `nospin`: the
+    /// residual acceleration term, `spin`: Magnus and the friction bounce).
     #[pyo3(signature = (plane_x=-1.37))]
     fn predict(&self, plane_x: f64) -> PyResult<PyHitPrediction> {
-        let pred = Predictor::with_params(self.params).map_err(value_err)?;
+        let settings = PredictorSettings {
+            model: self.model,
+            ..PredictorSettings::default()
+        };
+        let pred = Predictor::new(self.params, Table::default(), settings).map_err(value_err)?;
         Ok(to_py(
             &pred
                 .predict_estimate(&self.inner, plane_x)
@@ -366,9 +391,28 @@ impl PyBallEstimate {
     }
 }
 
-fn estimator_settings(window: usize) -> EstimatorSettings {
+/// "nospin" (HITTER's model) or "spin".
+fn parse_model(name: &str) -> PyResult<BallModel> {
+    match name {
+        "nospin" => Ok(BallModel::NoSpin),
+        "spin" => Ok(BallModel::Spin),
+        other => Err(PyValueError::new_err(format!(
+            "model must be \"nospin\" or \"spin\", not {other:?}"
+        ))),
+    }
+}
+
+fn model_name(model: BallModel) -> &'static str {
+    match model {
+        BallModel::NoSpin => "nospin",
+        BallModel::Spin => "spin",
+    }
+}
+
+fn estimator_settings(window: usize, model: BallModel) -> EstimatorSettings {
     EstimatorSettings {
         window,
+        model,
         post_bounce_samples: EstimatorSettings::default().post_bounce_samples.min(window),
         min_samples: EstimatorSettings::default().min_samples.min(window),
         ..Default::default()
@@ -380,30 +424,39 @@ fn estimator_settings(window: usize) -> EstimatorSettings {
 pub struct PyEstimator {
     inner: Estimator,
     params: BallParams,
+    model: BallModel,
 }
 
 #[pymethods]
 impl PyEstimator {
+    /// `model`: "nospin" (HITTER's) or "spin" (also estimates the spin
+    /// perpendicular to the velocity, see `BallEstimate.spin`).
     #[new]
-    #[pyo3(signature = (window=31, params=None))]
-    fn new(window: usize, params: Option<PyRef<'_, PyBallParams>>) -> PyResult<Self> {
+    #[pyo3(signature = (window=31, params=None, model="nospin"))]
+    fn new(window: usize, params: Option<PyRef<'_, PyBallParams>>, model: &str) -> PyResult<Self> {
         let params = params_or_default(params.as_deref());
+        let model = parse_model(model)?;
         Ok(Self {
-            inner: Estimator::new(estimator_settings(window), params, Table::default())
+            inner: Estimator::new(estimator_settings(window, model), params, Table::default())
                 .map_err(value_err)?,
             params,
+            model,
         })
     }
 
     /// Adds a sample (time s, ball centre `[x, y, z]` m; NaN marks an invalid
     /// sample) and returns the current usable estimate, or None.
     fn push(&mut self, t: f64, p: [f64; 3]) -> Option<PyBallEstimate> {
-        let params = self.params;
+        let (params, model) = (self.params, self.model);
         self.inner
             .push(t, p)
             .estimate
             .filter(|e| e.is_usable())
-            .map(|inner| PyBallEstimate { inner, params })
+            .map(|inner| PyBallEstimate {
+                inner,
+                params,
+                model,
+            })
     }
 
     fn reset(&mut self) {
@@ -435,19 +488,27 @@ impl PyEstimator {
 pub struct PyEstimatorBatch {
     estimators: Vec<Estimator>,
     params: BallParams,
+    model: BallModel,
 }
 
 #[pymethods]
 impl PyEstimatorBatch {
     #[new]
-    #[pyo3(signature = (n, window=31, params=None))]
-    fn new(n: usize, window: usize, params: Option<PyRef<'_, PyBallParams>>) -> PyResult<Self> {
+    #[pyo3(signature = (n, window=31, params=None, model="nospin"))]
+    fn new(
+        n: usize,
+        window: usize,
+        params: Option<PyRef<'_, PyBallParams>>,
+        model: &str,
+    ) -> PyResult<Self> {
         let params = params_or_default(params.as_deref());
-        let one = Estimator::new(estimator_settings(window), params, Table::default())
+        let model = parse_model(model)?;
+        let one = Estimator::new(estimator_settings(window, model), params, Table::default())
             .map_err(value_err)?;
         Ok(Self {
             estimators: vec![one; n],
             params,
+            model,
         })
     }
 
@@ -541,6 +602,7 @@ impl PyEstimatorBatch {
             .map(|inner| PyBallEstimate {
                 inner,
                 params: self.params,
+                model: self.model,
             }))
     }
 }

@@ -128,6 +128,75 @@ def test_estimator_then_predict_equals_hitter_ball_predict(hitter, tmp_path):
     assert valid > 100
 
 
+def spinning_shot_csv(tmp_path, w=(0.0, 150.0, 40.0)):
+    """SHOT with topspin and sidespin: drag, gravity and Magnus k_m (w x v),
+    flown at 0.1 ms steps to just before the bounce, 360 Hz, 1 mm noise."""
+    model = hitter_rs.BallParams()
+    rng = np.random.default_rng(11)
+    p, v, w = np.array(SHOT[:3]), np.array(SHOT[3:]), np.array(w)
+    rows, t, dt, k = [], 0.0, 1e-4, 0
+    while p[2] > model.radius + 0.01:
+        if t >= k / 360.0 - 1e-12:
+            x, y, z = (float(c) for c in p + rng.normal(0, 0.001, 3))
+            rows.append(f"{k / 360.0!r},{x!r},{y!r},{z!r}")
+            k += 1
+        a = (
+            -model.drag_k * np.linalg.norm(v) * v
+            + np.array([0, 0, -model.gravity])
+            + 0.0019 * np.cross(w, v)
+        )
+        p, v = p + v * dt, v + a * dt
+        t += dt
+    path = tmp_path / "spin.csv"
+    path.write_text("t,x,y,z\n" + "\n".join(rows) + "\n")
+    return path, rows
+
+
+def test_spin_estimator_equals_hitter_ball_spin_and_predict_model_spin(hitter, tmp_path):
+    path, rows = spinning_shot_csv(tmp_path)
+    assert len(rows) > 60
+    spin_out, hit_out = tmp_path / "spin_out.csv", tmp_path / "hit_out.csv"
+    hitter("ball", "spin", "--input", path, "--output", spin_out)
+    hitter("ball", "predict", "--input", path, "--plane-x", "-1.37", "--model", "spin",
+           "--output", hit_out)
+    spins = np.loadtxt(spin_out, delimiter=",", skiprows=1)
+    hits = np.loadtxt(hit_out, delimiter=",", skiprows=1)
+    est = hitter_rs.Estimator(model="spin")
+    compared = 0
+    for line, ref, hit_ref in zip(rows, spins, hits):
+        t, x, y, z = map(float, line.split(","))
+        e = est.push(t, [x, y, z])
+        assert (e is not None) == bool(ref[1]), f"row t={t}"
+        if e is None:
+            continue
+        assert e.model == "spin"
+        assert list(e.spin) == list(ref[2:]), f"row t={t}"
+        hit = e.predict(-1.37)
+        assert hit.valid == bool(hit_ref[1])
+        if hit.valid:
+            assert [hit.t_hit, hit.p_hit[1], hit.p_hit[2], *hit.v_hit] == list(hit_ref[2:])
+        compared += 1
+    assert compared > 30
+    # Over a 61-sample window (sigma ~ 26 rad/s here; 31 samples see only
+    # +-130) the last estimate recovers the spin perpendicular to v.
+    wide = hitter_rs.Estimator(window=61, model="spin")
+    last = None
+    for line in rows:
+        t, x, y, z = map(float, line.split(","))
+        last = wide.push(t, [x, y, z]) or last
+    v = last.v / np.linalg.norm(last.v)
+    w_perp = np.array([0.0, 150.0, 40.0])
+    w_perp = w_perp - v * (w_perp @ v)
+    cos = last.spin @ w_perp / (np.linalg.norm(last.spin) * np.linalg.norm(w_perp))
+    assert np.degrees(np.arccos(min(cos, 1.0))) < 20, (last.spin, w_perp)
+    assert abs(np.linalg.norm(last.spin) / np.linalg.norm(w_perp) - 1) < 0.25, (last.spin, w_perp)
+    assert last.spin_sigma < 40
+    with pytest.raises(ValueError, match="nospin"):
+        hitter_rs.Estimator(model="magnus")
+    with pytest.raises(ValueError, match="nospin"):
+        hitter_rs.EstimatorBatch(2, model="magnus")
+
+
 def test_estimator_batch_equals_separate_estimators():
     rng = np.random.default_rng(7)
     n, steps = 4, 60
