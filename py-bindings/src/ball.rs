@@ -4,8 +4,7 @@ use crate::util::{matrix, parallel, row, thread_count, vector};
 use ball_model::identify::{identify, IdentifySettings};
 use ball_model::{
     BallEstimate, BallModel, BallParams, BallState, EstimateSource, Estimator, EstimatorSettings,
-    Integrator,
-    Predictor, PredictorSettings, Sample, StopReason, Table, Trajectory,
+    Integrator, Predictor, PredictorSettings, Sample, StopReason, Table, Trajectory,
 };
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2};

@@ -104,3 +104,26 @@ def test_sim_session_log_validates_and_replays(hitter, tmp_path):
     assert 0.6 < counts["hitter/joint_cmd"] / counts["hitter/mocap"] < 0.75
     report = json.loads(hitter("replay", run, "--json").stdout)
     assert report["reproduced"] is True, report["first_difference"]
+
+
+def test_multi_process_rehearsal_log_validates_and_replays(hitter, tmp_path):
+    run = tmp_path / "rehearsal.mcap"
+    out = hitter("run", "sim", "--balls", "2", "--json", "--output", run,
+                 "--ipc-root", tmp_path / "ipc")
+    assert json.loads(out.stdout)["balls"] == 2
+    counts = check_log(run)
+    for topic in ("hitter/mocap", "hitter/estimate", "hitter/strike", "hitter/robot_state",
+                  "hitter/joint_cmd", "hitter/heartbeat", "/scene"):
+        assert counts.get(topic, 0) > 0, topic
+    assert counts["hitter/robot_state"] == counts["hitter/joint_cmd"]
+    # The estimates carry the spin (BallEstimate v2), finite where valid.
+    with open(run, "rb") as f:
+        estimates = [
+            json.loads(m.data)
+            for _, channel, m in make_reader(f).iter_messages(topics=["hitter/estimate"])
+        ]
+    valid = [e for e in estimates if e["valid"]]
+    assert len(valid) > 100
+    assert all(len(e["spin"]) == 3 and math.isfinite(e["spin_sigma"]) for e in valid)
+    report = json.loads(hitter("replay", run, "--json").stdout)
+    assert report["reproduced"] is True, report["first_difference"]

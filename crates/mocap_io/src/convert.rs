@@ -69,6 +69,8 @@ pub fn outputs(
             p: e.state.p.into(),
             v: e.state.v.into(),
             a: e.accel.into(),
+            spin: e.spin.into(),
+            spin_sigma: e.spin_sigma,
         },
         None => messages::BallEstimate {
             t: m.t,

@@ -74,7 +74,7 @@ message!(MocapFrame, "hitter/mocap", "hitter.MocapFrame");
 #[derive(
     Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
 )]
-#[type_name("hitter.BallEstimate.v1")]
+#[type_name("hitter.BallEstimate.v2")]
 pub struct BallEstimate {
     /// Time of the frame that produced it, s.
     pub t: f64,
@@ -90,6 +90,11 @@ pub struct BallEstimate {
     pub v: [f64; 3],
     /// Fitted acceleration, m/s².
     pub a: [f64; 3],
+    /// Spin the fit's residual acceleration implies, rad/s: the component
+    /// perpendicular to the velocity (`ball_model::BallEstimate::spin`; v2).
+    pub spin: [f64; 3],
+    /// Standard deviation of each perpendicular spin component, rad/s.
+    pub spin_sigma: f64,
 }
 message!(BallEstimate, "hitter/estimate", "hitter.BallEstimate");
 
