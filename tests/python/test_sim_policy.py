@@ -21,3 +21,14 @@ def test_a_bad_policy_file_is_a_clear_error(hitter, tmp_path):
     proc = hitter("sim", "--balls", "1", "--controller", bad, check=False)
     assert proc.returncode != 0
     assert "bad.onnx" in proc.stderr
+
+
+def test_a_policy_in_the_controller_process_plays_as_in_one_process(hitter, tmp_path):
+    model = policies.mlp(tmp_path / "policy.onnx", seed=5)
+    args = ("--balls", "1", "--seed", "2", "--controller", model, "--json")
+    one = json.loads(hitter("sim", *args).stdout)
+    many = json.loads(hitter("run", "sim", *args, "--ipc-root", tmp_path / "ipc").stdout)
+    for report in (one, many):
+        report.pop("wall_s")
+    assert many["controller"] == "mlp"
+    assert one == many
