@@ -88,25 +88,34 @@ def test_params_round_trip_and_keywords():
     assert slow.t_hit > hitter_rs.predict(SHOT).t_hit
 
 
-def shot_csv(tmp_path):
-    """SHOT flown at 0.1 ms steps (drag, gravity, bounce), sampled at 360 Hz with 1 mm noise."""
+def flown_csv(path, seed, accel, flying, bounce):
+    """SHOT flown at 0.1 ms steps with `accel(v)` (and the table bounce if
+    `bounce`) while `flying(samples so far, p)`, sampled at 360 Hz with 1 mm
+    noise, written as a `t,x,y,z` CSV. Returns the path and the data rows."""
     model = hitter_rs.BallParams()
-    rng = np.random.default_rng(5)
+    rng = np.random.default_rng(seed)
     p, v = np.array(SHOT[:3]), np.array(SHOT[3:])
     rows, t, dt, k = [], 0.0, 1e-4, 0
-    while k < 150:
+    while flying(k, p):
         if t >= k / 360.0 - 1e-12:
             x, y, z = (float(c) for c in p + rng.normal(0, 0.001, 3))
             rows.append(f"{k / 360.0!r},{x!r},{y!r},{z!r}")
             k += 1
-        a = -model.drag_k * np.linalg.norm(v) * v + np.array([0, 0, -model.gravity])
-        p, v = p + v * dt, v + a * dt
-        if p[2] < model.radius and v[2] < 0:
+        p, v = p + v * dt, v + accel(v) * dt
+        if bounce and p[2] < model.radius and v[2] < 0:
             v = v * np.array([model.restitution_h, model.restitution_h, -model.restitution_v])
         t += dt
-    path = tmp_path / "shot.csv"
     path.write_text("t,x,y,z\n" + "\n".join(rows) + "\n")
     return path, rows
+
+
+def gravity_and_drag(v, model=hitter_rs.BallParams()):
+    return -model.drag_k * np.linalg.norm(v) * v + np.array([0, 0, -model.gravity])
+
+
+def shot_csv(tmp_path):
+    """SHOT flown at 0.1 ms steps (drag, gravity, bounce), 150 samples at 360 Hz with 1 mm noise."""
+    return flown_csv(tmp_path / "shot.csv", 5, gravity_and_drag, lambda k, p: k < 150, True)
 
 
 def test_estimator_then_predict_equals_hitter_ball_predict(hitter, tmp_path):
@@ -130,26 +139,13 @@ def test_estimator_then_predict_equals_hitter_ball_predict(hitter, tmp_path):
 
 def spinning_shot_csv(tmp_path, w=(0.0, 150.0, 40.0)):
     """SHOT with topspin and sidespin: drag, gravity and Magnus k_m (w x v),
-    flown at 0.1 ms steps to just before the bounce, 360 Hz, 1 mm noise."""
-    model = hitter_rs.BallParams()
-    rng = np.random.default_rng(11)
-    p, v, w = np.array(SHOT[:3]), np.array(SHOT[3:]), np.array(w)
-    rows, t, dt, k = [], 0.0, 1e-4, 0
-    while p[2] > model.radius + 0.01:
-        if t >= k / 360.0 - 1e-12:
-            x, y, z = (float(c) for c in p + rng.normal(0, 0.001, 3))
-            rows.append(f"{k / 360.0!r},{x!r},{y!r},{z!r}")
-            k += 1
-        a = (
-            -model.drag_k * np.linalg.norm(v) * v
-            + np.array([0, 0, -model.gravity])
-            + 0.0019 * np.cross(w, v)
-        )
-        p, v = p + v * dt, v + a * dt
-        t += dt
-    path = tmp_path / "spin.csv"
-    path.write_text("t,x,y,z\n" + "\n".join(rows) + "\n")
-    return path, rows
+    flown to just before the bounce, 360 Hz, 1 mm noise."""
+    radius = hitter_rs.BallParams().radius
+
+    def accel(v):
+        return gravity_and_drag(v) + 0.0019 * np.cross(np.array(w), v)
+
+    return flown_csv(tmp_path / "spin.csv", 11, accel, lambda k, p: p[2] > radius + 0.01, False)
 
 
 def test_spin_estimator_equals_hitter_ball_spin_and_predict_model_spin(hitter, tmp_path):
