@@ -26,6 +26,27 @@ pub(crate) const ROLE_CONTROLLER: u8 = 3;
 pub(crate) const ROLE_SIM: u8 = 4;
 pub(crate) const HEARTBEAT_PERIOD: Duration = Duration::from_millis(100);
 
+/// Announces that this role is done (`beat` sends a state-1 heartbeat) every
+/// 20 ms until `readers()` of its outputs have all left, 5 s have passed or a
+/// signal arrives: a sample still queued when its publisher exits is not
+/// delivered, so one message is not enough, and a reader leaves once it saw it.
+pub(crate) fn announce_end(
+    bus: &Bus,
+    mut beat: impl FnMut() -> Result<()>,
+    readers: impl Fn() -> usize,
+) -> Result<()> {
+    let ending = Instant::now();
+    loop {
+        beat()?;
+        if readers() == 0
+            || ending.elapsed() > Duration::from_secs(5)
+            || !bus.wait(Duration::from_millis(20))
+        {
+            return Ok(());
+        }
+    }
+}
+
 /// A heartbeat that ends a data source's stream (recorded mocap or the simulator).
 fn source_finished(hb: &Heartbeat) -> bool {
     (hb.role == ROLE_MOCAP || hb.role == ROLE_SIM) && hb.state == 1
@@ -273,19 +294,12 @@ fn mocap_node(a: &MocapNodeArgs, settings: &BusSettings) -> Result<()> {
             last_beat = Instant::now();
         }
     }
-    // Announce the end until every reader has left (or 5 s): a sample still
-    // queued when its publisher exits is not delivered, so one message is not enough.
     let t_end = frames.last().map_or(0.0, |f| f.t);
-    let ending = Instant::now();
-    loop {
-        beats.publish(&heartbeat(ROLE_MOCAP, 1, t_end, &mut seq))?;
-        if publisher.subscribers() == 0
-            || ending.elapsed() > Duration::from_secs(5)
-            || !bus.wait(Duration::from_millis(20))
-        {
-            break;
-        }
-    }
+    announce_end(
+        &bus,
+        || Ok(beats.publish(&heartbeat(ROLE_MOCAP, 1, t_end, &mut seq))?),
+        || publisher.subscribers(),
+    )?;
     eprintln!(
         "mocap: sent {} frames from {}",
         frames.len(),
@@ -380,15 +394,11 @@ fn planner_node(a: &PlannerNodeArgs, settings: &BusSettings) -> Result<()> {
     if let Some(e) = failure {
         return Err(e);
     }
-    // Samples still queued when their publisher exits are lost: stay until the
-    // readers of our outputs have left (they go once they saw us finish), or 5 s.
-    let ending = Instant::now();
-    while strikes.subscribers() > 0 && ending.elapsed() < Duration::from_secs(5) {
-        beats.publish(&heartbeat(ROLE_PLANNER, 1, t_latest, &mut seq))?;
-        if !bus.wait(Duration::from_millis(20)) {
-            break;
-        }
-    }
+    announce_end(
+        &bus,
+        || Ok(beats.publish(&heartbeat(ROLE_PLANNER, 1, t_latest, &mut seq))?),
+        || strikes.subscribers(),
+    )?;
     eprintln!("planner: handled {handled} frames");
     Ok(())
 }

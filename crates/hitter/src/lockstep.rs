@@ -14,7 +14,9 @@
 //! robot state a controller receives starts it (`Controller::reset`); its
 //! answer to that one is only an acknowledgement.
 
-use crate::io_cmd::{heartbeat, node_name, HEARTBEAT_PERIOD, ROLE_CONTROLLER, ROLE_SIM};
+use crate::io_cmd::{
+    announce_end, heartbeat, node_name, HEARTBEAT_PERIOD, ROLE_CONTROLLER, ROLE_SIM,
+};
 use crate::session::{
     command_from_message, command_message, state_from_message, state_message, Agents, TaskTracker,
 };
@@ -237,17 +239,12 @@ impl Agents for Remote {
         self.finished = true;
         self.strikes = None;
         self.commands = None;
-        let ending = Instant::now();
-        loop {
-            self.heartbeat(1)?;
-            let readers = self.frames.subscribers() + self.states.subscribers();
-            if readers == 0
-                || ending.elapsed() > Duration::from_secs(5)
-                || !self.bus.wait(Duration::from_millis(20))
-            {
-                return Ok(());
-            }
-        }
+        let (beats, seq, t) = (&self.beats, &mut self.beat_seq, self.t);
+        announce_end(
+            &self.bus,
+            || Ok(beats.publish(&heartbeat(ROLE_SIM, 1, t, seq))?),
+            || self.frames.subscribers() + self.states.subscribers(),
+        )
     }
 }
 
@@ -396,14 +393,11 @@ pub fn controller_node(a: &ControllerNodeArgs, settings: &BusSettings) -> Result
     if let Some(e) = failure {
         return Err(e);
     }
-    // Stay until the readers of our commands have left (or 5 s).
-    let ending = Instant::now();
-    while ports.commands.subscribers() > 0 && ending.elapsed() < Duration::from_secs(5) {
-        state.beat(&ports, 1)?;
-        if !bus.wait(Duration::from_millis(20)) {
-            break;
-        }
-    }
+    announce_end(
+        &bus,
+        || state.beat(&ports, 1),
+        || ports.commands.subscribers(),
+    )?;
     eprintln!(
         "controller: {} ({}) answered {} control ticks",
         spec.name(),
