@@ -43,12 +43,14 @@ impl<'a> Replay<'a> {
 
     fn next(&mut self) -> (f64, [f64; 3]) {
         let (t, p) = self.samples[self.i];
+        let sample = (t + self.offset, p);
         self.i += 1;
         if self.i == self.samples.len() {
+            // The next pass starts 1 s after this one's last sample.
             self.i = 0;
-            self.offset += self.samples[self.samples.len() - 1].0 + 1.0;
+            self.offset = sample.0 + 1.0;
         }
-        (t + self.offset, p)
+        sample
     }
 }
 
