@@ -292,8 +292,79 @@ fn spin_identification_on_spindoe() {
         report.table_friction
     );
     assert!(report.bounces >= 60 && report.flight_trajectories >= 90);
-    // The defaults are this fit, rounded.
+    assert!(report.bounce_rows >= 15 * report.bounces);
+    // The launcher's spin has a clear along-flight part (see the README).
+    assert!(
+        (-0.8..=-0.3).contains(&report.spin_parallel_gain),
+        "{}",
+        report.spin_parallel_gain
+    );
+    assert!(report.bounce_median_error < 0.85 * report.bounce_median_error_no_parallel);
+    // The default magnus_k is this fit, rounded; the default friction (0.24,
+    // fitted with the labelled spin) is within 0.03 of this joint fit.
     let d = BallParams::default();
     assert!((d.magnus_k - report.magnus_k).abs() < 1e-4);
-    assert!((d.table_friction - report.table_friction).abs() < 0.011);
+    assert!((d.table_friction - report.table_friction).abs() <= 0.03);
+
+    // Human play: no along-flight prior to speak of.
+    let tt3d = load(&shared, &DATA_SETS[0]);
+    let report = identify_spin(&tt3d, &settings).unwrap();
+    println!("tt3d: {report:?}");
+    assert_eq!(report.labelled_trajectories, 0);
+    assert!(report.spin_parallel_gain.abs() <= 0.3, "{report:?}");
+    assert!((0.1..0.4).contains(&report.table_friction), "{report:?}");
+}
+
+/// `hitter ball fit --model spin` on one half of SpinDOE, scored on the other
+/// half against the defaults (every other trajectory, both ways round): the
+/// fitted set-up (its along-flight spin prior above all) cuts the 0.3 s error.
+#[test]
+fn spin_parameters_fitted_on_half_of_spindoe_predict_the_other_half_better() {
+    let Some(shared) = shared_dir() else { return };
+    let spindoe = load(&shared, &DATA_SETS[1]);
+    let half = |parity: usize| -> Vec<_> {
+        spindoe
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % 2 == parity)
+            .map(|(_, t)| t.clone())
+            .collect()
+    };
+    let score = |trajs: &[ball_model::Trajectory], params: BallParams| {
+        let predictor =
+            Predictor::new(params, Table::without_net(), PredictorSettings::spin()).unwrap();
+        let (_, s) = evaluate_set(
+            trajs,
+            &predictor,
+            &EstimatorSettings::spin(),
+            PlaneRule::default(),
+        )
+        .unwrap();
+        (
+            s.bin(0.2).unwrap().pos_median,
+            s.bin(0.3).unwrap().pos_median,
+            s.coverage,
+        )
+    };
+    for parity in [0, 1] {
+        let (train, test) = (half(parity), half(1 - parity));
+        let settings = IdentifySettings::default();
+        let base = identify(&train, &settings).unwrap().params;
+        let fitted = identify_spin(&train, &IdentifySettings { base, ..settings })
+            .unwrap()
+            .apply(&base);
+        let (before, after) = (score(&test, BallParams::default()), score(&test, fitted));
+        println!(
+            "fitted on half {parity} (gain {:.2}, friction {:.2}): other half {:.2} / {:.2} cm ({:.1}%) with the defaults, {:.2} / {:.2} cm ({:.1}%) fitted (0.2 / 0.3 s)",
+            fitted.spin_parallel_gain, fitted.table_friction,
+            100.0 * before.0, 100.0 * before.1, 100.0 * before.2,
+            100.0 * after.0, 100.0 * after.1, 100.0 * after.2
+        );
+        assert!(after.1 < 0.9 * before.1, "0.3 s: {after:?} vs {before:?}");
+        assert!(after.0 < 1.06 * before.0, "0.2 s: {after:?} vs {before:?}");
+        assert!(
+            after.2 > before.2 - 0.03,
+            "coverage: {after:?} vs {before:?}"
+        );
+    }
 }

@@ -29,10 +29,12 @@
 //! its uncertainty (from the fit's covariance at `noise_sigma`); the
 //! acceleration prior acts as a Gaussian prior on ω⊥ of standard deviation
 //! `accel_prior_sigma / (k_m |v|)` for short windows. The parallel component
-//! cannot be seen in flight and stays at its prior. With
-//! [`BallModel::Spin`] the prior is the spin model's: zero spin before the
-//! first bounce, afterwards the last pre-bounce spin carried through the bounce
-//! model.
+//! cannot be seen in flight and stays at its prior: before the first bounce
+//! the set-up's `ω∥ = spin_parallel_gain · ω⊥_z`
+//! ([`BallParams::spin_parallel_gain`], 0 by default), afterwards the
+//! parallel part of the last pre-bounce spin carried through the bounce model.
+//! With [`BallModel::Spin`] the acceleration prior follows the spin model too:
+//! no Magnus term before the first bounce, afterwards that carried spin's.
 //!
 //! [`Estimator::push`] allocates nothing and never returns NaN.
 
@@ -301,8 +303,9 @@ pub struct Estimator {
     last_time: Option<f64>,
     fit: Option<Fit>,
     held: Option<BallEstimate>,
-    /// Prior spin of the current flight phase (see the module docs), rad/s.
-    spin_prior: Vector3<f64>,
+    /// Spin carried through the last bounce (see the module docs), rad/s;
+    /// `None` in the first flight phase.
+    spin_prior: Option<Vector3<f64>>,
     stats: EstimatorStats,
 }
 
@@ -361,7 +364,7 @@ impl Estimator {
             last_time: None,
             fit: None,
             held: None,
-            spin_prior: Vector3::zeros(),
+            spin_prior: None,
             stats: EstimatorStats::default(),
         })
     }
@@ -388,7 +391,7 @@ impl Estimator {
         self.last_time = None;
         self.fit = None;
         self.held = None;
-        self.spin_prior = Vector3::zeros();
+        self.spin_prior = None;
     }
 
     /// Adds one mocap sample (time s, ball centre m) and returns what happened
@@ -466,8 +469,11 @@ impl Estimator {
         }
         let residual = fit.accel() - acceleration(&self.params, &v);
         let perpendicular = v.cross(&residual) / (k_m * speed2);
-        let prior = self.spin_prior;
-        let parallel = v * (prior.dot(&v) / speed2);
+        let along = v / speed2.sqrt();
+        let parallel = match self.spin_prior {
+            Some(carried) => along * carried.dot(&along),
+            None => along * (self.params.spin_parallel_gain * perpendicular.z),
+        };
         let sigma_a = 2.0 * self.settings.noise_sigma * fit.c2_var.max(0.0).sqrt();
         let w_mid = perpendicular + parallel;
         (
@@ -590,7 +596,7 @@ impl Estimator {
             .filter(|_| self.settings.hold_through_bounce)
             .map(|f| self.estimate_from(&f))
             .filter(|e| e.quality.in_flight);
-        self.spin_prior = self.spin_after_bounce(s.t);
+        self.spin_prior = Some(self.spin_after_bounce(s.t));
         self.held = before
             .or(self.held.filter(|_| self.settings.hold_through_bounce))
             .map(|mut e| {
@@ -650,8 +656,8 @@ impl Estimator {
         let prior = self.settings.accel_prior_sigma.map(|sigma_a| {
             let v_guess = self.fit.map_or_else(Vector3::zeros, |f| f.velocity(t_ref));
             let mut a_model = acceleration(&self.params, &v_guess);
-            if self.settings.model == BallModel::Spin {
-                a_model += magnus_acceleration(&self.params, &self.spin_prior, &v_guess);
+            if let (BallModel::Spin, Some(w)) = (self.settings.model, self.spin_prior) {
+                a_model += magnus_acceleration(&self.params, &w, &v_guess);
             }
             Prior {
                 weight: (2.0 * self.settings.noise_sigma / sigma_a).powi(2),

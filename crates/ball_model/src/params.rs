@@ -4,8 +4,8 @@
 //! `hitter ball fit` writes: top-level keys `drag_k`, `restitution_h`,
 //! `restitution_v` and optionally `gravity`, `radius`, `racket_restitution`,
 //! and the spin model's `magnus_k`, `spin_decay`, `table_friction`,
-//! `spin_inertia_ratio` (what `hitter ball fit --model spin` adds; the no-spin
-//! model ignores them). Missing keys take the defaults below; unknown keys are
+//! `spin_inertia_ratio`, `spin_parallel_gain` (what `hitter ball fit --model
+//! spin` adds; the no-spin model ignores them). Missing keys take the defaults below; unknown keys are
 //! an error.
 
 use serde::{Deserialize, Serialize};
@@ -71,6 +71,15 @@ pub struct BallParams {
     /// Spin model: the ball's moment of inertia over `m r²` (2/3 for a thin
     /// shell, which a table tennis ball is to within a few percent).
     pub spin_inertia_ratio: f64,
+    /// Spin model: the prior of the spin component along the flight, which
+    /// the flight cannot show (`ω × v` has no such part) but the bounce
+    /// feels: `ω∥ = spin_parallel_gain · ω_z`, with `ω_z` the vertical
+    /// component of the spin seen in flight (sidespin), before the first
+    /// bounce. A property of a set-up (a launcher, a player's strokes), not of
+    /// the ball: 0 (none) by default; `hitter ball fit --model spin` fits it
+    /// from the bounces of recordings (SpinDOE's launcher: −0.8, TT3D's human
+    /// play: 0.1, see the README).
+    pub spin_parallel_gain: f64,
 }
 
 impl Default for BallParams {
@@ -86,6 +95,7 @@ impl Default for BallParams {
             spin_decay: SPIN_DEFAULTS[1],
             table_friction: SPIN_DEFAULTS[2],
             spin_inertia_ratio: 2.0 / 3.0,
+            spin_parallel_gain: 0.0,
         }
     }
 }
@@ -179,6 +189,13 @@ impl BallParams {
             a,
             a > 0.0 && a <= 1.0,
             "must be in (0, 1]",
+        )?;
+        let g = self.spin_parallel_gain;
+        check(
+            "spin_parallel_gain",
+            g,
+            (-5.0..=5.0).contains(&g),
+            "must be in [-5, 5]",
         )
     }
 

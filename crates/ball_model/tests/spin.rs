@@ -7,13 +7,15 @@
 //!   reference through the friction bounce (< 0.5 mm, < 0.1 ms at the plane);
 //! - spin matters: ignoring it misses by centimetres.
 
+use ball_model::identify::IdentifySettings;
+use ball_model::identify_spin::{identify_spin, SpinReport};
 use ball_model::{
     BallParams, BallState, Estimator, EstimatorSettings, Predictor, PredictorSettings, Table,
 };
 use nalgebra::Vector3;
 use proptest::prelude::*;
 use rand::rngs::StdRng;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
 
 fn spin_predictor(dt: f64) -> Predictor {
@@ -138,4 +140,149 @@ fn ignoring_spin_misses_by_centimetres() {
     assert!(miss > 0.05, "only {miss} m apart");
     // Topspin dips the ball: it bounces earlier than the spinless ball.
     assert!(spin.bounces.as_slice()[0].t < plain.bounces.as_slice()[0].t);
+}
+
+/// Samples of a spinning ball flown by the spin model from `start` (one every
+/// `dx` of travel, 1 mm noise) until it reaches `x_end`, through its bounces.
+fn spinning_flight(
+    truth: &Predictor,
+    start: &BallState,
+    w: &Vector3<f64>,
+    dx: f64,
+    x_end: f64,
+    rng: &mut StdRng,
+) -> Vec<ball_model::Sample> {
+    let noise = Normal::new(0.0, 0.001).unwrap();
+    let mut out = Vec::new();
+    let mut x = start.p.x - dx;
+    while x > x_end {
+        let at = truth.predict_to_plane_spin(start, w, x).unwrap();
+        assert!(at.reached_plane(), "{:?}", at.stop);
+        let p = at.state.p.map(|c| c + noise.sample(rng));
+        out.push(ball_model::Sample::new(at.state.t, p.into()));
+        x -= dx;
+    }
+    out
+}
+
+#[test]
+fn the_parallel_prior_adds_gain_times_sidespin_along_the_flight() {
+    let truth = spin_predictor(0.002);
+    let ball = BallState::new(0.0, [1.4, 0.1, 0.3], [-6.0, 0.3, 0.8]);
+    let w = Vector3::new(20.0, 150.0, 90.0);
+    let mut rng = StdRng::seed_from_u64(3);
+    let samples = spinning_flight(&truth, &ball, &w, 0.016, 0.2, &mut rng);
+    let gain = -0.6;
+    let with_gain = BallParams {
+        spin_parallel_gain: gain,
+        ..Default::default()
+    };
+    let mut plain = Estimator::new(
+        EstimatorSettings::spin(),
+        BallParams::default(),
+        Table::default(),
+    )
+    .unwrap();
+    let mut prior = Estimator::new(EstimatorSettings::spin(), with_gain, Table::default()).unwrap();
+    let mut compared = 0;
+    for s in &samples {
+        let (a, b) = (plain.push(s.t, s.p.into()), prior.push(s.t, s.p.into()));
+        let (Some(a), Some(b)) = (a.estimate, b.estimate) else {
+            continue;
+        };
+        // The same flight estimate; the gain adds ω∥ = gain · ω⊥_z along the
+        // flight, perpendicular to the ω⊥ seen.
+        assert_eq!(a.state, b.state);
+        let added = b.spin - a.spin;
+        assert!((added.norm() - (gain * a.spin.z).abs()).abs() < 1e-9);
+        assert!(added.dot(&a.spin).abs() < 1e-6 * a.spin.norm_squared().max(1.0));
+        compared += 1;
+    }
+    assert!(compared > 20, "{compared}");
+}
+
+/// The spin identification of 40 synthetic shots (friction `mu`) whose spin
+/// is perpendicular to the start velocity plus `gain` times its sidespin
+/// along it.
+fn fit_synthetic_shots(mu: f64, gain: f64) -> SpinReport {
+    let truth_params = BallParams {
+        table_friction: mu,
+        ..Default::default()
+    };
+    let truth = Predictor::new(
+        truth_params,
+        Table::default(),
+        PredictorSettings {
+            dt: 0.002,
+            ..PredictorSettings::spin()
+        },
+    )
+    .unwrap();
+    let mut rng = StdRng::seed_from_u64(11);
+    let mut trajectories = Vec::new();
+    while trajectories.len() < 40 {
+        let start = BallState::new(
+            0.0,
+            [
+                1.4,
+                rng.random_range(-0.3..0.3),
+                rng.random_range(0.2..0.35),
+            ],
+            [
+                rng.random_range(-7.0..-5.0),
+                rng.random_range(-0.5..0.5),
+                rng.random_range(0.0..1.0),
+            ],
+        );
+        let sign = |r: &mut StdRng| if r.random_bool(0.5) { 1.0 } else { -1.0 };
+        let raw = Vector3::new(
+            0.0,
+            sign(&mut rng) * rng.random_range(80.0..300.0),
+            sign(&mut rng) * rng.random_range(40.0..150.0),
+        );
+        // Spin perpendicular to the flight, plus the set-up's parallel part.
+        let u = start.v.normalize();
+        let perpendicular = raw - u * raw.dot(&u);
+        let w = perpendicular + u * (gain * perpendicular.z);
+        let end = truth.predict_to_plane_spin(&start, &w, -1.3).unwrap();
+        let bounces = end.bounces.as_slice();
+        if !(end.reached_plane() && bounces.len() == 1 && bounces[0].p.x < -0.2) {
+            continue;
+        }
+        trajectories.push(ball_model::Trajectory {
+            name: format!("shot {}", trajectories.len()),
+            samples: spinning_flight(&truth, &start, &w, 0.016, -1.3, &mut rng),
+            spin: None,
+        });
+    }
+    identify_spin(&trajectories, &IdentifySettings::default()).unwrap()
+}
+
+#[test]
+fn the_bounce_fit_recovers_friction_and_the_parallel_gain() {
+    let mu = 0.3;
+    let none = fit_synthetic_shots(mu, 0.0);
+    let some = fit_synthetic_shots(mu, -0.6);
+    println!("{none:?}\n{some:?}");
+    for report in [&none, &some] {
+        assert_eq!(report.bounces, 40);
+        assert!(
+            report.bounce_rows >= 300,
+            "{} bounce rows",
+            report.bounce_rows
+        );
+        assert!((report.table_friction - mu).abs() <= 0.03, "{report:?}");
+        assert_eq!(
+            report.magnus_k,
+            BallParams::default().magnus_k,
+            "no labels: kept"
+        );
+    }
+    // The truth's ω∥ is set against the start velocity, the estimator's
+    // against the velocity of each estimate, which gravity has turned down
+    // by then: a spin perpendicular to the start already shows some ω∥ ∝ ω_z,
+    // so the gain is compared between the two sets.
+    let recovered = some.spin_parallel_gain - none.spin_parallel_gain;
+    assert!((recovered + 0.6).abs() <= 0.2, "{recovered}");
+    assert!(some.bounce_median_error < 0.85 * some.bounce_median_error_no_parallel);
 }

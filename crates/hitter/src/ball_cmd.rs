@@ -4,7 +4,7 @@ use anyhow::{bail, Context, Result};
 use ball_data::Format;
 use ball_model::evaluation::{evaluate_set, spin_accuracy, EvalSummary, PlaneRule};
 use ball_model::identify::{identify, IdentifySettings};
-use ball_model::identify_spin::identify_spin;
+use ball_model::identify_spin::{identify_spin, SpinReport};
 use ball_model::synthetic::{self, SyntheticSettings};
 use ball_model::{
     BallModel, BallParams, Estimator, EstimatorSettings, Integrator, Predictor, PredictorSettings,
@@ -69,7 +69,7 @@ pub enum ModelArg {
 pub struct ModelArgs {
     /// Ball parameters (TOML: drag_k, restitution_h, restitution_v, gravity,
     /// radius, racket_restitution, and the spin model's magnus_k, spin_decay,
-    /// table_friction, spin_inertia_ratio).
+    /// table_friction, spin_inertia_ratio, spin_parallel_gain).
     #[arg(long, value_name = "P.toml")]
     params: Option<PathBuf>,
     /// Ball model.
@@ -197,8 +197,9 @@ impl DataArgs {
 pub struct FitArgs {
     #[command(flatten)]
     data: DataArgs,
-    /// `spin` also fits magnus_k, spin_decay and table_friction (and drag_k
-    /// jointly with magnus_k) on the trajectories that carry a spin label.
+    /// `spin` also fits magnus_k (on the trajectories that carry a spin
+    /// label; without labels it keeps its default) and, from the bounces,
+    /// table_friction and spin_parallel_gain.
     #[arg(long, value_enum, default_value = "nospin")]
     model: ModelArg,
     /// Where to write the fitted parameters (TOML).
@@ -367,21 +368,41 @@ fn fit(a: FitArgs) -> Result<()> {
         bound_note(report.at_bound[2])
     );
     if let Some(s) = &spin {
-        println!(
-            "spin model on {} labelled trajectories ({} bounces):",
-            s.labelled_trajectories, s.bounces
-        );
-        println!(
-            "  magnus_k       = {:.5}    median over {} pre-bounce flights (quartiles {:.5} .. {:.5}); residual vs w x v: median angle {:.0} deg",
-            s.magnus_k, s.flight_trajectories, s.magnus_k_quartiles[0], s.magnus_k_quartiles[1], s.flight_median_angle_deg
-        );
-        println!(
-            "  table_friction = {:.2}       median tangential bounce error {:.3} m/s (no-spin Ch bounce {:.3})",
-            s.table_friction, s.bounce_median_error, s.bounce_median_error_nospin
-        );
+        print_spin_report(s);
     }
     println!("wrote {}", a.output.display());
     Ok(())
+}
+
+fn print_spin_report(s: &SpinReport) {
+    println!(
+        "spin model ({} labelled trajectories; {} bounces, {} spin estimates before them):",
+        s.labelled_trajectories, s.bounces, s.bounce_rows
+    );
+    if s.flight_trajectories > 0 {
+        println!(
+            "  magnus_k           = {:.5}  median over {} pre-bounce flights (quartiles {:.5} .. {:.5}); residual vs w x v: median angle {:.0} deg",
+            s.magnus_k, s.flight_trajectories, s.magnus_k_quartiles[0], s.magnus_k_quartiles[1], s.flight_median_angle_deg
+        );
+    } else {
+        println!(
+            "  magnus_k           = {:.5}  (kept: no spin labels)",
+            s.magnus_k
+        );
+    }
+    println!("  table_friction     = {:.2}", s.table_friction);
+    let labels = if s.bounce_median_error_labels.is_nan() {
+        String::new()
+    } else {
+        format!("; labelled spin: {:.3}", s.bounce_median_error_labels)
+    };
+    println!(
+        "  spin_parallel_gain = {:.2}     median tangential bounce error {:.3} m/s (gain 0: {:.3}{labels}; no-spin Ch bounce: {:.3})",
+        s.spin_parallel_gain,
+        s.bounce_median_error,
+        s.bounce_median_error_no_parallel,
+        s.bounce_median_error_nospin
+    );
 }
 
 fn bound_note(active: bool) -> &'static str {

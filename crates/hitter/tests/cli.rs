@@ -490,7 +490,7 @@ fn spin_writes_the_spin_perpendicular_to_the_velocity() {
 }
 
 #[test]
-fn fit_with_the_spin_model_needs_spin_labels() {
+fn fit_with_the_spin_model_fits_the_bounce_without_spin_labels() {
     let d = setup();
     let p = d.path("p.toml");
     let out = d.hitter(&[
@@ -502,7 +502,18 @@ fn fit_with_the_spin_model_needs_spin_labels() {
         "--output",
         s(&p),
     ]);
-    assert_fails_with(&out, &["spin label"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("kept: no spin labels"), "{text}");
+    let fitted = ball_model::BallParams::from_toml_file(&p).unwrap();
+    assert_eq!(fitted.magnus_k, ball_model::BallParams::default().magnus_k);
+    // Spinless synthetic shots: no along-flight spin to learn.
+    assert!(fitted.spin_parallel_gain.abs() <= 0.2, "{fitted:?}");
+    assert!((0.05..0.5).contains(&fitted.table_friction), "{fitted:?}");
 }
 
 #[test]

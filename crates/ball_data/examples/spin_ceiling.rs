@@ -1,0 +1,144 @@
+//! How far can a better spin estimate or bounce model take the spin model?
+//!
+//! Scores the spin model's hit-plane prediction on recordings that bounce (as
+//! `hitter ball eval --model spin --no-net` does: plane 3 cm short of the last
+//! sample, never beyond x = -1.37, frames 0.2 and 0.3 s ± 25 ms before the
+//! crossing), with the spin or the bounce taken from the recording instead of
+//! the model, on the frames before the first bounce:
+//!
+//! - `estimate`: the spin estimator's spin (what the library does);
+//! - `label`: the recording's measured spin (SpinDOE's labels), if any;
+//! - `no spin`: zero spin;
+//! - `measured bounce`: the estimate up to the predicted bounce, then the
+//!   velocity the recording shows leaving the table (a quadratic fit of up to
+//!   40 samples after the recorded bounce): the ceiling of any bounce model;
+//! - `measured sideways`: the same with only the sideways (y) velocity measured.
+//!
+//! ```text
+//! cargo run --release -p ball_data --example spin_ceiling -- \
+//!     ../shared/data/ball/cogsys-spindoe/trajectories [P.toml]
+//! ```
+
+use ball_model::evaluation::{true_crossing, PlaneRule};
+use ball_model::identify::detect_bounces;
+use ball_model::{
+    BallParams, BallState, Estimator, EstimatorSettings, Predictor, PredictorSettings, Sample,
+    SampleEvent, Table,
+};
+use nalgebra::{DMatrix, DVector, Vector3};
+use std::path::PathBuf;
+
+const VARIANTS: [&str; 5] = [
+    "estimate",
+    "label",
+    "no spin",
+    "measured bounce",
+    "measured sideways",
+];
+
+/// Velocity at `t` of a per-axis quadratic least-squares fit of `samples`.
+fn fitted_velocity(samples: &[Sample], t: f64) -> Vector3<f64> {
+    let a = DMatrix::from_fn(samples.len(), 3, |i, j| (samples[i].t - t).powi(j as i32));
+    let svd = a.svd(true, true);
+    Vector3::from_fn(|axis, _| {
+        let b = DVector::from_fn(samples.len(), |i, _| samples[i].p[axis]);
+        svd.solve(&b, 1e-12).map_or(f64::NAN, |c| c[1])
+    })
+}
+
+/// The velocity leaving the first recorded bounce, if the recording shows one
+/// with at least 10 samples after it.
+fn measured_bounce(clean: &[Sample], table: &Table, radius: f64) -> Option<Vector3<f64>> {
+    let cuts = detect_bounces(clean, table, radius);
+    let &b = cuts.first()?;
+    let end = cuts.get(1).copied().unwrap_or(clean.len()).min(b + 41);
+    (end >= b + 11).then(|| fitted_velocity(&clean[b + 1..end], clean[b].t))
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let dir = PathBuf::from(args.next().ok_or("usage: spin_ceiling DIR [P.toml]")?);
+    let params = match args.next() {
+        Some(p) => BallParams::from_toml_file(p.as_ref())?,
+        None => BallParams::default(),
+    };
+    let table = Table::without_net();
+    let predictor = Predictor::new(params, table, PredictorSettings::spin())?;
+    // errors[variant][bin]: position errors at 0.2 and 0.3 s, m.
+    let mut errors = vec![[Vec::new(), Vec::new()]; VARIANTS.len()];
+    for traj in ball_data::read_path(&dir, None)? {
+        let clean = traj.clean_samples();
+        let Some(last) = clean.last() else { continue };
+        let PlaneRule::ShortOfLast { margin, limit } = PlaneRule::default() else {
+            unreachable!("the default rule")
+        };
+        let plane_x = (last.p.x + margin).max(limit);
+        let Some((t_cross, yz)) = true_crossing(&clean, plane_x) else {
+            continue;
+        };
+        let Some(v_out) = measured_bounce(&clean, &table, params.radius) else {
+            continue;
+        };
+        let mut est = Estimator::new(EstimatorSettings::spin(), params, table)?;
+        let mut bounced = false;
+        for s in clean.iter().filter(|s| s.t < t_cross) {
+            let update = est.push(s.t, s.p.into());
+            bounced |= update.event == SampleEvent::Bounce;
+            let Some(e) = update.estimate.filter(|e| e.is_usable()) else {
+                continue;
+            };
+            let to_go = t_cross - s.t;
+            let Some(bin) = [0.2, 0.3].iter().position(|c| (to_go - c).abs() <= 0.025) else {
+                continue;
+            };
+            // Only frames that predict through the bounce.
+            if bounced && e.quality.source != ball_model::EstimateSource::HeldBeforeBounce {
+                continue;
+            }
+            for (k, errs) in errors.iter_mut().enumerate() {
+                let w = match k {
+                    1 => match traj.spin {
+                        Some(label) => label,
+                        None => continue,
+                    },
+                    2 => Vector3::zeros(),
+                    _ => e.spin,
+                };
+                let mut hit = predictor.predict_to_plane_spin(&e.state, &w, plane_x)?;
+                if k >= 3 {
+                    let Some(b) = hit.bounces.as_slice().first().copied() else {
+                        continue;
+                    };
+                    let mut v = b.v_out;
+                    v.y = v_out.y;
+                    if k == 3 {
+                        (v.x, v.z) = (v_out.x, v_out.z);
+                    }
+                    let lifted = b.p + Vector3::new(0.0, 0.0, 1e-9);
+                    let after = BallState {
+                        t: b.t,
+                        p: lifted,
+                        v,
+                    };
+                    hit = predictor.predict_to_plane_spin(&after, &hit.spin, plane_x)?;
+                }
+                if hit.reached_plane() {
+                    let miss = (hit.state.p.y - yz[0]).hypot(hit.state.p.z - yz[1]);
+                    errs[bin].push(miss);
+                }
+            }
+        }
+    }
+    println!("frames before the first bounce, median hit-position error (0.2 s / 0.3 s):");
+    for (name, errs) in VARIANTS.iter().zip(&mut errors) {
+        let n = errs[1].len();
+        let [a, b] = errs.each_mut().map(|e| 100.0 * median(e));
+        println!("  {name:>17}: {a:5.2} / {b:5.2} cm  ({n} frames at 0.3 s)");
+    }
+    Ok(())
+}
