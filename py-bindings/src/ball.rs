@@ -25,27 +25,27 @@ pub struct PyBallParams {
 
 #[pymethods]
 impl PyBallParams {
+    /// Keyword arguments named as the TOML keys (`drag_k=0.12`,
+    /// `magnus_k=0.002`, ...); missing keys take the defaults, an unknown key
+    /// or an out-of-range value is a `ValueError` naming it.
     #[new]
-    #[pyo3(signature = (drag_k=None, restitution_h=None, restitution_v=None, gravity=None, radius=None, racket_restitution=None))]
-    fn new(
-        drag_k: Option<f64>,
-        restitution_h: Option<f64>,
-        restitution_v: Option<f64>,
-        gravity: Option<f64>,
-        radius: Option<f64>,
-        racket_restitution: Option<f64>,
-    ) -> PyResult<Self> {
-        let d = BallParams::default();
-        let inner = BallParams {
-            drag_k: drag_k.unwrap_or(d.drag_k),
-            restitution_h: restitution_h.unwrap_or(d.restitution_h),
-            restitution_v: restitution_v.unwrap_or(d.restitution_v),
-            gravity: gravity.unwrap_or(d.gravity),
-            radius: radius.unwrap_or(d.radius),
-            racket_restitution: racket_restitution.unwrap_or(d.racket_restitution),
-            ..d
-        };
-        inner.validate().map_err(value_err)?;
+    #[pyo3(signature = (**keys))]
+    fn new(keys: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        // Through the TOML form, so that the keys, defaults and checks are
+        // the ones of the files (Python names cannot smuggle TOML syntax).
+        let mut text = String::new();
+        for (key, value) in keys.into_iter().flat_map(|d| d.iter()) {
+            let name: String = key.extract()?;
+            let value: f64 = value
+                .extract()
+                .ok()
+                .filter(|v: &f64| v.is_finite())
+                .ok_or_else(|| {
+                    value_err(format!("BallParams: `{name}` must be a finite number"))
+                })?;
+            text.push_str(&format!("{name} = {value:?}\n"));
+        }
+        let inner = BallParams::from_toml_str(&text, "BallParams(...)").map_err(value_err)?;
         Ok(Self { inner })
     }
 
@@ -79,6 +79,31 @@ impl PyBallParams {
     fn racket_restitution(&self) -> f64 {
         self.inner.racket_restitution
     }
+    /// Spin model: Magnus coefficient k_m, 1/rad.
+    #[getter]
+    fn magnus_k(&self) -> f64 {
+        self.inner.magnus_k
+    }
+    /// Spin model: spin decay rate in flight, 1/s.
+    #[getter]
+    fn spin_decay(&self) -> f64 {
+        self.inner.spin_decay
+    }
+    /// Spin model: ball-table Coulomb friction μ.
+    #[getter]
+    fn table_friction(&self) -> f64 {
+        self.inner.table_friction
+    }
+    /// Spin model: moment of inertia over m r².
+    #[getter]
+    fn spin_inertia_ratio(&self) -> f64 {
+        self.inner.spin_inertia_ratio
+    }
+    /// Spin model: prior of the along-flight spin, ω∥ = gain · ω⊥_z, before the first bounce.
+    #[getter]
+    fn spin_parallel_gain(&self) -> f64 {
+        self.inner.spin_parallel_gain
+    }
 
     /// Parses TOML text (the `hitter ball fit` format).
     #[staticmethod]
@@ -97,8 +122,10 @@ impl PyBallParams {
     fn __repr__(&self) -> String {
         let p = &self.inner;
         format!(
-            "BallParams(drag_k={}, restitution_h={}, restitution_v={}, gravity={}, radius={}, racket_restitution={})",
-            p.drag_k, p.restitution_h, p.restitution_v, p.gravity, p.radius, p.racket_restitution
+            "BallParams(drag_k={}, restitution_h={}, restitution_v={}, gravity={}, radius={}, racket_restitution={}, \
+             magnus_k={}, spin_decay={}, table_friction={}, spin_inertia_ratio={}, spin_parallel_gain={})",
+            p.drag_k, p.restitution_h, p.restitution_v, p.gravity, p.radius, p.racket_restitution,
+            p.magnus_k, p.spin_decay, p.table_friction, p.spin_inertia_ratio, p.spin_parallel_gain
         )
     }
 

@@ -63,6 +63,12 @@ def test_bad_values_raise_value_error():
         hitter_rs.BallParams(restitution_v=1.5)
     with pytest.raises(ValueError, match="spin"):
         hitter_rs.BallParams.from_toml("spin = 3\n")
+    with pytest.raises(ValueError, match="spin_parallel"):
+        hitter_rs.BallParams(spin_paralel_gain=0.5)  # misspelt: unknown key
+    with pytest.raises(ValueError, match="magnus_k"):
+        hitter_rs.BallParams(magnus_k=float("nan"))
+    with pytest.raises(ValueError, match="spin_parallel_gain"):
+        hitter_rs.BallParams(spin_parallel_gain=9.0)
     with pytest.raises(ValueError):
         hitter_rs.Planner("hit_plane_x = 1.0\n")
 
@@ -83,6 +89,10 @@ def test_numpy_reference_of_the_flight_model_agrees_to_1e6_m():
 def test_params_round_trip_and_keywords():
     p = hitter_rs.BallParams(drag_k=0.12, restitution_h=0.8)
     assert p.drag_k == 0.12 and p.restitution_v == hitter_rs.BallParams().restitution_v
+    spin = hitter_rs.BallParams(magnus_k=0.002, table_friction=0.26, spin_parallel_gain=-0.5)
+    assert (spin.magnus_k, spin.table_friction, spin.spin_parallel_gain) == (0.002, 0.26, -0.5)
+    assert spin.spin_decay == 0.0 and abs(spin.spin_inertia_ratio - 2 / 3) < 1e-15
+    assert hitter_rs.BallParams.from_toml(spin.to_toml()) == spin
     assert hitter_rs.BallParams.from_toml(p.to_toml()) == p
     slow = hitter_rs.predict(SHOT, params=hitter_rs.BallParams(drag_k=0.2))
     assert slow.t_hit > hitter_rs.predict(SHOT).t_hit

@@ -59,7 +59,9 @@ pub struct EstimatorSettings {
     /// ready (see the module docs). Default true.
     pub hold_through_bounce: bool,
     /// Samples a post-bounce fit needs before it replaces the held pre-bounce
-    /// estimate. Default 10.
+    /// estimate (at least `min_samples`). Default 6: on every recorded data set
+    /// and with both models, 6 predicts as well as or better than 8 or 10
+    /// (README).
     pub post_bounce_samples: usize,
     /// A longer gap between samples restarts the fit, s. Default 0.1.
     pub max_gap: f64,
@@ -97,7 +99,7 @@ impl Default for EstimatorSettings {
             window: 31,
             min_samples: 6,
             hold_through_bounce: true,
-            post_bounce_samples: 10,
+            post_bounce_samples: 6,
             max_gap: 0.1,
             outlier_gate: 0.05,
             outlier_run: 3,
