@@ -436,12 +436,15 @@ fn model_name(model: BallModel) -> &'static str {
 }
 
 fn estimator_settings(window: usize, model: BallModel) -> EstimatorSettings {
+    let base = match model {
+        BallModel::NoSpin => EstimatorSettings::default(),
+        BallModel::Spin => EstimatorSettings::spin(),
+    };
     EstimatorSettings {
         window,
-        model,
-        post_bounce_samples: EstimatorSettings::default().post_bounce_samples.min(window),
-        min_samples: EstimatorSettings::default().min_samples.min(window),
-        ..Default::default()
+        post_bounce_samples: base.post_bounce_samples.min(window),
+        min_samples: base.min_samples.min(window),
+        ..base
     }
 }
 

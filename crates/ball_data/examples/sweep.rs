@@ -40,7 +40,7 @@ fn main() {
                 let s = EstimatorSettings {
                     window: w,
                     accel_prior_sigma: pr,
-                    post_bounce_samples: EstimatorSettings::default().post_bounce_samples.min(w),
+                    post_bounce_samples: 10.min(w),
                     ..Default::default()
                 };
                 let (_, sum) = evaluate_set(&trajs, &predictor, &s, PlaneRule::default()).unwrap();

@@ -59,9 +59,11 @@ pub struct EstimatorSettings {
     /// ready (see the module docs). Default true.
     pub hold_through_bounce: bool,
     /// Samples a post-bounce fit needs before it replaces the held pre-bounce
-    /// estimate (at least `min_samples`). Default 6: on every recorded data set
-    /// and with both models, 6 predicts as well as or better than 8 or 10
-    /// (README).
+    /// estimate (at least `min_samples`). Default 10; 6 in
+    /// [`EstimatorSettings::spin`], whose friction bounce is the less certain
+    /// prediction (on every recording 6 beats 10 with the spin model; with the
+    /// no-spin model it gains ≤ 1 mm there and shortens the simulated rallies,
+    /// where the model bounce is exact; README).
     pub post_bounce_samples: usize,
     /// A longer gap between samples restarts the fit, s. Default 0.1.
     pub max_gap: f64,
@@ -99,7 +101,7 @@ impl Default for EstimatorSettings {
             window: 31,
             min_samples: 6,
             hold_through_bounce: true,
-            post_bounce_samples: 6,
+            post_bounce_samples: 10,
             max_gap: 0.1,
             outlier_gate: 0.05,
             outlier_run: 3,
@@ -128,10 +130,12 @@ impl EstimatorSettings {
         }
     }
 
-    /// The default settings with the spin model's prior.
+    /// The default settings with the spin model's prior, and the earlier
+    /// hand-over to the post-bounce fit (see `post_bounce_samples`).
     pub fn spin() -> Self {
         Self {
             model: BallModel::Spin,
+            post_bounce_samples: 6,
             ..Self::default()
         }
     }
