@@ -333,8 +333,11 @@ fn a_simulator_without_peers_or_with_a_dead_controller_fails_with_a_clear_error(
             .args([
                 "node",
                 "sim",
+                // Long enough (≈ 45 s simulated) that 1.5 s of wall time is
+                // mid-session however fast the machine: with 3 balls an idle
+                // CI machine finished before the controller was killed.
                 "--balls",
-                "3",
+                "20",
                 "--json",
                 "--reply-timeout",
                 "1",
@@ -345,7 +348,7 @@ fn a_simulator_without_peers_or_with_a_dead_controller_fails_with_a_clear_error(
             .spawn()
             .unwrap(),
     );
-    std::thread::sleep(Duration::from_millis(1500)); // mid-session on an idle machine
+    std::thread::sleep(Duration::from_millis(1500)); // mid-session
     controller.0.kill().unwrap();
     controller.0.wait().unwrap();
     let status = wait_for(&mut sim.0, Duration::from_secs(20));
