@@ -1,5 +1,8 @@
 //! Sweeps estimator/predictor settings over a data set and prints the 0.3 s / 0.2 s figures.
-//! `cargo run --release -p ball_data --example sweep -- DIR [params.toml]`
+//! `cargo run --release -p ball_data --example sweep -- DIR [params.toml]`; the lists to
+//! sweep come from `W` (windows), `PR` (acceleration prior σ, `none` for none), `G`
+//! (residual acceleration gains, no-spin model); `MODEL=spin` sweeps the spin model,
+//! `NO_NET=1` scores on a table without a net.
 use ball_model::evaluation::{evaluate_set, PlaneRule};
 use ball_model::{BallParams, EstimatorSettings, Predictor, PredictorSettings, Table};
 use std::path::PathBuf;
@@ -25,23 +28,35 @@ fn main() {
         .split(',')
         .map(|s| s.parse().unwrap())
         .collect();
+    let spin = std::env::var("MODEL").is_ok_and(|m| m == "spin");
+    let (predictor_base, estimator_base) = if spin {
+        (PredictorSettings::spin(), EstimatorSettings::spin())
+    } else {
+        (PredictorSettings::default(), EstimatorSettings::default())
+    };
+    let table = if std::env::var_os("NO_NET").is_some() {
+        Table::without_net()
+    } else {
+        Table::default()
+    };
     for &w in &windows {
         for &pr in &priors {
             for &g in &gains {
                 let predictor = Predictor::new(
                     params,
-                    Table::default(),
+                    table,
                     PredictorSettings {
                         residual_accel_gain: g,
-                        ..Default::default()
+                        ..predictor_base
                     },
                 )
                 .unwrap();
                 let s = EstimatorSettings {
                     window: w,
                     accel_prior_sigma: pr,
-                    post_bounce_samples: 10.min(w),
-                    ..Default::default()
+                    post_bounce_samples: estimator_base.post_bounce_samples.min(w),
+                    min_samples: estimator_base.min_samples.min(w),
+                    ..estimator_base
                 };
                 let (_, sum) = evaluate_set(&trajs, &predictor, &s, PlaneRule::default()).unwrap();
                 let b3 = sum.bin(0.3).unwrap();
