@@ -22,7 +22,7 @@ pub enum BallCommand {
     /// fields mark an invalid sample). OUT.csv gets one row per input row:
     /// `t,valid,t_hit,y_hit,z_hit,vx_hit,vy_hit,vz_hit` (valid 0: all fields 0).
     Predict(PredictArgs),
-    /// Identify drag_k, restitution_h and restitution_v from recordings.
+    /// Identify drag_k, restitution_h and restitution_v (with --model spin also the spin keys) from recordings.
     Fit(FitArgs),
     /// Reproduce HITTER's Fig. 3 on a data set: hit-position and hit-time error
     /// against time before the crossing.
