@@ -210,8 +210,8 @@ fn flight_row(seg: &[Sample], w: &Vector3<f64>, s: &IdentifySettings) -> Option<
     (spin_dir.norm() > 1e-6).then_some(FlightRow { spin_dir, residual })
 }
 
-/// The first bounce of every trajectory that shows one, with the spin
-/// estimator's (`params`) last usable estimate before it.
+/// The first bounce of every trajectory that shows one, one row per spin
+/// estimate the spin estimator (`params`) made before it (see [`spin_estimates`]).
 fn bounce_rows(
     trajectories: &[Trajectory],
     params: &BallParams,
