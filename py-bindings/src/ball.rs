@@ -32,10 +32,16 @@ impl PyBallParams {
     #[pyo3(signature = (**keys))]
     fn new(keys: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         // Through the TOML form, so that the keys, defaults and checks are
-        // the ones of the files (Python names cannot smuggle TOML syntax).
+        // the ones of the files. `**{...}` can pass any string as a name:
+        // only plain key names go into the TOML text.
         let mut text = String::new();
         for (key, value) in keys.into_iter().flat_map(|d| d.iter()) {
             let name: String = key.extract()?;
+            if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+                return Err(value_err(format!(
+                    "BallParams: {name:?} is not a parameter name"
+                )));
+            }
             let value: f64 = value
                 .extract()
                 .ok()

@@ -67,6 +67,8 @@ def test_bad_values_raise_value_error():
         hitter_rs.BallParams(spin_paralel_gain=0.5)  # misspelt: unknown key
     with pytest.raises(ValueError, match="magnus_k"):
         hitter_rs.BallParams(magnus_k=float("nan"))
+    with pytest.raises(ValueError, match="not a parameter name"):
+        hitter_rs.BallParams(**{"drag_k = 0.3\nrestitution_h": 0.5})  # no TOML through a name
     with pytest.raises(ValueError, match="spin_parallel_gain"):
         hitter_rs.BallParams(spin_parallel_gain=9.0)
     with pytest.raises(ValueError):
