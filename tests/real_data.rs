@@ -188,6 +188,49 @@ fn accuracy(
     )
 }
 
+/// Where the spin model has little spin to see (MPI-IS launcher shots, the G1
+/// lab's throws), its post-bounce prior mixture keeps it at least as accurate
+/// as the no-spin model. Vicon's coverage stays lower (68 % against 73 % today):
+/// at the default friction (SpinDOE's table) slow steep throws end the bounce
+/// rolling and the predicted ball bounces again short of the plane; the lab's
+/// own fit (μ 0.09) restores it (README).
+#[test]
+fn the_spin_model_is_as_accurate_as_no_spin_where_spin_is_low() {
+    let Some(shared) = shared_dir() else { return };
+    for (set, coverage_loss) in [(&DATA_SETS[2], 0.005), (&DATA_SETS[3], 0.07)] {
+        let trajs = load(&shared, set);
+        let table = Table::default();
+        let nospin = accuracy(
+            &trajs,
+            PredictorSettings::default(),
+            EstimatorSettings::default(),
+            table,
+        );
+        let spin = accuracy(
+            &trajs,
+            PredictorSettings::spin(),
+            EstimatorSettings::spin(),
+            table,
+        );
+        println!(
+            "{}: no-spin {:.2} / {:.2} cm {:.1}%, spin {:.2} / {:.2} cm {:.1}% (0.2 / 0.3 s, coverage)",
+            set.name,
+            100.0 * nospin.0,
+            100.0 * nospin.1,
+            100.0 * nospin.2,
+            100.0 * spin.0,
+            100.0 * spin.1,
+            100.0 * spin.2
+        );
+        assert!(
+            spin.0 <= nospin.0 && spin.1 <= nospin.1,
+            "{}: {spin:?} vs {nospin:?}",
+            set.name
+        );
+        assert!(spin.2 >= nospin.2 - coverage_loss, "{}: {spin:?}", set.name);
+    }
+}
+
 /// The spin model against the no-spin model (issue 9). SpinDOE is scored on a
 /// table without a net: 43% of its balls cross the net line below the net's
 /// top, so its launcher set-up had none. Bounds are today's figures plus a
@@ -226,7 +269,7 @@ fn spin_model_beats_the_no_spin_model_on_spinning_balls() {
         nospin.1
     );
     assert!(
-        spin.0 <= 0.040 && spin.1 <= 0.095 && spin.2 >= 0.80,
+        spin.0 <= 0.035 && spin.1 <= 0.090 && spin.2 >= 0.80,
         "{spin:?}"
     );
 

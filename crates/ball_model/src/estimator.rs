@@ -28,7 +28,12 @@
 //! fit's constant acceleration belongs). Every estimate carries that spin and
 //! its uncertainty (from the fit's covariance at `noise_sigma`); the
 //! acceleration prior acts as a Gaussian prior on ω⊥ of standard deviation
-//! `accel_prior_sigma / (k_m |v|)` for short windows. The parallel component
+//! `accel_prior_sigma / (k_m |v|)` for short windows. After a bounce, with
+//! `accel_prior_narrow_sigma` (the spin settings), that prior is a mixture of
+//! a narrow and the wide Gaussian around the carried spin's flight, each
+//! weighed by its evidence: a new flight the carried spin explains within the
+//! noise is held to it, one it does not (a bounce the model got wrong) is
+//! fitted nearly freely. The parallel component
 //! cannot be seen in flight and stays at its prior: before the first bounce
 //! the set-up's `ω∥ = spin_parallel_gain · ω⊥_z`
 //! ([`BallParams::spin_parallel_gain`], 0 by default), afterwards the
@@ -41,7 +46,7 @@
 use crate::dynamics::{
     acceleration, decayed_spin, magnus_acceleration, spin_bounce_velocity, BallModel, BallState,
 };
-use crate::fit::{Prior, QuadraticFit as Fit};
+use crate::fit::{Prior, PriorMixture, QuadraticFit as Fit};
 use crate::params::{BallParams, ParamsError, Table};
 use crate::trajectory::Sample;
 use nalgebra::Vector3;
@@ -81,6 +86,15 @@ pub struct EstimatorSettings {
     /// Standard deviation of the prior on the fitted acceleration around the
     /// flight model's value, m/s². `None`: plain quadratic fit. Default 4.
     pub accel_prior_sigma: Option<f64>,
+    /// After a bounce, a narrower second acceleration prior around the same
+    /// mean (the flight of the spin carried through the bounce), m/s², mixed
+    /// with `accel_prior_sigma`'s: each is taken with the probability that it
+    /// explains the window (its Bayesian evidence at `noise_sigma`, even
+    /// odds), so a post-bounce flight the carried spin explains is held to it
+    /// and one it does not keeps the wide prior. Before the first bounce the
+    /// single wide prior (see the module docs). `None`: the single prior
+    /// throughout. Default `None`; [`EstimatorSettings::spin`] 0.5.
+    pub accel_prior_narrow_sigma: Option<f64>,
     /// Assumed mocap noise (per axis, 1σ), m; scales the prior. Default 0.002.
     pub noise_sigma: f64,
     /// Slower balls are not in flight, m/s. Default 1.0.
@@ -109,6 +123,7 @@ impl Default for EstimatorSettings {
             bounce_residual: 0.004,
             bounce_zone: 0.15,
             accel_prior_sigma: Some(4.0),
+            accel_prior_narrow_sigma: None,
             noise_sigma: 0.002,
             min_flight_speed: 1.0,
             max_rms_residual: 0.01,
@@ -136,6 +151,7 @@ impl EstimatorSettings {
         Self {
             model: BallModel::Spin,
             post_bounce_samples: 6,
+            accel_prior_narrow_sigma: Some(0.5),
             ..Self::default()
         }
     }
@@ -348,6 +364,10 @@ impl Estimator {
             ("max_rms_residual", s.max_rms_residual),
             ("max_accel_error", s.max_accel_error),
             ("accel_prior_sigma", s.accel_prior_sigma.unwrap_or(1.0)),
+            (
+                "accel_prior_narrow_sigma",
+                s.accel_prior_narrow_sigma.unwrap_or(1.0),
+            ),
         ];
         for (name, value) in positive {
             if !(value.is_finite() && value > 0.0) {
@@ -658,18 +678,38 @@ impl Estimator {
             return None;
         }
         let t_ref = self.ring.iter().map(|s| s.t).sum::<f64>() / n as f64;
+        let Some(sigma_a) = self.settings.accel_prior_sigma else {
+            return Fit::new(self.ring.iter(), t_ref, None);
+        };
         // Prior c2 ~ N(a_model / 2, (sigma_a / 2)^2) weighed against the noise.
-        let prior = self.settings.accel_prior_sigma.map(|sigma_a| {
-            let v_guess = self.fit.map_or_else(Vector3::zeros, |f| f.velocity(t_ref));
-            let mut a_model = acceleration(&self.params, &v_guess);
-            if let (BallModel::Spin, Some(w)) = (self.settings.model, self.spin_prior) {
-                a_model += magnus_acceleration(&self.params, &w, &v_guess);
+        let v_guess = self.fit.map_or_else(Vector3::zeros, |f| f.velocity(t_ref));
+        let mut a_model = acceleration(&self.params, &v_guess);
+        if let (BallModel::Spin, Some(w)) = (self.settings.model, self.spin_prior) {
+            a_model += magnus_acceleration(&self.params, &w, &v_guess);
+        }
+        let noise = self.settings.noise_sigma;
+        let weight = |sigma: f64| (2.0 * noise / sigma).powi(2);
+        // After a bounce the prior's mean is a prediction (the flight of the
+        // spin carried through the bounce), which the narrow component trusts;
+        // before it the mean (no spin) predicts nothing, and a narrow component
+        // would only shrink real spin.
+        match self.spin_prior.and(self.settings.accel_prior_narrow_sigma) {
+            None => {
+                let prior = Prior {
+                    weight: weight(sigma_a),
+                    mean: a_model * 0.5,
+                };
+                Fit::new(self.ring.iter(), t_ref, Some(prior))
             }
-            Prior {
-                weight: (2.0 * self.settings.noise_sigma / sigma_a).powi(2),
-                mean: a_model * 0.5,
+            Some(narrow) => {
+                let mixture = PriorMixture {
+                    mean: a_model * 0.5,
+                    narrow_weight: weight(narrow),
+                    wide_weight: weight(sigma_a),
+                    noise_var: noise * noise,
+                };
+                Fit::with_prior_mixture(self.ring.iter(), t_ref, &mixture).map(|(fit, _)| fit)
             }
-        });
-        Fit::new(self.ring.iter(), t_ref, prior)
+        }
     }
 }

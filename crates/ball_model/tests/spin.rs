@@ -152,14 +152,30 @@ fn spinning_flight(
     x_end: f64,
     rng: &mut StdRng,
 ) -> Vec<ball_model::Sample> {
-    let noise = Normal::new(0.0, 0.001).unwrap();
+    spinning_flight_with_spin(truth, start, w, dx, x_end, 0.001, rng)
+        .into_iter()
+        .map(|(s, _)| s)
+        .collect()
+}
+
+/// [`spinning_flight`] with `noise` (1σ, m) and the ball's true spin at each sample.
+fn spinning_flight_with_spin(
+    truth: &Predictor,
+    start: &BallState,
+    w: &Vector3<f64>,
+    dx: f64,
+    x_end: f64,
+    noise: f64,
+    rng: &mut StdRng,
+) -> Vec<(ball_model::Sample, Vector3<f64>)> {
+    let noise = Normal::new(0.0, noise).unwrap();
     let mut out = Vec::new();
     let mut x = start.p.x - dx;
     while x > x_end {
         let at = truth.predict_to_plane_spin(start, w, x).unwrap();
         assert!(at.reached_plane(), "{:?}", at.stop);
         let p = at.state.p.map(|c| c + noise.sample(rng));
-        out.push(ball_model::Sample::new(at.state.t, p.into()));
+        out.push((ball_model::Sample::new(at.state.t, p.into()), at.spin));
         x -= dx;
     }
     out
@@ -199,6 +215,72 @@ fn the_parallel_prior_adds_gain_times_sidespin_along_the_flight() {
         compared += 1;
     }
     assert!(compared > 20, "{compared}");
+}
+
+/// Mean error of the estimator's spin over the post-bounce fits (after the
+/// hand-over) of 10 flights with `noise` (1σ, m, which `settings` are told)
+/// of a ball with topspin and sidespin through the bounce the estimator assumes.
+fn post_bounce_spin_error(noise: f64, settings: EstimatorSettings) -> f64 {
+    let truth = spin_predictor(0.002);
+    let settings = EstimatorSettings {
+        noise_sigma: noise,
+        ..settings
+    };
+    let ball = BallState::new(0.0, [1.4, 0.1, 0.35], [-6.0, -0.2, 1.2]);
+    let w = Vector3::new(0.0, -150.0, 40.0);
+    let (mut sum, mut n) = (0.0, 0);
+    for seed in 0..10 {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let mut est = Estimator::new(settings, BallParams::default(), Table::default()).unwrap();
+        let flight = spinning_flight_with_spin(&truth, &ball, &w, 0.016, -1.5, noise, &mut rng);
+        for (s, w_true) in flight {
+            let Some(e) = est.push(s.t, s.p.into()).estimate else {
+                continue;
+            };
+            let fitted = e.quality.source == ball_model::EstimateSource::Fit;
+            if e.is_usable() && fitted && est.stats().bounces == 1 {
+                sum += (e.spin - w_true).norm();
+                n += 1;
+            }
+        }
+    }
+    assert!(n > 100, "{n} post-bounce estimates");
+    sum / n as f64
+}
+
+#[test]
+fn the_prior_mixture_holds_post_bounce_fits_to_a_right_bounce_and_waits_for_one() {
+    let mixture = EstimatorSettings::spin();
+    let wide_only = EstimatorSettings {
+        accel_prior_narrow_sigma: None,
+        ..mixture
+    };
+    // The bounce the estimator assumes, 2 mm noise: the carried spin is right,
+    // and the mixture holds the noisy post-bounce fits to it. (That a clear
+    // residual lets go of the narrow prior is `fit.rs`'s unit test.)
+    let mixed = post_bounce_spin_error(0.002, mixture);
+    let wide = post_bounce_spin_error(0.002, wide_only);
+    eprintln!("right bounce: mean spin error {mixed:.1} rad/s (mixture), {wide:.1} (wide prior)");
+    assert!(mixed < 0.7 * wide, "right bounce: {mixed:.1} vs {wide:.1}");
+    // Before the first bounce there is no prediction to hold to: the same
+    // estimates as the wide prior alone.
+    let truth = spin_predictor(0.002);
+    let ball = BallState::new(0.0, [1.4, 0.1, 0.35], [-6.0, -0.2, 1.2]);
+    let w = Vector3::new(0.0, -150.0, 40.0);
+    let mut rng = StdRng::seed_from_u64(7);
+    let params = BallParams::default();
+    let mut a = Estimator::new(mixture, params, Table::default()).unwrap();
+    let mut b = Estimator::new(wide_only, params, Table::default()).unwrap();
+    let mut compared = 0;
+    for s in spinning_flight(&truth, &ball, &w, 0.016, -1.5, &mut rng) {
+        let (ea, eb) = (a.push(s.t, s.p.into()), b.push(s.t, s.p.into()));
+        if a.stats().bounces > 0 {
+            break;
+        }
+        assert_eq!(ea.estimate, eb.estimate);
+        compared += 1;
+    }
+    assert!(compared > 50, "{compared} samples before the bounce");
 }
 
 /// The spin identification of 40 synthetic shots (friction `mu`) whose spin
