@@ -8,6 +8,10 @@
 //!
 //! - `estimate`: the spin estimator's spin (what the library does);
 //! - `label`: the recording's measured spin (SpinDOE's labels), if any;
+//! - `estimate, label w_par`: the estimate's spin perpendicular to the
+//!   flight, the label's along it (what knowing the unobservable part gives);
+//! - `estimate, -label w_par`: the same with the label's along-flight part
+//!   negated (a test of a sign convention in the labels);
 //! - `no spin`: zero spin;
 //! - `measured bounce`: the estimate up to the predicted bounce, then the
 //!   velocity the recording shows leaving the table (a quadratic fit of up to
@@ -28,9 +32,11 @@ use ball_model::{
 use nalgebra::{DMatrix, DVector, Vector3};
 use std::path::PathBuf;
 
-const VARIANTS: [&str; 5] = [
+const VARIANTS: [&str; 7] = [
     "estimate",
     "label",
+    "estimate, label w_par",
+    "estimate, -label w_par",
     "no spin",
     "measured bounce",
     "measured sideways",
@@ -106,17 +112,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         Some(label) => label,
                         None => continue,
                     },
-                    2 => Vector3::zeros(),
+                    4 => Vector3::zeros(),
+                    2 | 3 => match traj.spin {
+                        Some(label) => {
+                            let along = e.state.v.normalize();
+                            let sign = if k == 2 { 1.0 } else { -1.0 };
+                            e.spin + along * (sign * label.dot(&along) - e.spin.dot(&along))
+                        }
+                        None => continue,
+                    },
                     _ => e.spin,
                 };
                 let mut hit = predictor.predict_to_plane_spin(&e.state, &w, plane_x)?;
-                if k >= 3 {
+                if k >= 5 {
                     let Some(b) = hit.bounces.as_slice().first().copied() else {
                         continue;
                     };
                     let mut v = b.v_out;
                     v.y = v_out.y;
-                    if k == 3 {
+                    if k == 5 {
                         (v.x, v.z) = (v_out.x, v_out.z);
                     }
                     let lifted = b.p + Vector3::new(0.0, 0.0, 1e-9);
