@@ -188,30 +188,46 @@ fn accuracy(
     )
 }
 
-/// Where the spin model has little spin to see (MPI-IS launcher shots, the G1
-/// lab's throws), its post-bounce prior mixture keeps it at least as accurate
-/// as the no-spin model. Vicon's coverage stays lower (68 % against 73 % today):
+/// [`accuracy`] of the no-spin and the spin model, each with its own settings.
+fn both_models(trajs: &[ball_model::Trajectory], table: Table) -> Accuracy2 {
+    (
+        accuracy(
+            trajs,
+            PredictorSettings::default(),
+            EstimatorSettings::default(),
+            table,
+        ),
+        accuracy(
+            trajs,
+            PredictorSettings::spin(),
+            EstimatorSettings::spin(),
+            table,
+        ),
+    )
+}
+
+/// (0.2 s median, 0.3 s median, coverage) of the no-spin and the spin model.
+type Accuracy2 = ((f64, f64, f64), (f64, f64, f64));
+
+/// On human play (TT3D, issue 9's "no worse" set) and where there is little
+/// spin to see (MPI-IS launcher shots, the G1 lab's throws) the spin model is
+/// at least as accurate as the no-spin model (on the last two since its
+/// post-bounce prior mixture). Vicon's coverage stays lower (68 % against 73 % today):
 /// at the default friction (SpinDOE's table) slow steep throws end the bounce
 /// rolling and the predicted ball bounces again short of the plane; the lab's
 /// own fit (μ 0.09) restores it (README).
 #[test]
-fn the_spin_model_is_as_accurate_as_no_spin_where_spin_is_low() {
+fn the_spin_model_is_as_accurate_as_no_spin_on_human_play_and_low_spin() {
     let Some(shared) = shared_dir() else { return };
-    for (set, coverage_loss) in [(&DATA_SETS[2], 0.005), (&DATA_SETS[3], 0.07)] {
+    let sets = [
+        (&DATA_SETS[0], 0.005),
+        (&DATA_SETS[2], 0.005),
+        (&DATA_SETS[3], 0.07),
+    ];
+    for (set, coverage_loss) in sets {
         let trajs = load(&shared, set);
         let table = Table::default();
-        let nospin = accuracy(
-            &trajs,
-            PredictorSettings::default(),
-            EstimatorSettings::default(),
-            table,
-        );
-        let spin = accuracy(
-            &trajs,
-            PredictorSettings::spin(),
-            EstimatorSettings::spin(),
-            table,
-        );
+        let (nospin, spin) = both_models(&trajs, table);
         println!(
             "{}: no-spin {:.2} / {:.2} cm {:.1}%, spin {:.2} / {:.2} cm {:.1}% (0.2 / 0.3 s, coverage)",
             set.name,
@@ -240,18 +256,7 @@ fn spin_model_beats_the_no_spin_model_on_spinning_balls() {
     let Some(shared) = shared_dir() else { return };
     let spindoe = load(&shared, &DATA_SETS[1]);
     let no_net = Table::without_net();
-    let nospin = accuracy(
-        &spindoe,
-        PredictorSettings::default(),
-        EstimatorSettings::default(),
-        no_net,
-    );
-    let spin = accuracy(
-        &spindoe,
-        PredictorSettings::spin(),
-        EstimatorSettings::spin(),
-        no_net,
-    );
+    let (nospin, spin) = both_models(&spindoe, no_net);
     println!(
         "spindoe (no net): no-spin {:.2} cm @0.2 s, {:.2} cm @0.3 s, coverage {:.1}%; spin {:.2} cm, {:.2} cm, {:.1}%",
         100.0 * nospin.0, 100.0 * nospin.1, 100.0 * nospin.2, 100.0 * spin.0, 100.0 * spin.1, 100.0 * spin.2
@@ -272,33 +277,6 @@ fn spin_model_beats_the_no_spin_model_on_spinning_balls() {
         spin.0 <= 0.035 && spin.1 <= 0.090 && spin.2 >= 0.80,
         "{spin:?}"
     );
-
-    let tt3d = load(&shared, &DATA_SETS[0]);
-    let table = Table::default();
-    let nospin = accuracy(
-        &tt3d,
-        PredictorSettings::default(),
-        EstimatorSettings::default(),
-        table,
-    );
-    let spin = accuracy(
-        &tt3d,
-        PredictorSettings::spin(),
-        EstimatorSettings::spin(),
-        table,
-    );
-    println!(
-        "tt3d: no-spin {:.2} / {:.2} cm, spin {:.2} / {:.2} cm (0.2 / 0.3 s)",
-        100.0 * nospin.0,
-        100.0 * nospin.1,
-        100.0 * spin.0,
-        100.0 * spin.1
-    );
-    assert!(
-        spin.0 <= nospin.0 && spin.1 <= nospin.1,
-        "tt3d: {spin:?} vs {nospin:?}"
-    );
-    assert!(spin.2 >= nospin.2 - 0.005);
 
     let acc = spin_accuracy(
         &spindoe,
