@@ -205,11 +205,17 @@ impl QuadraticFit {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
-    /// A 1 s window at 100 Hz of a parabola with acceleration `accel`, with a
+    /// 30 samples at 100 Hz of a parabola with acceleration `accel`, with a
     /// deterministic ±1 mm zig-zag as noise.
     fn parabola(accel: Vector3<f64>) -> Vec<Sample> {
-        (0..30)
+        window(accel, 30)
+    }
+
+    /// [`parabola`] with `n` samples.
+    fn window(accel: Vector3<f64>, n: usize) -> Vec<Sample> {
+        (0..n)
             .map(|i| {
                 let t = i as f64 * 0.01;
                 let zig = if i % 2 == 0 { 1e-3 } else { -1e-3 };
@@ -280,5 +286,36 @@ mod tests {
         };
         let wide_only = QuadraticFit::new(spun.iter(), t_ref, Some(wide)).unwrap();
         assert!((fit.accel() - wide_only.accel()).norm() < 1e-2);
+    }
+
+    proptest! {
+        /// Whatever the window and the priors, the mixture is a convex
+        /// combination of its two components' posteriors.
+        #[test]
+        fn the_mixture_lies_between_its_components(
+            residual in prop::array::uniform3(-20.0f64..20.0),
+            narrow in 0.2f64..2.0,
+            wide_factor in 1.0f64..10.0,
+            n in 4usize..40,
+        ) {
+            let samples = window(MODEL + Vector3::from(residual), n);
+            let t_ref = samples.iter().map(|s| s.t).sum::<f64>() / n as f64;
+            let wide = narrow * wide_factor;
+            let (fit, share) =
+                QuadraticFit::with_prior_mixture(samples.iter(), t_ref, &mixture(narrow, wide))
+                    .unwrap();
+            prop_assert!((0.0..=1.0).contains(&share), "share {share}");
+            let one = |sigma| {
+                let prior = Prior { weight: weight(sigma), mean: MODEL * 0.5 };
+                QuadraticFit::new(samples.iter(), t_ref, Some(prior)).unwrap()
+            };
+            let (a, b) = (one(narrow), one(wide));
+            for axis in 0..3 {
+                let (lo, hi) = (a.c[2][axis].min(b.c[2][axis]), a.c[2][axis].max(b.c[2][axis]));
+                let c2 = fit.c[2][axis];
+                prop_assert!(lo - 1e-9 <= c2 && c2 <= hi + 1e-9, "axis {axis}: {c2} not in [{lo}, {hi}]");
+            }
+            prop_assert!(fit.c2_var >= a.c2_var.min(b.c2_var) * (1.0 - 1e-9));
+        }
     }
 }
