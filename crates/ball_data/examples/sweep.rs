@@ -24,16 +24,6 @@ fn main() {
         .split(',')
         .map(|s| s.parse().ok())
         .collect();
-    let narrow_default = if std::env::var("MODEL").is_ok_and(|m| m == "spin") {
-        "1.25"
-    } else {
-        "none"
-    };
-    let narrows: Vec<Option<f64>> = std::env::var("NS")
-        .unwrap_or(narrow_default.into())
-        .split(',')
-        .map(|s| s.parse().ok())
-        .collect();
     let gains: Vec<f64> = std::env::var("G")
         .unwrap_or("0,0.5,1".into())
         .split(',')
@@ -44,6 +34,11 @@ fn main() {
         (PredictorSettings::spin(), EstimatorSettings::spin())
     } else {
         (PredictorSettings::default(), EstimatorSettings::default())
+    };
+    // Unset: the model's own setting.
+    let narrows: Vec<Option<f64>> = match std::env::var("NS") {
+        Ok(list) => list.split(',').map(|s| s.parse().ok()).collect(),
+        Err(_) => vec![estimator_base.accel_prior_narrow_sigma],
     };
     let table = if std::env::var_os("NO_NET").is_some() {
         Table::without_net()
