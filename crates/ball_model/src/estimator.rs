@@ -93,7 +93,8 @@ pub struct EstimatorSettings {
     /// odds), so a post-bounce flight the carried spin explains is held to it
     /// and one it does not keeps the wide prior. Before the first bounce the
     /// single wide prior (see the module docs). `None`: the single prior
-    /// throughout. Default `None`; [`EstimatorSettings::spin`] 0.5.
+    /// throughout; ignored without `accel_prior_sigma`. Default `None`;
+    /// [`EstimatorSettings::spin`] 0.5.
     pub accel_prior_narrow_sigma: Option<f64>,
     /// Assumed mocap noise (per axis, 1σ), m; scales the prior. Default 0.002.
     pub noise_sigma: f64,
