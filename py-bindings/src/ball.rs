@@ -442,10 +442,7 @@ fn model_name(model: BallModel) -> &'static str {
 }
 
 fn estimator_settings(window: usize, model: BallModel) -> EstimatorSettings {
-    let base = match model {
-        BallModel::NoSpin => EstimatorSettings::default(),
-        BallModel::Spin => EstimatorSettings::spin(),
-    };
+    let base = EstimatorSettings::for_model(model);
     EstimatorSettings {
         window,
         post_bounce_samples: base.post_bounce_samples.min(window),

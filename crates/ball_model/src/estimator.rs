@@ -146,6 +146,15 @@ impl EstimatorSettings {
         }
     }
 
+    /// The settings that go with a ball model: [`Self::default`] for the
+    /// no-spin model, [`Self::spin`] for the spin model.
+    pub fn for_model(model: BallModel) -> Self {
+        match model {
+            BallModel::NoSpin => Self::default(),
+            BallModel::Spin => Self::spin(),
+        }
+    }
+
     /// The default settings with the spin model's prior, and the earlier
     /// hand-over to the post-bounce fit (see `post_bounce_samples`).
     pub fn spin() -> Self {

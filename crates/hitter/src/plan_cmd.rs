@@ -114,7 +114,8 @@ fn plan_recording(
     config: PlannerConfig,
 ) -> Result<()> {
     let traj = ball_data::read_tcsv(input)?;
-    let mut rally = Rally::new(config, EstimatorSettings::default())?;
+    let estimator = EstimatorSettings::for_model(config.predictor.model);
+    let mut rally = Rally::new(config, estimator)?;
     let file = std::fs::File::create(output)
         .with_context(|| format!("cannot create {}", output.display()))?;
     let mut out = std::io::BufWriter::new(file);

@@ -316,16 +316,31 @@ fn plan_over_a_recording_writes_one_row_per_frame() {
         rows.iter().any(|r| r.contains(",tracking,1,")),
         "no tracking row"
     );
-    let cfg = d.write("c.toml", "hit_plane_x = 0.5\n");
-    let out = d.hitter(&[
-        "plan",
-        "--input",
-        s(&input),
-        "--output",
-        s(&output),
-        "--config",
-        s(&cfg),
-    ]);
+    let plan_with = |config: &std::path::Path| {
+        d.hitter(&[
+            "plan",
+            "--input",
+            s(&input),
+            "--output",
+            s(&output),
+            "--config",
+            s(config),
+        ])
+    };
+    // The spin model end to end (predictor and estimator) plans the same shot.
+    let out = plan_with(&d.write("spin.toml", "[predictor]\nmodel = \"spin\"\n"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&output).unwrap();
+    assert_eq!(text.lines().count(), 121);
+    assert!(
+        text.contains(",tracking,1,"),
+        "no tracking row with the spin model"
+    );
+    let out = plan_with(&d.write("c.toml", "hit_plane_x = 0.5\n"));
     assert_fails_with(&out, &["c.toml", "hit_plane_x"]);
 }
 

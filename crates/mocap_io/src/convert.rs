@@ -112,10 +112,12 @@ pub struct PlannerPipeline {
 }
 
 impl PlannerPipeline {
-    /// The default planner and estimator, or a given configuration.
+    /// A planner for `config`, with the estimator settings of its ball model
+    /// (`[predictor] model`: the spin model's estimator for `"spin"`).
     pub fn new(config: PlannerConfig) -> Result<Self, PlannerError> {
+        let estimator = EstimatorSettings::for_model(config.predictor.model);
         Ok(Self {
-            rally: Rally::new(config, EstimatorSettings::default())?,
+            rally: Rally::new(config, estimator)?,
         })
     }
 
@@ -150,6 +152,22 @@ mod tests {
                 time_to_strike: 0.0
             }) as usize],
             "too_late"
+        );
+    }
+
+    #[test]
+    fn the_estimator_follows_the_configured_ball_model() {
+        let nospin = PlannerPipeline::new(PlannerConfig::default()).unwrap();
+        assert_eq!(
+            *nospin.rally().estimator_settings(),
+            EstimatorSettings::default()
+        );
+        let mut config = PlannerConfig::default();
+        config.predictor.model = ball_model::BallModel::Spin;
+        let spin = PlannerPipeline::new(config).unwrap();
+        assert_eq!(
+            *spin.rally().estimator_settings(),
+            EstimatorSettings::spin()
         );
     }
 

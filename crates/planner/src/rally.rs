@@ -114,6 +114,11 @@ impl Rally {
         })
     }
 
+    /// The ball state estimator's settings.
+    pub fn estimator_settings(&self) -> &EstimatorSettings {
+        self.estimator.settings()
+    }
+
     pub fn planner(&self) -> &StrikePlanner {
         &self.planner
     }
