@@ -65,6 +65,15 @@ pub enum ModelArg {
     Spin,
 }
 
+impl ModelArg {
+    fn ball_model(self) -> BallModel {
+        match self {
+            ModelArg::Nospin => BallModel::NoSpin,
+            ModelArg::Spin => BallModel::Spin,
+        }
+    }
+}
+
 #[derive(Args)]
 pub struct ModelArgs {
     /// Ball parameters (TOML: drag_k, restitution_h, restitution_v, gravity,
@@ -109,9 +118,7 @@ impl ModelArgs {
             },
         };
         settings.residual_accel_gain = self.residual_accel_gain;
-        if self.model == ModelArg::Spin {
-            settings.model = BallModel::Spin;
-        }
+        settings.model = self.model.ball_model();
         if self.hitter_baseline {
             settings = PredictorSettings {
                 residual_accel_gain: 0.0,
@@ -132,10 +139,8 @@ impl ModelArgs {
     fn estimator_settings(&self) -> EstimatorSettings {
         if self.hitter_baseline {
             EstimatorSettings::hitter_baseline()
-        } else if self.model == ModelArg::Spin {
-            EstimatorSettings::spin()
         } else {
-            EstimatorSettings::default()
+            EstimatorSettings::for_model(self.model.ball_model())
         }
     }
 }
