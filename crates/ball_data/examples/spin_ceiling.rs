@@ -17,12 +17,19 @@
 //!   velocity the recording shows leaving the table (a quadratic fit of up to
 //!   40 samples after the recorded bounce): the ceiling of any bounce model;
 //! - `measured sideways`: the same with only the sideways (y) velocity measured.
+//! - `label w_perp, best w_par`: the label's spin perpendicular to the flight
+//!   and, along it, the value (−800…800 rad/s) with which the bounce model
+//!   turns the recording's incoming velocity into the tangential velocity
+//!   closest to the one it shows leaving the table: an oracle for the part the
+//!   flight cannot show, on top of the measured part;
+//! - `estimate, best w_par`: the same oracle on top of the estimate.
 //!
 //! ```text
 //! cargo run --release -p ball_data --example spin_ceiling -- \
 //!     ../shared/data/ball/cogsys-spindoe/trajectories [P.toml]
 //! ```
 
+use ball_model::dynamics::spin_bounce_velocity;
 use ball_model::evaluation::{true_crossing, PlaneRule};
 use ball_model::identify::detect_bounces;
 use ball_model::{
@@ -32,7 +39,7 @@ use ball_model::{
 use nalgebra::{DMatrix, DVector, Vector3};
 use std::path::PathBuf;
 
-const VARIANTS: [&str; 7] = [
+const VARIANTS: [&str; 9] = [
     "estimate",
     "label",
     "estimate, label w_par",
@@ -40,6 +47,8 @@ const VARIANTS: [&str; 7] = [
     "no spin",
     "measured bounce",
     "measured sideways",
+    "label w_perp, best w_par",
+    "estimate, best w_par",
 ];
 
 /// Velocity at `t` of a per-axis quadratic least-squares fit of `samples`.
@@ -52,13 +61,44 @@ fn fitted_velocity(samples: &[Sample], t: f64) -> Vector3<f64> {
     })
 }
 
-/// The velocity leaving the first recorded bounce, if the recording shows one
-/// with at least 10 samples after it.
-fn measured_bounce(clean: &[Sample], table: &Table, radius: f64) -> Option<Vector3<f64>> {
+/// The velocity leaving the first recorded bounce (a quadratic fit of up to 40
+/// samples after it), if the recording shows one with at least 10 samples
+/// after it, and the velocity arriving (up to 20 samples before it) if there
+/// are at least 10 before it.
+fn measured_bounce(
+    clean: &[Sample],
+    table: &Table,
+    radius: f64,
+) -> Option<(Option<Vector3<f64>>, Vector3<f64>)> {
     let cuts = detect_bounces(clean, table, radius);
     let &b = cuts.first()?;
     let end = cuts.get(1).copied().unwrap_or(clean.len()).min(b + 41);
-    (end >= b + 11).then(|| fitted_velocity(&clean[b + 1..end], clean[b].t))
+    if end < b + 11 {
+        return None;
+    }
+    let v_in = (b >= 10).then(|| fitted_velocity(&clean[b - b.min(20)..b], clean[b].t));
+    Some((v_in, fitted_velocity(&clean[b + 1..end], clean[b].t)))
+}
+
+/// `w_perp` plus the spin along `v_in` (−800…800 rad/s, 5 rad/s steps) whose
+/// model bounce of `v_in` leaves with the tangential velocity closest to `v_out`'s.
+fn best_parallel_spin(
+    params: &BallParams,
+    v_in: &Vector3<f64>,
+    v_out: &Vector3<f64>,
+    w_perp: &Vector3<f64>,
+) -> Vector3<f64> {
+    let along = v_in.normalize();
+    let w_perp = w_perp - along * w_perp.dot(&along);
+    let miss = |w_par: f64| {
+        let (v, _) = spin_bounce_velocity(params, v_in, &(w_perp + along * w_par));
+        (v.x - v_out.x).hypot(v.y - v_out.y)
+    };
+    let best = (-160..=160)
+        .map(|k| 5.0 * f64::from(k))
+        .min_by(|a, b| miss(*a).total_cmp(&miss(*b)))
+        .unwrap_or(0.0);
+    w_perp + along * best
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -87,9 +127,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let Some((t_cross, yz)) = true_crossing(&clean, plane_x) else {
             continue;
         };
-        let Some(v_out) = measured_bounce(&clean, &table, params.radius) else {
+        let Some((v_in, v_out)) = measured_bounce(&clean, &table, params.radius) else {
             continue;
         };
+        let label_best = v_in
+            .zip(traj.spin)
+            .map(|(v_in, label)| best_parallel_spin(&params, &v_in, &v_out, &label));
         let mut est = Estimator::new(EstimatorSettings::spin(), params, table)?;
         let mut bounced = false;
         for s in clean.iter().filter(|s| s.t < t_cross) {
@@ -113,6 +156,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         None => continue,
                     },
                     4 => Vector3::zeros(),
+                    7 => match label_best {
+                        Some(w) => w,
+                        None => continue,
+                    },
+                    8 => match v_in {
+                        Some(v_in) => best_parallel_spin(&params, &v_in, &v_out, &e.spin),
+                        None => continue,
+                    },
                     2 | 3 => match traj.spin {
                         Some(label) => {
                             let along = e.state.v.normalize();
@@ -124,7 +175,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     _ => e.spin,
                 };
                 let mut hit = predictor.predict_to_plane_spin(&e.state, &w, plane_x)?;
-                if k >= 5 {
+                if k == 5 || k == 6 {
                     let Some(b) = hit.bounces.as_slice().first().copied() else {
                         continue;
                     };
