@@ -327,6 +327,25 @@ fn spin_identification_on_spindoe() {
     assert!((d.magnus_k - report.magnus_k).abs() < 1e-4);
     assert!((d.table_friction - report.table_friction).abs() <= 0.03);
 
+    // The labels explain the flight only loosely: a quarter of them turn the
+    // ball more than 60° away from the curvature of its own whole pre-bounce
+    // flight. The spin estimator, with a window of at most 31 samples, is as
+    // close to them as that whole-flight fit is (within 3° at the median).
+    let q = report.flight_angle_deg;
+    assert!(q.windows(2).all(|w| w[0] <= w[1]), "{q:?}");
+    assert!(q[3] >= 60.0, "{q:?}");
+    let acc = spin_accuracy(
+        &trajs,
+        &d,
+        &Table::without_net(),
+        &EstimatorSettings::spin(),
+    )
+    .unwrap();
+    assert!(acc.angle_deg[2] <= q[2] + 3.0, "{acc:?} vs {q:?}");
+    // Nor do their magnitudes agree with the flight to the 30 %: no
+    // single magnus_k brings the median magnitude error under a third.
+    assert!(report.flight_magnitude_floor > 0.3, "{report:?}");
+
     // Human play: no along-flight prior to speak of.
     let tt3d = load(&shared, &DATA_SETS[0]);
     let report = identify_spin(&tt3d, &settings).unwrap();

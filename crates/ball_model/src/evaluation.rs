@@ -283,7 +283,8 @@ pub struct SpinAccuracy {
     pub magnitude_rel: [f64; 5],
 }
 
-fn quantiles(v: &mut [f64]) -> [f64; 5] {
+/// The 10/25/50/75/90 % quantiles (nearest rank) of `v`, sorting it; NaN when empty.
+pub(crate) fn quantiles(v: &mut [f64]) -> [f64; 5] {
     v.sort_by(f64::total_cmp);
     [0.1, 0.25, 0.5, 0.75, 0.9].map(|q| {
         if v.is_empty() {

@@ -45,6 +45,16 @@ pub struct SpinReport {
     /// Median angle between the residual acceleration (perpendicular to `v`)
     /// and `ω × v`, degrees: how well the labels explain the flight.
     pub flight_median_angle_deg: f64,
+    /// The same angle's 10/25/50/75/90 % quantiles: past 90° the label's spin
+    /// turns the ball against the curvature the flight shows. The angle of
+    /// the whole-flight fit is the best the spin estimator can match these
+    /// labels with (it sees the same residual through a shorter window).
+    pub flight_angle_deg: [f64; 5],
+    /// The median relative error of the spin magnitude that the best single
+    /// `magnus_k` for these flights leaves, `min_k median |ρ/k − 1|` over the
+    /// per-flight ratios `ρ = |r| / |ω × v|`: what the labels let any
+    /// constant-coefficient estimator score on magnitude (NaN without labels).
+    pub flight_magnitude_floor: f64,
     /// Quartiles of the per-trajectory ratio (the spread of `magnus_k`).
     pub magnus_k_quartiles: [f64; 2],
     /// Bounces used, and the spin estimates before them that drive the fit
@@ -181,6 +191,8 @@ pub fn identify_spin(
         spin_parallel_gain,
         flight_trajectories: flights.len(),
         flight_median_angle_deg: median(&mut angles),
+        flight_angle_deg: crate::evaluation::quantiles(&mut angles),
+        flight_magnitude_floor: magnitude_floor(&flights),
         magnus_k_quartiles: quartiles,
         bounces: bounces.last().map_or(0, |b| b.bounce + 1),
         bounce_rows: bounces.len(),
@@ -190,6 +202,34 @@ pub fn identify_spin(
         bounce_median_error_labels: errors(&|b| b.w_label),
         labelled_trajectories: labelled,
     })
+}
+
+/// `min_k median |ρ/k − 1|` over the flights' ratios `ρ = |r| / |ω × v|`. The
+/// median of a piecewise-linear function of `k`: its minimum lies at one of the
+/// ratios or on a fine grid between the extremes, which is what is searched.
+fn magnitude_floor(flights: &[FlightRow]) -> f64 {
+    let ratios: Vec<f64> = flights
+        .iter()
+        .map(|f| f.residual.norm() / f.spin_dir.norm())
+        .filter(|r| r.is_finite() && *r > 0.0)
+        .collect();
+    let (lo, hi) = ratios
+        .iter()
+        .fold((f64::INFINITY, 0.0_f64), |(lo, hi), &r| {
+            (lo.min(r), hi.max(r))
+        });
+    let grid = (0..=1000).map(|i| lo + (hi - lo) * f64::from(i) / 1000.0);
+    let mut errors = Vec::with_capacity(ratios.len());
+    ratios
+        .iter()
+        .copied()
+        .chain(grid)
+        .map(|k| {
+            errors.clear();
+            errors.extend(ratios.iter().map(|r| (r / k - 1.0).abs()));
+            median(&mut errors)
+        })
+        .fold(f64::NAN, f64::min)
 }
 
 /// The whole-flight fit of a labelled pre-bounce segment (at least 15 samples).
@@ -340,4 +380,29 @@ fn median(v: &mut [f64]) -> f64 {
     }
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn flight(ratio: f64) -> FlightRow {
+        FlightRow {
+            spin_dir: Vector3::new(0.0, 2.0, 0.0),
+            residual: Vector3::new(0.0, 0.0, 2.0 * ratio),
+        }
+    }
+
+    #[test]
+    fn the_magnitude_floor_is_the_best_constant_coefficient() {
+        // Labels the flight agrees with to a common factor: no floor.
+        let exact: Vec<_> = [3e-3; 7].map(flight).into();
+        assert!(magnitude_floor(&exact) < 1e-12);
+        // Ratios 1, 2, 4 (times 1e-3): the median of |ρ/k - 1| is least, 1/3,
+        // at k = 1.5 (errors 1/3, 1/3, 5/3) and at k = 3 (2/3, 1/3, 1/3).
+        let spread: Vec<_> = [1e-3, 2e-3, 4e-3].map(flight).into();
+        let floor = magnitude_floor(&spread);
+        assert!((floor - 1.0 / 3.0).abs() < 2e-3, "{floor}");
+        assert!(magnitude_floor(&[]).is_nan());
+    }
 }

@@ -389,6 +389,14 @@ fn print_spin_report(s: &SpinReport) {
             "  magnus_k           = {:.5}  median over {} pre-bounce flights (quartiles {:.5} .. {:.5}); residual vs w x v: median angle {:.0} deg",
             s.magnus_k, s.flight_trajectories, s.magnus_k_quartiles[0], s.magnus_k_quartiles[1], s.flight_median_angle_deg
         );
+        println!(
+            "                       residual vs w x v angle deg, 10/25/50/75/90 %: {}",
+            s.flight_angle_deg.map(|a| format!("{a:.0}")).join(" / ")
+        );
+        println!(
+            "                       the best single magnus_k leaves a median spin magnitude error of {:.0} %",
+            100.0 * s.flight_magnitude_floor
+        );
     } else {
         println!(
             "  magnus_k           = {:.5}  (kept: no spin labels)",
