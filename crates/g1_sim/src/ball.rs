@@ -10,8 +10,15 @@
 //! the table bounce `v⁺ = (Ch vx, Ch vy, −Cv vz)` and the racket law
 //! `v⁺ = v − (1 + C_r) ((v − v_r)·n) n` (no tangential friction). The racket
 //! receives the equal and opposite impulse.
+//!
+//! A ball of the spin model ([`BallModel::Spin`], [`SimBall::spinning`])
+//! carries a spin: it flies with the Magnus term and spin decay and bounces
+//! on the table by the friction bounce, both `ball_model`'s
+//! ([`Integrator::step_spin`], [`ball_model::dynamics::spin_bounce_velocity`]),
+//! so it is the ball the spin planner expects. The racket law has no
+//! friction, so a racket touch leaves the spin as it was.
 
-use ball_model::{BallParams, BallState, Integrator, Table};
+use ball_model::{BallModel, BallParams, BallState, Integrator, Table};
 use nalgebra::{Isometry3, Vector3};
 use rapier3d::parry::query::{cast_shapes, ShapeCastOptions};
 use rapier3d::parry::shape::{Ball, Cylinder};
@@ -58,6 +65,9 @@ pub struct Contact {
     /// Ball state just after the contact.
     #[serde(skip)]
     pub after: BallState,
+    /// Spin just after the contact, rad/s (zero for the no-spin model).
+    #[serde(skip)]
+    pub spin_after: Vector3<f64>,
 }
 
 /// Contacts found in one step (at most a handful).
@@ -111,6 +121,9 @@ const RACKET_REARM: f64 = 0.02;
 pub struct SimBall {
     /// Current state (table frame).
     pub state: BallState,
+    /// Current spin, rad/s, table frame (zero for the no-spin model).
+    pub spin: Vector3<f64>,
+    model: BallModel,
     params: BallParams,
     table: Table,
     /// False once the ball lies on the floor (it is then frozen).
@@ -119,10 +132,12 @@ pub struct SimBall {
 }
 
 impl SimBall {
-    /// A ball at `state` with the given parameters.
+    /// A ball of HITTER's no-spin model at `state` with the given parameters.
     pub fn new(state: BallState, params: BallParams, table: Table) -> Self {
         Self {
             state,
+            spin: Vector3::zeros(),
+            model: BallModel::NoSpin,
             params,
             table,
             alive: true,
@@ -130,14 +145,43 @@ impl SimBall {
         }
     }
 
+    /// A ball of the spin model at `state` spinning at `spin` (rad/s, table
+    /// frame; zero still bounces by friction).
+    pub fn spinning(
+        state: BallState,
+        spin: Vector3<f64>,
+        params: BallParams,
+        table: Table,
+    ) -> Self {
+        Self {
+            spin,
+            model: BallModel::Spin,
+            ..Self::new(state, params, table)
+        }
+    }
+
+    /// The ball model it follows.
+    pub fn model(&self) -> BallModel {
+        self.model
+    }
+
     /// Ball parameters.
     pub fn params(&self) -> &BallParams {
         &self.params
     }
 
-    /// Free flight from `s` for `dt` (no contacts).
-    pub fn fly(&self, s: &BallState, dt: f64) -> BallState {
-        Integrator::Rk4.step(&self.params, s, dt)
+    /// Free flight from `s`, spinning at `spin`, for `dt` (no contacts): the
+    /// state and the spin after it (the spin is ignored by the no-spin model).
+    pub fn fly(&self, s: &BallState, spin: &Vector3<f64>, dt: f64) -> (BallState, Vector3<f64>) {
+        match self.model {
+            BallModel::NoSpin => (Integrator::Rk4.step(&self.params, s, dt), *spin),
+            BallModel::Spin => Integrator::Rk4.step_spin(&self.params, s, spin, dt),
+        }
+    }
+
+    /// Flight from the current state (and spin) for `dt`: the state only.
+    fn fly_on(&self, dt: f64) -> BallState {
+        self.fly(&self.state, &self.spin, dt).0
     }
 
     /// Advances by `dt`, handling every contact inside the step.
@@ -158,19 +202,31 @@ impl SimBall {
             if remaining <= 1e-12 {
                 break;
             }
-            let next = self.fly(&self.state, remaining);
+            let (next, next_spin) = self.fly(&self.state, &self.spin, remaining);
             let hit = self.first_contact(&next, remaining, racket);
             match hit {
                 None => {
-                    self.state = next;
+                    (self.state, self.spin) = (next, next_spin);
                     break;
                 }
                 Some((tau, surface)) => {
-                    let mut at = self.fly(&self.state, tau);
+                    let (mut at, mut spin) = self.fly(&self.state, &self.spin, tau);
                     let v_in = at.v;
                     let kind = match surface {
                         Surface::Table => {
-                            at.v = ball_model::dynamics::bounce_velocity(&self.params, &at.v);
+                            match self.model {
+                                BallModel::NoSpin => {
+                                    at.v =
+                                        ball_model::dynamics::bounce_velocity(&self.params, &at.v);
+                                }
+                                BallModel::Spin => {
+                                    (at.v, spin) = ball_model::dynamics::spin_bounce_velocity(
+                                        &self.params,
+                                        &at.v,
+                                        &spin,
+                                    );
+                                }
+                            }
                             ContactKind::Table
                         }
                         Surface::Floor => {
@@ -202,8 +258,9 @@ impl SimBall {
                         p: at.p.into(),
                         kind,
                         after: at,
+                        spin_after: spin,
                     });
-                    self.state = at;
+                    (self.state, self.spin) = (at, spin);
                     if !self.alive {
                         self.state.t = t_end;
                         break;
@@ -232,7 +289,7 @@ impl SimBall {
         // Table top: the centre descends through z = r over the table.
         if s.p.z >= r && next.p.z < r {
             let tau = self.crossing(dt, |b| b.p.z - r);
-            let at = self.fly(s, tau);
+            let at = self.fly_on(tau);
             if self.table.contains_xy(at.p.x, at.p.y) {
                 consider(tau, Surface::Table);
             }
@@ -254,7 +311,7 @@ impl SimBall {
             // Only the face toward which the ball comes (its own side's face).
             if side <= 0.0 && (s.p.x - face) * face > 0.0 {
                 let tau = self.crossing(dt, |b| (b.p.x - face) * face.signum());
-                let at = self.fly(s, tau);
+                let at = self.fly_on(tau);
                 if over_net(&at.p, self.table.net_height) {
                     consider(tau, Surface::Net);
                 }
@@ -263,7 +320,7 @@ impl SimBall {
         if s.p.x * next.p.x <= 0.0 && s.p.x != 0.0 {
             let sign = s.p.x.signum();
             let tau = self.crossing(dt, |b| b.p.x * sign);
-            let at = self.fly(s, tau);
+            let at = self.fly_on(tau);
             if over_net(&at.p, self.table.net_height + r) {
                 consider(tau, Surface::Net);
             }
@@ -283,7 +340,7 @@ impl SimBall {
         let (mut lo, mut hi) = (0.0, dt);
         for _ in 0..40 {
             let mid = 0.5 * (lo + hi);
-            if g(&self.fly(&self.state, mid)) >= 0.0 {
+            if g(&self.fly_on(mid)) >= 0.0 {
                 lo = mid;
             } else {
                 hi = mid;
@@ -330,7 +387,7 @@ impl SimBall {
         )
         .ok()??;
         let tau = (hit.time_of_impact as f64).clamp(0.0, dt);
-        let at = self.fly(s, tau);
+        let at = self.fly_on(tau);
         let face_centre = centre + racket.velocity * tau;
         let contact_point = at.p;
         let v_racket = racket.velocity
@@ -422,6 +479,39 @@ mod tests {
             proptest::prop_assert_eq!(bounces, expected.bounces.len());
             let err = (b.state.p - expected.state.p).norm();
             proptest::prop_assert!(err < 1e-4, "{} m after 0.6 s", err);
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig { cases: 64, ..Default::default() })]
+        /// The same for spinning balls of the spin model: Magnus flight and the
+        /// friction bounce, against the spin model's prediction (which also
+        /// carries the spin through the bounce).
+        #[test]
+        fn spinning_sim_ball_tracks_the_spin_model(
+            x in 1.2..1.6f64, y in -0.3..0.3f64, z in 0.1..0.4f64,
+            vx in -7.0..-4.0f64, vy in -0.5..0.5f64, vz in -0.5..1.5f64,
+            wx in -100.0..100.0f64, wy in -300.0..300.0f64, wz in -150.0..150.0f64,
+        ) {
+            let start = BallState::new(0.0, [x, y, z], [vx, vy, vz]);
+            let w = Vector3::new(wx, wy, wz);
+            let fine = ball_model::PredictorSettings { dt: 0.0005, ..ball_model::PredictorSettings::spin() };
+            let p = Predictor::new(BallParams::default(), Table::default(), fine).unwrap();
+            let expected = p.predict_to_plane_spin(&start, &w, -3.0).unwrap();
+            let mut b = SimBall::spinning(start, w, BallParams::default(), Table::default());
+            let mut bounces = 0;
+            let steps = (expected.state.t / 0.002).floor() as usize;
+            proptest::prop_assume!(steps > 10 && expected.stop == ball_model::StopReason::ReachedPlane);
+            for _ in 0..steps {
+                let (c, _) = b.step(0.002, None);
+                bounces += c.iter().filter(|c| c.kind == ContactKind::Table).count();
+            }
+            // Fly the rest of the way to the prediction's time, then compare.
+            let (last, spin) = b.fly(&b.state, &b.spin, expected.state.t - b.state.t);
+            proptest::prop_assert_eq!(bounces, expected.bounces.len());
+            let err = (last.p - expected.state.p).norm();
+            proptest::prop_assert!(err < 2e-4, "{} m at the plane", err);
+            proptest::prop_assert!((spin - expected.spin).norm() < 1e-6 * (1.0 + spin.norm()));
         }
     }
 

@@ -2,7 +2,10 @@
 //! hit plane, HITTER's 26-ball protocol, a scripted opponent and a referee.
 
 use crate::ball::{Contact, ContactKind};
-use ball_model::{BallParams, BallState, Predictor, PredictorSettings, StopReason, Table};
+use ball_model::{
+    BallModel, BallParams, BallState, Predictor, PredictorSettings, StopReason, Table,
+};
+use nalgebra::Vector3;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
@@ -24,11 +27,45 @@ pub enum AimError {
         /// Distance of the best attempt from the target, m.
         miss: f64,
     },
+    /// The launcher's settings cannot be served.
+    #[error("launcher: {0}")]
+    Config(String),
+}
+
+/// The ball a launcher aims: the laws that fly it and, for the spin model,
+/// its spin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AimedBall {
+    pub params: BallParams,
+    pub table: Table,
+    /// `None`: HITTER's no-spin model; `Some(ω)`: the spin model (Magnus
+    /// flight, friction bounce) spinning at ω, rad/s, table frame.
+    pub spin: Option<Vector3<f64>>,
+}
+
+impl AimedBall {
+    /// A ball of the no-spin model.
+    pub fn no_spin(params: BallParams, table: Table) -> Self {
+        Self {
+            params,
+            table,
+            spin: None,
+        }
+    }
 }
 
 /// What happens to the ball from a launch state: plane crossing (y, z) and the bounces.
-fn shoot(predictor: &Predictor, start: &BallState, plane_x: f64) -> Option<([f64; 2], usize, f64)> {
-    let p = predictor.predict_to_plane(start, plane_x).ok()?;
+fn shoot(
+    predictor: &Predictor,
+    spin: Option<&Vector3<f64>>,
+    start: &BallState,
+    plane_x: f64,
+) -> Option<([f64; 2], usize, f64)> {
+    let p = match spin {
+        None => predictor.predict_to_plane(start, plane_x),
+        Some(w) => predictor.predict_to_plane_spin(start, w, plane_x),
+    }
+    .ok()?;
     if p.stop != StopReason::ReachedPlane {
         return None;
     }
@@ -40,10 +77,10 @@ fn shoot(predictor: &Predictor, start: &BallState, plane_x: f64) -> Option<([f64
 /// The launch velocity at `speed` from `from` that crosses `x = plane_x` at
 /// `target` = (y, z) after exactly one bounce on the receiving half (the half
 /// the plane is on). Newton iterations on (vy, vz) with a finite-difference
-/// Jacobian over `ball_model`'s drag-and-bounce prediction.
+/// Jacobian over `ball_model`'s prediction of the ball's model (for a
+/// spinning ball, the spin stays the same while the aim changes).
 pub fn aim(
-    params: &BallParams,
-    table: &Table,
+    ball: &AimedBall,
     from: [f64; 3],
     target: [f64; 2],
     plane_x: f64,
@@ -54,7 +91,8 @@ pub fn aim(
         residual_accel_gain: 0.0,
         ..PredictorSettings::default()
     };
-    let predictor = Predictor::new(*params, *table, settings).expect("validated params");
+    let table = &ball.table;
+    let predictor = Predictor::new(ball.params, *table, settings).expect("validated params");
     let dir = (plane_x - from[0]).signum();
     let state = |vy: f64, vz: f64| {
         let vx2 = speed * speed - vy * vy - vz * vz;
@@ -64,7 +102,7 @@ pub fn aim(
     // (y, z) miss of a launch, when it is a legal serve (one bounce on the receiving half).
     let attempt = |v: [f64; 2]| -> Option<([f64; 2], f64)> {
         let s0 = state(v[0], v[1])?;
-        let (hit, bounces, bx) = shoot(&predictor, &s0, plane_x)?;
+        let (hit, bounces, bx) = shoot(&predictor, ball.spin.as_ref(), &s0, plane_x)?;
         if bounces != 1 || !receiving_half(bx) {
             return None;
         }
@@ -141,8 +179,7 @@ pub fn aim(
 /// nearest first (0.25 m/s apart): lobs to a high point of the plane need a
 /// slower ball than flat shots to a low one.
 pub fn aim_in_range(
-    params: &BallParams,
-    table: &Table,
+    ball: &AimedBall,
     from: [f64; 3],
     target: [f64; 2],
     plane_x: f64,
@@ -159,7 +196,7 @@ pub fn aim_in_range(
     speeds[1..].sort_by(|a, b| (a - preferred).abs().total_cmp(&(b - preferred).abs()));
     let mut last = None;
     for speed in speeds {
-        match aim(params, table, from, target, plane_x, speed) {
+        match aim(ball, from, target, plane_x, speed) {
             Ok(s) => return Ok(s),
             Err(e) => last = Some(e),
         }
@@ -184,6 +221,36 @@ pub struct LauncherConfig {
     pub z_range: [f64; 2],
     /// Block size of the grid over the region, m.
     pub block: f64,
+    /// Topspin range, rad/s (negative: backspin): each serve draws one
+    /// uniformly, about the horizontal axis across its flight (`ẑ × d`, `d`
+    /// the launch direction along x). Needs the spin ball model unless 0.
+    pub topspin: [f64; 2],
+    /// Sidespin range, rad/s, about +z, drawn the same way.
+    pub sidespin: [f64; 2],
+}
+
+impl LauncherConfig {
+    /// True when its serves spin.
+    pub fn spins(&self) -> bool {
+        self.topspin != [0.0; 2] || self.sidespin != [0.0; 2]
+    }
+
+    fn check_spin(&self, model: BallModel) -> Result<(), AimError> {
+        for (name, r) in [("topspin", self.topspin), ("sidespin", self.sidespin)] {
+            if !(r[0].is_finite() && r[1].is_finite() && r[0] <= r[1]) {
+                return Err(AimError::Config(format!(
+                    "{name} range {r:?} is not [low, high]"
+                )));
+            }
+        }
+        if self.spins() && model == BallModel::NoSpin {
+            return Err(AimError::Config(format!(
+                "topspin {:?} / sidespin {:?} rad/s need the spin ball model",
+                self.topspin, self.sidespin
+            )));
+        }
+        Ok(())
+    }
 }
 
 impl Default for LauncherConfig {
@@ -196,6 +263,8 @@ impl Default for LauncherConfig {
             y_range: [-0.6, 0.6],
             z_range: [0.15, 0.75],
             block: 0.2,
+            topspin: [0.0; 2],
+            sidespin: [0.0; 2],
         }
     }
 }
@@ -213,17 +282,24 @@ pub struct Serve {
     pub speed: f64,
     /// Launch state (t = 0).
     pub launch: BallState,
+    /// Spin at launch, rad/s, table frame (zero without spin).
+    pub spin: Vector3<f64>,
 }
 
 /// HITTER's protocol: `n` balls spread over the hit-plane grid, every block
-/// once before any repeats, a uniform point inside each block, seeded.
+/// once before any repeats, a uniform point inside each block, seeded; each
+/// serve aimed with `model` (the simulated ball's) and spinning as the
+/// launcher says. Without spin the serves do not depend on the draws of the
+/// spin ranges (none are made).
 pub fn protocol(
     config: &LauncherConfig,
     params: &BallParams,
     table: &Table,
+    model: BallModel,
     n: usize,
     seed: u64,
 ) -> Result<Vec<Serve>, AimError> {
+    config.check_spin(model)?;
     let mut rng = StdRng::seed_from_u64(seed ^ 0x6c61_756e_6368);
     let cols = ((config.y_range[1] - config.y_range[0]) / config.block)
         .round()
@@ -246,24 +322,66 @@ pub fn protocol(
         let y = config.y_range[0] + (block[0] as f64 + rng.random::<f64>()) * config.block;
         let z = config.z_range[0] + (block[1] as f64 + rng.random::<f64>()) * config.block;
         let preferred = rng.random_range(config.speed[0]..=config.speed[1]);
-        let launch = aim_in_range(
-            params,
-            table,
-            config.position,
-            [y, z],
-            config.hit_plane_x,
-            preferred,
-            config.speed,
-        )?;
+        let (launch, spin) = spun_serve(config, params, table, model, [y, z], preferred, &mut rng)?;
         serves.push(Serve {
             index,
             target: [y, z],
             block,
             speed: launch.v.norm(),
             launch,
+            spin,
         });
     }
     Ok(serves)
+}
+
+/// Spin draws per serve before a target that no drawn spin reaches is an error
+/// (a launcher with strong topspin cannot lob to the top of the plane).
+const SPIN_DRAWS: usize = 20;
+
+/// One serve to `target` with a spin drawn from the launcher's ranges, drawn
+/// again while no speed in range reaches the target with it. Without spin
+/// ranges nothing is drawn.
+fn spun_serve(
+    config: &LauncherConfig,
+    params: &BallParams,
+    table: &Table,
+    model: BallModel,
+    target: [f64; 2],
+    preferred: f64,
+    rng: &mut StdRng,
+) -> Result<(BallState, Vector3<f64>), AimError> {
+    let mut draw = |r: [f64; 2]| {
+        if r[0] == r[1] {
+            r[0]
+        } else {
+            rng.random_range(r[0]..=r[1])
+        }
+    };
+    let d = (config.hit_plane_x - config.position[0]).signum();
+    let mut last = None;
+    for _ in 0..if config.spins() { SPIN_DRAWS } else { 1 } {
+        let (topspin, sidespin) = (draw(config.topspin), draw(config.sidespin));
+        let spin = Vector3::new(0.0, d * topspin, sidespin);
+        let ball = AimedBall {
+            params: *params,
+            table: *table,
+            spin: (model == BallModel::Spin).then_some(spin),
+        };
+        let at = config.position;
+        match aim_in_range(
+            &ball,
+            at,
+            target,
+            config.hit_plane_x,
+            preferred,
+            config.speed,
+        ) {
+            Ok(launch) => return Ok((launch, spin)),
+            Err(e) => last = Some(e),
+        }
+    }
+    Err(last.expect("at least one draw"))
 }
 
 /// The referee's verdict on one ball.
@@ -421,8 +539,7 @@ impl Opponent {
                 .random_range(self.config.speed[0]..=self.config.speed[1]);
             let from: [f64; 3] = ball.p.into();
             if let Ok(mut s) = aim(
-                &self.params,
-                &self.table,
+                &AimedBall::no_spin(self.params, self.table),
                 from,
                 [y, z],
                 l.hit_plane_x,
@@ -452,8 +569,7 @@ mod tests {
             (-0.3, 0.5, 6.0),
         ] {
             let s = aim_in_range(
-                &params,
-                &table,
+                &AimedBall::no_spin(params, table),
                 [1.6, 0.0, 0.15],
                 [y, z],
                 -1.37,
@@ -475,8 +591,7 @@ mod tests {
     #[test]
     fn unreachable_targets_are_reported() {
         let err = aim(
-            &BallParams::default(),
-            &Table::default(),
+            &AimedBall::no_spin(BallParams::default(), Table::default()),
             [1.6, 0.0, 0.15],
             [0.0, 3.0],
             -1.37,
@@ -491,6 +606,7 @@ mod tests {
             &LauncherConfig::default(),
             &BallParams::default(),
             &Table::default(),
+            BallModel::NoSpin,
             26,
             1,
         )
@@ -513,6 +629,7 @@ mod tests {
             &LauncherConfig::default(),
             &BallParams::default(),
             &Table::default(),
+            BallModel::NoSpin,
             26,
             1,
         )
@@ -548,6 +665,7 @@ mod tests {
             p: [x, 0.0, 0.02],
             kind,
             after: BallState::new(0.0, [x, 0.0, 0.02], [0.0; 3]),
+            spin_after: Vector3::zeros(),
         }
     }
 

@@ -6,7 +6,7 @@ use crate::mocap::{MocapConfig, MocapSample, MocapSim};
 use crate::robot::{Robot, RobotConfig, RobotSpawn};
 use crate::side::Side;
 use crate::SimError;
-use ball_model::{BallParams, BallState, Table};
+use ball_model::{BallModel, BallParams, BallState, Table};
 use g1_model::{JOINTS, NUM_JOINTS};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use policy_runtime::control::JointCommand;
@@ -34,6 +34,10 @@ pub struct SimConfig {
     pub robot: RobotConfig,
     /// Ball parameters (same TOML as `hitter ball predict`).
     pub ball: BallParams,
+    /// How the ball flies and bounces: `no_spin` (HITTER's drag and `Ch`/`Cv`
+    /// bounce, the default) or `spin` (the Magnus term and the friction
+    /// bounce, with the spin a launch gives it; see [`Sim::launch_spinning`]).
+    pub ball_model: BallModel,
     /// Table geometry.
     pub table: Table,
     /// Simulated mocap.
@@ -51,6 +55,7 @@ impl Default for SimConfig {
             base_xy: [-1.77, 0.0],
             robot: RobotConfig::default(),
             ball: BallParams::default(),
+            ball_model: BallModel::NoSpin,
             table: Table::default(),
             mocap: MocapConfig::default(),
             seed: 0,
@@ -323,16 +328,36 @@ impl Sim {
         &self.world
     }
 
-    /// Puts a ball in flight (replacing any other) at `state` (its `t` is ignored: now).
+    /// Puts a ball in flight (replacing any other) at `state` (its `t` is
+    /// ignored: now), without spin.
     pub fn launch(&mut self, state: &BallState) -> Result<(), SimError> {
-        if !state.is_finite() {
+        self.launch_spinning(state, &Vector3::zeros())
+    }
+
+    /// Puts a ball in flight at `state` spinning at `spin` (rad/s, table
+    /// frame). A spin needs `ball_model = "spin"`: the no-spin model has none.
+    pub fn launch_spinning(
+        &mut self,
+        state: &BallState,
+        spin: &Vector3<f64>,
+    ) -> Result<(), SimError> {
+        if !state.is_finite() || !spin.iter().all(|w| w.is_finite()) {
             return Err(SimError::Config(format!(
-                "ball state not finite: {state:?}"
+                "ball state not finite: {state:?}, spin {spin:?}"
             )));
         }
         let mut s = *state;
         s.t = self.t;
-        self.ball = Some(SimBall::new(s, self.config.ball, self.config.table));
+        let (params, table) = (self.config.ball, self.config.table);
+        self.ball = Some(match self.config.ball_model {
+            BallModel::Spin => SimBall::spinning(s, *spin, params, table),
+            BallModel::NoSpin if *spin == Vector3::zeros() => SimBall::new(s, params, table),
+            BallModel::NoSpin => {
+                return Err(SimError::Config(format!(
+                    "a spinning launch ({spin:?} rad/s) needs ball_model = \"spin\""
+                )))
+            }
+        });
         Ok(())
     }
 
@@ -370,7 +395,7 @@ impl Sim {
         if let Some(o) = &mut self.opponent {
             o.pre_step(&mut self.world, dt);
         }
-        let ball_start = self.ball.as_ref().map(|b| b.state);
+        let ball_start = self.ball.as_ref().map(|b| (b.state, b.spin));
         let base_start = self.world.bodies[self.robot.base_handle()]
             .position()
             .translation;
@@ -404,7 +429,12 @@ impl Sim {
         self.sample_mocap(t0, ball_start, crate::convert::vec_f64(base_start));
     }
 
-    fn sample_mocap(&mut self, t0: f64, ball_start: Option<BallState>, base_start: Vector3<f64>) {
+    fn sample_mocap(
+        &mut self,
+        t0: f64,
+        ball_start: Option<(BallState, Vector3<f64>)>,
+        base_start: Vector3<f64>,
+    ) {
         let base = &self.world.bodies[self.robot.base_handle()];
         let base_end = crate::convert::pose_f64(base.position());
         let q = base_end.rotation;
@@ -422,12 +452,12 @@ impl Sim {
                         .rev()
                         .take_while(|c| c.t >= t0)
                         .find(|c| c.t <= ts)
-                        .map(|c| c.after)
+                        .map(|c| (c.after, c.spin_after))
                         .unwrap_or(start);
-                    let s = if ball.alive || anchor.v.norm() > 0.0 {
-                        ball.fly(&anchor, (ts - anchor.t).max(0.0))
+                    let s = if ball.alive || anchor.0.v.norm() > 0.0 {
+                        ball.fly(&anchor.0, &anchor.1, (ts - anchor.0.t).max(0.0)).0
                     } else {
-                        anchor
+                        anchor.0
                     };
                     Some(s.p)
                 }

@@ -1,7 +1,7 @@
 //! Whole-simulator behaviour: standing, limits, the ball against the model,
 //! racket impacts, the kinematic base, determinism, bad input.
 
-use ball_model::{BallParams, BallState, Integrator, Predictor, PredictorSettings};
+use ball_model::{BallModel, BallParams, BallState, Integrator, Predictor, PredictorSettings};
 use g1_sim::stand::{stand, Gains};
 use g1_sim::{BaseMode, ContactKind, ModelSource, Sim, SimConfig, SimError};
 use nalgebra::Vector3;
@@ -273,43 +273,80 @@ fn bad_input_is_refused_with_typed_errors() {
     assert!(sim.launch(&bad).is_err());
 }
 
+/// The launcher's serves reach their targets in the simulator: aimed by the
+/// model's predictor, flown by the sim's ball (its own step, contacts located
+/// inside the step). With spin, the spin model's Magnus flight and friction
+/// bounce in both.
 #[test]
 fn protocol_serves_cross_the_hit_plane_at_their_targets_in_the_sim() {
     use g1_sim::game::{protocol, LauncherConfig};
-    let config = LauncherConfig::default();
-    let serves = protocol(
-        &config,
+    let spinning = LauncherConfig {
+        topspin: [-250.0, 250.0],
+        sidespin: [-80.0, 80.0],
+        ..LauncherConfig::default()
+    };
+    for (config, model) in [
+        (LauncherConfig::default(), BallModel::NoSpin),
+        (spinning, BallModel::Spin),
+    ] {
+        let serves = protocol(
+            &config,
+            &BallParams::default(),
+            &ball_model::Table::default(),
+            model,
+            6,
+            5,
+        )
+        .unwrap();
+        let sim_config = SimConfig {
+            ball_model: model,
+            ..SimConfig::default()
+        };
+        for serve in serves {
+            assert_eq!(serve.spin == Vector3::zeros(), model == BallModel::NoSpin);
+            let mut sim = Sim::new(sim_config, &ModelSource::Builtin).unwrap();
+            sim.remove_ball();
+            sim.launch_spinning(&serve.launch, &serve.spin).unwrap();
+            let mut crossing = None;
+            let mut prev = sim.ball().unwrap().state;
+            for _ in 0..1000 {
+                sim.step();
+                let now = sim.ball().unwrap().state;
+                if prev.p.x > config.hit_plane_x && now.p.x <= config.hit_plane_x {
+                    let u = (prev.p.x - config.hit_plane_x) / (prev.p.x - now.p.x);
+                    crossing = Some(prev.p + (now.p - prev.p) * u);
+                    break;
+                }
+                prev = now;
+            }
+            let p = crossing.expect("the serve reaches the hit plane");
+            let miss = ((p.y - serve.target[0]).powi(2) + (p.z - serve.target[1]).powi(2)).sqrt();
+            // The racket may touch it on the way; everything else is the model's flight.
+            assert!(
+                miss < 0.01,
+                "{model:?} serve {} (spin {:?}): {miss} m from its target",
+                serve.index,
+                serve.spin
+            );
+        }
+    }
+    // A spinning serve needs the spin model, in the launcher and in the sim.
+    let err = protocol(
+        &spinning,
         &BallParams::default(),
         &ball_model::Table::default(),
-        4,
+        BallModel::NoSpin,
+        1,
         5,
     )
-    .unwrap();
-    for serve in serves {
-        let mut sim = Sim::new(SimConfig::default(), &ModelSource::Builtin).unwrap();
-        sim.remove_ball();
-        sim.launch(&serve.launch).unwrap();
-        let mut crossing = None;
-        let mut prev = sim.ball().unwrap().state;
-        for _ in 0..1000 {
-            sim.step();
-            let now = sim.ball().unwrap().state;
-            if prev.p.x > config.hit_plane_x && now.p.x <= config.hit_plane_x {
-                let u = (prev.p.x - config.hit_plane_x) / (prev.p.x - now.p.x);
-                crossing = Some(prev.p + (now.p - prev.p) * u);
-                break;
-            }
-            prev = now;
-        }
-        let p = crossing.expect("the serve reaches the hit plane");
-        let miss = ((p.y - serve.target[0]).powi(2) + (p.z - serve.target[1]).powi(2)).sqrt();
-        // The racket may touch it on the way; everything else is the model's flight.
-        assert!(
-            miss < 0.01,
-            "serve {}: {miss} m from its target",
-            serve.index
-        );
-    }
+    .unwrap_err();
+    assert!(err.to_string().contains("spin ball model"), "{err}");
+    let mut sim = Sim::new(SimConfig::default(), &ModelSource::Builtin).unwrap();
+    let launch = BallState::new(0.0, [1.6, 0.0, 0.15], [-5.0, 0.0, 1.0]);
+    let err = sim
+        .launch_spinning(&launch, &Vector3::new(0.0, -100.0, 0.0))
+        .unwrap_err();
+    assert!(err.to_string().contains("ball_model"), "{err}");
 }
 
 #[test]

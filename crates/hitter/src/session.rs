@@ -4,7 +4,7 @@
 use crate::io_cmd::SceneWriter;
 use anyhow::{Context, Result};
 use ball_model::evaluation::{summarize, EvalSummary, FrameResult, TrajectoryEval};
-use ball_model::Predictor;
+use ball_model::{BallModel, Predictor};
 use g1_sim::game::{LauncherConfig, Opponent, OpponentConfig, Outcome, Referee, Serve};
 use g1_sim::side::{mirror_contact, mirror_point, mirror_quat_wxyz, mirror_state, mirror_xy, Side};
 use g1_sim::{Contact, ModelSource, Sim, SimConfig};
@@ -275,6 +275,8 @@ pub struct BallResult {
     pub target: [f64; 2],
     /// Serve speed, m/s.
     pub speed: f64,
+    /// Serve spin, rad/s, table frame (zero without spin).
+    pub spin: [f64; 3],
     /// The referee's verdict.
     pub outcome: Outcome,
     /// Why.
@@ -624,7 +626,7 @@ impl Session {
         max_shots: usize,
         mut progress: impl FnMut(usize),
     ) -> Result<(usize, usize, String)> {
-        self.sim.launch(&serve.launch)?;
+        self.sim.launch_spinning(&serve.launch, &serve.spin)?;
         let (mut ours, mut theirs) = (0, 0);
         loop {
             let scripted = match opponent {
@@ -666,7 +668,7 @@ impl Session {
 
     /// Plays one serve to its verdict.
     pub fn play(&mut self, serve: &Serve) -> Result<BallResult> {
-        self.sim.launch(&serve.launch)?;
+        self.sim.launch_spinning(&serve.launch, &serve.spin)?;
         let launched_at = self.sim.time();
         let (outcome, reason) = self.follow_to_verdict(None)?;
         let prediction = self.score_predictions(serve, launched_at)?;
@@ -688,6 +690,7 @@ impl Session {
             index: serve.index,
             target: serve.target,
             speed: serve.speed,
+            spin: serve.spin.into(),
             outcome,
             reason,
             swing,
@@ -699,8 +702,8 @@ impl Session {
 
     /// Scores this ball's predictions of the hit point against its true
     /// crossing of the hit plane: the noise-free launch state flown by the
-    /// ball model (the simulator's ball follows it to < 1 cm, tested in g1_sim),
-    /// so the racket's touch does not hide the truth.
+    /// simulated ball's model (the simulator's ball follows it to < 1 cm,
+    /// tested in g1_sim), so the racket's touch does not hide the truth.
     fn score_predictions(&self, serve: &Serve, launched_at: f64) -> Result<Option<TrajectoryEval>> {
         let predictor = Predictor::new(
             self.sim.config().ball,
@@ -709,7 +712,11 @@ impl Session {
         )?;
         let mut start = serve.launch;
         start.t = launched_at;
-        let truth = predictor.predict_to_plane(&start, self.planner.hit_plane_x)?;
+        let plane_x = self.planner.hit_plane_x;
+        let truth = match self.sim.config().ball_model {
+            BallModel::NoSpin => predictor.predict_to_plane(&start, plane_x)?,
+            BallModel::Spin => predictor.predict_to_plane_spin(&start, &serve.spin, plane_x)?,
+        };
         if !truth.reached_plane() {
             return Ok(None);
         }
@@ -741,12 +748,26 @@ impl Session {
 }
 
 /// What a protocol session plays: the seed of the serves and the mocap
-/// noise, how many balls, and the planner's configuration.
+/// noise, how many balls, the planner's configuration and the launcher's
+/// (a launcher that spins its serves makes the simulated ball the spin
+/// model's: Magnus flight and friction bounce).
 #[derive(Debug, Clone, Copy)]
 pub struct Protocol {
     pub seed: u64,
     pub balls: usize,
     pub planner: PlannerConfig,
+    pub launcher: LauncherConfig,
+}
+
+impl Protocol {
+    /// The simulated ball's model: the spin model when the serves spin.
+    pub fn ball_model(&self) -> BallModel {
+        if self.launcher.spins() {
+            BallModel::Spin
+        } else {
+            BallModel::NoSpin
+        }
+    }
 }
 
 /// The simulator configuration, the first `balls` protocol serves and a
@@ -758,12 +779,14 @@ fn seeded_session(
 ) -> Result<(SimConfig, Vec<Serve>, Session)> {
     let config = SimConfig {
         seed: protocol.seed,
+        ball_model: protocol.ball_model(),
         ..SimConfig::default()
     };
     let serves = g1_sim::game::protocol(
-        &LauncherConfig::default(),
+        &protocol.launcher,
         &config.ball,
         &config.table,
+        config.ball_model,
         protocol.balls,
         protocol.seed,
     )?;
@@ -866,6 +889,7 @@ pub fn run_rally(
         seed,
         balls: 1,
         planner: session_planner(),
+        launcher: LauncherConfig::default(),
     };
     let agents = InProcess::boxed(spec, protocol.planner)?;
     let (config, serves, mut session) = seeded_session(&protocol, agents, log)?;

@@ -47,6 +47,16 @@ pub struct ProtocolArgs {
     /// defaults with forehands only (the model controller swings the right arm).
     #[arg(long, value_name = "C.toml")]
     pub config: Option<PathBuf>,
+    /// Spin the serves: topspin drawn uniformly from LOW..HIGH rad/s
+    /// (negative: backspin), about the horizontal axis across the flight.
+    /// Spinning serves make the simulated ball the spin model's (Magnus
+    /// flight, friction bounce); the planner predicts with the model its
+    /// config names (`[predictor] model = "spin"`), HITTER's no-spin by default.
+    #[arg(long, value_name = "LOW,HIGH", value_parser = spin_range, allow_hyphen_values = true)]
+    pub topspin: Option<[f64; 2]>,
+    /// Sidespin of the serves, LOW..HIGH rad/s about +z (as --topspin).
+    #[arg(long, value_name = "LOW,HIGH", value_parser = spin_range, allow_hyphen_values = true)]
+    pub sidespin: Option<[f64; 2]>,
     #[command(flatten)]
     pub controller: ControllerArgs,
 }
@@ -62,9 +72,33 @@ impl ProtocolArgs {
             seed: self.seed,
             balls: self.balls,
             planner,
+            launcher: g1_sim::game::LauncherConfig {
+                topspin: self.topspin.unwrap_or_default(),
+                sidespin: self.sidespin.unwrap_or_default(),
+                ..Default::default()
+            },
         };
         Ok((protocol, controller_spec(&self.controller)?))
     }
+}
+
+/// `LOW,HIGH` (rad/s) as a range, `LOW <= HIGH`, both finite.
+fn spin_range(text: &str) -> Result<[f64; 2], String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    let [low, high] = parts.as_slice() else {
+        return Err(format!("{text:?}: expected LOW,HIGH (rad/s)"));
+    };
+    let num = |s: &str| {
+        s.parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("{s:?} is not a finite number (rad/s)"))
+    };
+    let range = [num(low)?, num(high)?];
+    if range[0] > range[1] {
+        return Err(format!("{text:?}: LOW must not exceed HIGH"));
+    }
+    Ok(range)
 }
 
 /// How a session's report is shown.
@@ -307,8 +341,14 @@ pub fn play_and_report(
         bar.inc(1);
         if !a.json {
             bar.suspend(|| {
+                let spin = if r.spin == [0.0; 3] {
+                    String::new()
+                } else {
+                    let [_, wy, wz] = r.spin;
+                    format!("  spin y {wy:+4.0} z {wz:+4.0} rad/s")
+                };
                 println!(
-                    "ball {:>2}  target y {:+.2} z {:.2}  {:.1} m/s  {:<17} {}",
+                    "ball {:>2}  target y {:+.2} z {:.2}  {:.1} m/s{spin}  {:<17} {}",
                     r.index,
                     r.target[0],
                     r.target[1],

@@ -453,6 +453,62 @@ fn sim_session_prints_the_contract_keys() {
     assert_eq!(v["results"], w["results"]);
 }
 
+#[test]
+fn sim_session_serves_spin_to_the_spin_planner() {
+    let d = setup();
+    let config = d.write(
+        "spin.toml",
+        "forehand_only = true\n[predictor]\nmodel = \"spin\"\n",
+    );
+    let args = [
+        "sim",
+        "--balls",
+        "2",
+        "--seed",
+        "3",
+        "--json",
+        "--topspin=-200,200",
+        "--sidespin",
+        "-50,50",
+        "--config",
+        s(&config),
+    ];
+    let out = d.hitter(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let results = v["results"].as_array().unwrap();
+    assert_eq!(results.len(), 2);
+    for r in results {
+        let w: Vec<f64> = r["spin"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
+        // Launched toward -x: topspin is about -y, so w_y = -topspin.
+        assert!(
+            w[0] == 0.0 && w[1].abs() <= 200.0 && w[2].abs() <= 50.0,
+            "{w:?}"
+        );
+        assert!(w[1] != 0.0 && w[2] != 0.0, "{w:?}");
+    }
+    let again = d.hitter(&args);
+    let w: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert_eq!(v["results"], w["results"]);
+    // Without spin the serves carry none.
+    let plain = d.hitter(&["sim", "--balls", "1", "--seed", "3", "--json"]);
+    let p: serde_json::Value = serde_json::from_slice(&plain.stdout).unwrap();
+    assert_eq!(p["results"][0]["spin"], serde_json::json!([0.0, 0.0, 0.0]));
+    let bad = d.hitter(&["sim", "--balls", "1", "--topspin", "300,100"]);
+    assert_fails_with(&bad, &["--topspin", "LOW must not exceed HIGH"]);
+    let bad = d.hitter(&["sim", "--balls", "1", "--sidespin", "1"]);
+    assert_fails_with(&bad, &["--sidespin", "LOW,HIGH"]);
+}
+
 /// A backspin shot (spin model, fine steps) sampled at 360 Hz until before its bounce.
 fn spinning_csv(w: Vector3<f64>) -> (String, Vec<Vector3<f64>>) {
     let params = BallParams::default();

@@ -72,6 +72,7 @@ fn the_controller_reaches_planned_strikes_across_the_hit_plane() {
         &LauncherConfig::default(),
         &config.ball,
         &config.table,
+        config.ball_model,
         26,
         1,
     )
