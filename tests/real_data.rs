@@ -212,7 +212,7 @@ type Accuracy2 = ((f64, f64, f64), (f64, f64, f64));
 /// On human play (TT3D, issue 9's "no worse" set) and where there is little
 /// spin to see (MPI-IS launcher shots, the G1 lab's throws) the spin model is
 /// at least as accurate as the no-spin model (on the last two since its
-/// post-bounce prior mixture). Vicon's coverage stays lower (68 % against 73 % today):
+/// post-bounce prior mixture). Vicon's coverage stays lower (70 % against 73 % today):
 /// at the default friction (SpinDOE's table) slow steep throws end the bounce
 /// rolling and the predicted ball bounces again short of the plane; the lab's
 /// own fit (μ 0.09) restores it (README).
@@ -222,7 +222,7 @@ fn the_spin_model_is_as_accurate_as_no_spin_on_human_play_and_low_spin() {
     let sets = [
         (&DATA_SETS[0], 0.005),
         (&DATA_SETS[2], 0.005),
-        (&DATA_SETS[3], 0.07),
+        (&DATA_SETS[3], 0.05),
     ];
     for (set, coverage_loss) in sets {
         let trajs = load(&shared, set);
@@ -274,7 +274,7 @@ fn spin_model_beats_the_no_spin_model_on_spinning_balls() {
         nospin.1
     );
     assert!(
-        spin.0 <= 0.035 && spin.1 <= 0.090 && spin.2 >= 0.80,
+        spin.0 <= 0.034 && spin.1 <= 0.088 && spin.2 >= 0.80,
         "{spin:?}"
     );
 

@@ -441,8 +441,12 @@ fn model_name(model: BallModel) -> &'static str {
     }
 }
 
-fn estimator_settings(window: usize, model: BallModel) -> EstimatorSettings {
+/// The model's estimator settings (`EstimatorSettings::for_model`), with at
+/// most `window` samples when one is given: the no-spin model's window is the
+/// last 31 samples, the spin model's the last 0.25 s (at most 120 samples).
+fn estimator_settings(window: Option<usize>, model: BallModel) -> EstimatorSettings {
     let base = EstimatorSettings::for_model(model);
+    let Some(window) = window else { return base };
     EstimatorSettings {
         window,
         post_bounce_samples: base.post_bounce_samples.min(window),
@@ -462,10 +466,16 @@ pub struct PyEstimator {
 #[pymethods]
 impl PyEstimator {
     /// `model`: "nospin" (HITTER's) or "spin" (also estimates the spin
-    /// perpendicular to the velocity, see `BallEstimate.spin`).
+    /// perpendicular to the velocity, see `BallEstimate.spin`). `window`: at
+    /// most this many samples in the fit; by default the model's window (the
+    /// last 31 samples without spin, the last 0.25 s with it).
     #[new]
-    #[pyo3(signature = (window=31, params=None, model="nospin"))]
-    fn new(window: usize, params: Option<PyRef<'_, PyBallParams>>, model: &str) -> PyResult<Self> {
+    #[pyo3(signature = (window=None, params=None, model="nospin"))]
+    fn new(
+        window: Option<usize>,
+        params: Option<PyRef<'_, PyBallParams>>,
+        model: &str,
+    ) -> PyResult<Self> {
         let params = params_or_default(params.as_deref());
         let model = parse_model(model)?;
         Ok(Self {
@@ -526,10 +536,10 @@ pub struct PyEstimatorBatch {
 #[pymethods]
 impl PyEstimatorBatch {
     #[new]
-    #[pyo3(signature = (n, window=31, params=None, model="nospin"))]
+    #[pyo3(signature = (n, window=None, params=None, model="nospin"))]
     fn new(
         n: usize,
-        window: usize,
+        window: Option<usize>,
         params: Option<PyRef<'_, PyBallParams>>,
         model: &str,
     ) -> PyResult<Self> {

@@ -185,9 +185,10 @@ def test_spin_estimator_equals_hitter_ball_spin_and_predict_model_spin(hitter, t
             assert [hit.t_hit, hit.p_hit[1], hit.p_hit[2], *hit.v_hit] == list(hit_ref[2:])
         compared += 1
     assert compared > 30
-    # Over a 61-sample window (sigma ~ 26 rad/s here; 31 samples see only
-    # +-130) the last estimate recovers the spin perpendicular to v.
-    wide = hitter_rs.Estimator(window=61, model="spin")
+    # The spin model's 0.25 s window (90 samples at 360 Hz; 31 samples see
+    # only +-130 rad/s) recovers the spin perpendicular to v by the last
+    # estimate; capped at 31 samples it does not.
+    wide = hitter_rs.Estimator(model="spin")
     last = None
     for line in rows:
         t, x, y, z = map(float, line.split(","))
@@ -199,6 +200,12 @@ def test_spin_estimator_equals_hitter_ball_spin_and_predict_model_spin(hitter, t
     assert np.degrees(np.arccos(min(cos, 1.0))) < 20, (last.spin, w_perp)
     assert abs(np.linalg.norm(last.spin) / np.linalg.norm(w_perp) - 1) < 0.25, (last.spin, w_perp)
     assert last.spin_sigma < 40
+    narrow = hitter_rs.Estimator(window=31, model="spin")
+    capped = None
+    for line in rows:
+        t, x, y, z = map(float, line.split(","))
+        capped = narrow.push(t, [x, y, z]) or capped
+    assert capped.spin_sigma > 2 * last.spin_sigma, (capped.spin_sigma, last.spin_sigma)
     with pytest.raises(ValueError, match="nospin"):
         hitter_rs.Estimator(model="magnus")
     with pytest.raises(ValueError, match="nospin"):

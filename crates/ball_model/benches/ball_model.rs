@@ -111,15 +111,19 @@ fn benches(c: &mut Criterion) {
                 .unwrap()
         })
     });
-    c.bench_function("estimator/push with spin (31-sample window)", |b| {
-        let mut est = Estimator::new(EstimatorSettings::spin(), params, Table::default()).unwrap();
-        let mut feed = Replay::new(&samples);
-        b.iter(|| {
-            let (t, p) = feed.next();
-            let u = est.push(t, p);
-            black_box(u)
-        })
-    });
+    c.bench_function(
+        "estimator/push with spin (0.25 s window, 91 samples at 360 Hz)",
+        |b| {
+            let mut est =
+                Estimator::new(EstimatorSettings::spin(), params, Table::default()).unwrap();
+            let mut feed = Replay::new(&samples);
+            b.iter(|| {
+                let (t, p) = feed.next();
+                let u = est.push(t, p);
+                black_box(u)
+            })
+        },
+    );
 
     c.bench_function("frame/estimator push + prediction", |b| {
         let mut est = Estimator::with_params(params).unwrap();

@@ -1,6 +1,7 @@
 //! Ball state estimation from raw mocap samples.
 //!
-//! A fixed-capacity ring buffer holds the latest `window` accepted samples; each
+//! A fixed-capacity ring buffer holds the latest `window` accepted samples (with
+//! `window_span`, only those of the last `window_span` seconds); each
 //! axis is fitted with a second-order polynomial by least squares (time axis
 //! centred on the window's mean for conditioning), and position and velocity are
 //! evaluated at the latest sample time. Optionally the quadratic coefficient is
@@ -56,8 +57,18 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EstimatorSettings {
-    /// Samples in the least-squares window. Default 31 (HITTER).
+    /// Samples in the least-squares window (its capacity, with `window_span`).
+    /// Default 31 (HITTER); 120 in [`EstimatorSettings::spin`].
     pub window: usize,
+    /// Samples more than this before the latest leave the window, s: the fit
+    /// covers a fixed stretch of flight whatever the mocap rate (at most
+    /// `window` samples). `None`: the last `window` samples. Default `None`;
+    /// 0.25 s in [`EstimatorSettings::spin`]: the spin estimate is the
+    /// curvature of the window, whose noise falls with its span to the fourth
+    /// power; 31 samples at 360 Hz span 86 ms and leave ±150 rad/s on a slow
+    /// ball, which the spin planner turned into strike plans jumping by tens of
+    /// centimetres (`hitter sim --topspin`, README).
+    pub window_span: Option<f64>,
     /// Samples needed before a fresh fit is reported. Default 6.
     pub min_samples: usize,
     /// Report the last pre-bounce estimate after a bounce until the new fit is
@@ -114,6 +125,7 @@ impl Default for EstimatorSettings {
     fn default() -> Self {
         Self {
             window: 31,
+            window_span: None,
             min_samples: 6,
             hold_through_bounce: true,
             post_bounce_samples: 10,
@@ -155,11 +167,14 @@ impl EstimatorSettings {
         }
     }
 
-    /// The default settings with the spin model's prior, and the earlier
+    /// The default settings with the spin model's prior, a window of the last
+    /// 0.25 s (at most 120 samples, see `window_span`), and the earlier
     /// hand-over to the post-bounce fit (see `post_bounce_samples`).
     pub fn spin() -> Self {
         Self {
             model: BallModel::Spin,
+            window: 120,
+            window_span: Some(0.25),
             post_bounce_samples: 6,
             accel_prior_narrow_sigma: Some(0.5),
             ..Self::default()
@@ -315,6 +330,15 @@ impl Ring {
         let cap = self.items.len();
         (0..self.len).map(move |i| &self.items[(self.head + i) % cap])
     }
+    fn first(&self) -> Option<&Sample> {
+        (self.len > 0).then(|| &self.items[self.head])
+    }
+    fn pop_front(&mut self) {
+        if self.len > 0 {
+            self.head = (self.head + 1) % self.items.len();
+            self.len -= 1;
+        }
+    }
     fn last(&self) -> Option<&Sample> {
         (self.len > 0).then(|| &self.items[(self.head + self.len - 1) % self.items.len()])
     }
@@ -374,6 +398,7 @@ impl Estimator {
             ("max_rms_residual", s.max_rms_residual),
             ("max_accel_error", s.max_accel_error),
             ("accel_prior_sigma", s.accel_prior_sigma.unwrap_or(1.0)),
+            ("window_span", s.window_span.unwrap_or(1.0)),
             (
                 "accel_prior_narrow_sigma",
                 s.accel_prior_narrow_sigma.unwrap_or(1.0),
@@ -670,6 +695,12 @@ impl Estimator {
     fn accept(&mut self, s: Sample) {
         self.last_time = Some(s.t);
         self.ring.push(s);
+        if let Some(span) = self.settings.window_span {
+            // Keep three samples whatever the span: a fit needs them.
+            while self.ring.len > 3 && self.ring.first().is_some_and(|f| s.t - f.t > span) {
+                self.ring.pop_front();
+            }
+        }
         self.fit = self.refit();
         let enough = self.fit.is_some_and(|f| {
             f.n >= self

@@ -292,6 +292,42 @@ fn a_ball_on_the_floor_is_not_in_flight() {
     still_or_rolling([1.0, 0.0, 0.0], -0.74);
 }
 
+/// With `window_span` the window is the last span of flight (at most
+/// `window` samples); without it, the last `window` samples.
+#[test]
+fn the_window_spans_a_time_or_a_count() {
+    let samples = flight_samples(200);
+    let last_fit = |settings: EstimatorSettings| {
+        let mut est = Estimator::new(settings, BallParams::default(), Table::default()).unwrap();
+        let mut last = None;
+        for (t, p) in &samples {
+            last = est.push(*t, *p).estimate.or(last);
+        }
+        last.unwrap().quality
+    };
+    let count = last_fit(EstimatorSettings::default());
+    assert_eq!(count.samples, 31);
+    let span = 0.1;
+    let timed = last_fit(EstimatorSettings {
+        window: 100,
+        window_span: Some(span),
+        ..Default::default()
+    });
+    let expected = (span * RATE).floor() as u32 + 1;
+    assert!(
+        (expected - 1..=expected).contains(&timed.samples) && timed.span <= span,
+        "{timed:?} (rate {RATE} Hz)"
+    );
+    // The capacity still bounds it.
+    let capped = last_fit(EstimatorSettings {
+        window: 20,
+        min_samples: 6,
+        window_span: Some(span),
+        ..Default::default()
+    });
+    assert_eq!(capped.samples, 20);
+}
+
 #[test]
 fn bad_settings_are_rejected() {
     let bad = [
@@ -313,6 +349,14 @@ fn bad_settings_are_rejected() {
         },
         EstimatorSettings {
             accel_prior_sigma: Some(-1.0),
+            ..Default::default()
+        },
+        EstimatorSettings {
+            window_span: Some(0.0),
+            ..Default::default()
+        },
+        EstimatorSettings {
+            window_span: Some(f64::INFINITY),
             ..Default::default()
         },
     ];

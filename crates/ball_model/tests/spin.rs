@@ -66,10 +66,9 @@ proptest! {
         seed in 0u64..1000,
     ) {
         let truth = spin_predictor(0.0005);
-        // A 0.25 s window: at 360 Hz and 1 mm the default 31 samples (86 ms)
-        // see the Magnus curvature only to ±70 rad/s.
+        // The spin settings' 0.25 s window: at 360 Hz and 1 mm the default 31
+        // samples (86 ms) see the Magnus curvature only to ±70 rad/s.
         let settings = EstimatorSettings {
-            window: 91,
             noise_sigma: 0.001,
             ..EstimatorSettings::spin()
         };
@@ -87,6 +86,8 @@ proptest! {
         // Strong topspin can bring the ball down to the table inside the window.
         prop_assume!(est.stats().bounces == 0);
         let e = last.expect("an estimate after 91 frames");
+        prop_assert!((90..=91).contains(&e.quality.samples), "{:?}", e.quality);
+        prop_assert!(e.quality.span <= 0.25 + 1e-9, "{:?}", e.quality);
         // "Perpendicular" is to the velocity at the window's mean time.
         let u = spin_state_at(&truth, &ball, &w, 45.0 / 360.0).1.normalize();
         let perp = |x: Vector3<f64>| x - u * x.dot(&u);

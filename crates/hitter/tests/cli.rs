@@ -509,6 +509,74 @@ fn sim_session_serves_spin_to_the_spin_planner() {
     assert_fails_with(&bad, &["--sidespin", "LOW,HIGH"]);
 }
 
+/// The hit-point prediction's median error in the bin nearest `t_before`, m.
+fn prediction_median(report: &serde_json::Value, t_before: f64) -> f64 {
+    let bins = report["prediction"]["bins"].as_array().unwrap();
+    let bin = bins
+        .iter()
+        .min_by(|a, b| {
+            let d = |x: &serde_json::Value| (x["t_before"].as_f64().unwrap() - t_before).abs();
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap();
+    bin["pos_median"].as_f64().unwrap()
+}
+
+/// Issue 9 in closed loop: serves with up to 200 rad/s of topspin or backspin
+/// (the simulated ball then flies and bounces by the spin model). HITTER's
+/// no-spin planner misses the bounce and returns fewer; the spin planner
+/// (`[predictor] model = "spin"`) predicts the hit point to under a centimetre
+/// and returns nearly all (README, "Spinning serves").
+#[test]
+fn the_spin_planner_returns_spinning_serves_the_no_spin_planner_misses() {
+    let d = setup();
+    let config = d.write(
+        "spin.toml",
+        "forehand_only = true\n[predictor]\nmodel = \"spin\"\n",
+    );
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "sim",
+            "--balls",
+            "10",
+            "--seed",
+            "1",
+            "--json",
+            "--topspin=-200,200",
+        ];
+        args.extend_from_slice(extra);
+        let out = d.hitter(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let nospin = run(&[]);
+    let spin = run(&["--config", s(&config)]);
+    let returns = |v: &serde_json::Value| v["returns"].as_u64().unwrap();
+    assert!(
+        returns(&spin) >= 9,
+        "spin planner: {} of 10",
+        returns(&spin)
+    );
+    assert!(
+        returns(&spin) >= returns(&nospin) + 2,
+        "spin {} vs no-spin {}",
+        returns(&spin),
+        returns(&nospin)
+    );
+    let (e_spin, e_nospin) = (
+        prediction_median(&spin, 0.2),
+        prediction_median(&nospin, 0.2),
+    );
+    assert!(
+        e_spin < 0.01 && e_spin < 0.6 * e_nospin,
+        "{e_spin} vs {e_nospin} m"
+    );
+}
+
 /// A backspin shot (spin model, fine steps) sampled at 360 Hz until before its bounce.
 fn spinning_csv(w: Vector3<f64>) -> (String, Vec<Vector3<f64>>) {
     let params = BallParams::default();

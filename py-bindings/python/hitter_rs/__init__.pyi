@@ -83,7 +83,10 @@ class BallEstimate:
 
 class Estimator:
     def __init__(
-        self, window: int = 31, params: Optional[BallParams] = None, model: str = "nospin"
+        self,
+        window: Optional[int] = None,
+        params: Optional[BallParams] = None,
+        model: str = "nospin",
     ) -> None: ...
     def push(self, t: float, p: Sequence[float]) -> Optional[BallEstimate]: ...
     def reset(self) -> None: ...
@@ -93,7 +96,7 @@ class EstimatorBatch:
     def __init__(
         self,
         n: int,
-        window: int = 31,
+        window: Optional[int] = None,
         params: Optional[BallParams] = None,
         model: str = "nospin",
     ) -> None: ...
