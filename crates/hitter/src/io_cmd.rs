@@ -1021,6 +1021,15 @@ fn run_sim(a: &RunSimArgs) -> Result<()> {
         "--wait-subscribers",
     ]);
     sim.push(if a.output.is_some() { "2" } else { "1" }.to_string());
+    // The serves' spin is the simulator's to draw.
+    for (flag, range) in [
+        ("topspin", a.protocol.topspin),
+        ("sidespin", a.protocol.sidespin),
+    ] {
+        if let Some([low, high]) = range {
+            sim.push(format!("--{flag}={low},{high}"));
+        }
+    }
     sim.extend(controller_options(&a.protocol.controller));
     if a.report.json {
         sim.push("--json".to_string());

@@ -277,7 +277,8 @@ fn without_wall_time(mut v: serde_json::Value) -> serde_json::Value {
 fn the_simulated_session_over_processes_plays_ball_for_ball_like_one_process() {
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path().join("ipc");
-    let session = ["--seed", "3", "--balls", "3", "--json"];
+    // Spinning serves too: `run sim` hands the launcher's spin to the simulator.
+    let session = ["--seed", "3", "--balls", "3", "--json", "--sidespin=-60,60"];
     let one = run(&[&["sim"][..], &session].concat(), &root);
     assert!(one.status.success());
     let log = dir.path().join("rehearsal.mcap");
@@ -290,6 +291,7 @@ fn the_simulated_session_over_processes_plays_ball_for_ball_like_one_process() {
     );
     assert_eq!(one["balls"], 3);
     assert!(one["hits"].as_u64().unwrap() >= 2, "{one}");
+    assert_ne!(one["results"][0]["spin"][2], 0.0, "{one}");
     // Every field: outcomes, reasons, swings, racket errors at contact, the
     // prediction bins and the simulated time, bit for bit.
     assert_eq!(one, many);
