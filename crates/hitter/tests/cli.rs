@@ -25,6 +25,16 @@ impl Dir {
         std::fs::write(&p, text).unwrap();
         p
     }
+    /// Runs `hitter args`, which must succeed, and parses its stdout as JSON.
+    fn hitter_json(&self, args: &[&str]) -> serde_json::Value {
+        let out = self.hitter(args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    }
     fn hitter(&self, args: &[&str]) -> Output {
         let out = Command::new(env!("CARGO_BIN_EXE_hitter"))
             .args(args)
@@ -453,13 +463,18 @@ fn sim_session_prints_the_contract_keys() {
     assert_eq!(v["results"], w["results"]);
 }
 
+/// A planner configuration of the spin model, forehands only (as the session's default).
+fn spin_planner_config(d: &Dir) -> PathBuf {
+    d.write(
+        "spin.toml",
+        "forehand_only = true\n[predictor]\nmodel = \"spin\"\n",
+    )
+}
+
 #[test]
 fn sim_session_serves_spin_to_the_spin_planner() {
     let d = setup();
-    let config = d.write(
-        "spin.toml",
-        "forehand_only = true\n[predictor]\nmodel = \"spin\"\n",
-    );
+    let config = spin_planner_config(&d);
     let args = [
         "sim",
         "--balls",
@@ -473,13 +488,7 @@ fn sim_session_serves_spin_to_the_spin_planner() {
         "--config",
         s(&config),
     ];
-    let out = d.hitter(&args);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = d.hitter_json(&args);
     let results = v["results"].as_array().unwrap();
     assert_eq!(results.len(), 2);
     for r in results {
@@ -530,10 +539,7 @@ fn prediction_median(report: &serde_json::Value, t_before: f64) -> f64 {
 #[test]
 fn the_spin_planner_returns_spinning_serves_the_no_spin_planner_misses() {
     let d = setup();
-    let config = d.write(
-        "spin.toml",
-        "forehand_only = true\n[predictor]\nmodel = \"spin\"\n",
-    );
+    let config = spin_planner_config(&d);
     let run = |extra: &[&str]| {
         let mut args = vec![
             "sim",
@@ -545,13 +551,7 @@ fn the_spin_planner_returns_spinning_serves_the_no_spin_planner_misses() {
             "--topspin=-200,200",
         ];
         args.extend_from_slice(extra);
-        let out = d.hitter(&args);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+        d.hitter_json(&args)
     };
     let nospin = run(&[]);
     let spin = run(&["--config", s(&config)]);
@@ -658,13 +658,7 @@ fn fit_with_the_spin_model_fits_the_bounce_without_spin_labels() {
 #[test]
 fn sim_rally_prints_shots_and_why_it_ended() {
     let d = setup();
-    let out = d.hitter(&["sim", "rally", "--seed", "3", "--max-shots", "2", "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = d.hitter_json(&["sim", "rally", "--seed", "3", "--max-shots", "2", "--json"]);
     let shots = v["shots"].as_u64().unwrap();
     let ended_by = v["ended_by"].as_str().unwrap();
     assert!(shots <= 2, "{v}");
@@ -681,13 +675,7 @@ fn sim_rally_prints_shots_and_why_it_ended() {
         "--max-shots",
         "2",
     ];
-    let out = d.hitter(&[&args[..], &["--json"]].concat());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = d.hitter_json(&[&args[..], &["--json"]].concat());
     assert_eq!(v["opponent"], "g1", "{v}");
     let (ours, theirs) = (
         v["shots"].as_u64().unwrap(),
