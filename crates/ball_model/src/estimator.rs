@@ -64,10 +64,10 @@ pub struct EstimatorSettings {
     /// covers a fixed stretch of flight whatever the mocap rate (at most
     /// `window` samples). `None`: the last `window` samples. Default `None`;
     /// 0.25 s in [`EstimatorSettings::spin`]: the spin estimate is the
-    /// curvature of the window, whose noise falls with its span to the fourth
-    /// power; 31 samples at 360 Hz span 86 ms and leave ±150 rad/s on a slow
-    /// ball, which the spin planner turned into strike plans jumping by tens of
-    /// centimetres (`hitter sim --topspin`, README).
+    /// curvature of the window, whose noise at a given rate falls as the
+    /// span to the power 2.5; 31 samples at 360 Hz span 86 ms and leave
+    /// ±150 rad/s on a slow ball, which the spin planner turned into strike
+    /// plans jumping by up to a metre (`hitter sim --topspin`, README).
     pub window_span: Option<f64>,
     /// Samples needed before a fresh fit is reported. Default 6.
     pub min_samples: usize,
