@@ -56,18 +56,14 @@ pub fn read_tcsv(path: &Path) -> Result<Trajectory, DataError> {
     formats::parse_tcsv(&text, path)
 }
 
-/// Reads one file or every `.csv` file of a directory (sorted by name).
-/// `format: None` detects it from the header.
+/// Reads one file, or every `.csv` file below a directory (its
+/// subdirectories too, to [`MAX_DEPTH`] levels; sorted by path; `index.csv`
+/// files are catalogues, not trajectories). `format: None` detects each
+/// file's format from its header.
 pub fn read_path(path: &Path, format: Option<Format>) -> Result<Vec<Trajectory>, DataError> {
     if path.is_dir() {
-        let mut files: Vec<PathBuf> = std::fs::read_dir(path)
-            .map_err(io_err(path))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| {
-                p.extension().is_some_and(|e| e == "csv")
-                    && p.file_name().is_some_and(|n| n != "index.csv")
-            })
-            .collect();
+        let mut files = Vec::new();
+        collect_csv(path, 0, &mut files)?;
         files.sort();
         let mut out = Vec::new();
         for f in files {
@@ -81,6 +77,26 @@ pub fn read_path(path: &Path, format: Option<Format>) -> Result<Vec<Trajectory>,
         return Ok(out);
     }
     read_file(path, format)
+}
+
+/// How deep [`read_path`] looks below a directory (a bound, so a link
+/// pointing back up cannot make it recurse for ever).
+pub const MAX_DEPTH: usize = 8;
+
+fn collect_csv(dir: &Path, depth: usize, files: &mut Vec<PathBuf>) -> Result<(), DataError> {
+    for entry in std::fs::read_dir(dir).map_err(io_err(dir))? {
+        let p = entry.map_err(io_err(dir))?.path();
+        if p.is_dir() {
+            if depth < MAX_DEPTH {
+                collect_csv(&p, depth + 1, files)?;
+            }
+        } else if p.extension().is_some_and(|e| e == "csv")
+            && p.file_name().is_some_and(|n| n != "index.csv")
+        {
+            files.push(p);
+        }
+    }
+    Ok(())
 }
 
 /// [`read_path`] over several paths, concatenated.
@@ -117,4 +133,41 @@ fn read_file(path: &Path, format: Option<Format>) -> Result<Vec<Trajectory>, Dat
 
 pub(crate) fn sample(t: f64, p: [f64; 3]) -> Sample {
     Sample::new(t, p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write_csv(path: &Path, x0: f64) {
+        let rows: String = (0..5)
+            .map(|k| format!("{},{},0.1,0.3\n", k as f64 / 360.0, x0 - 0.01 * k as f64))
+            .collect();
+        std::fs::write(path, format!("t,x,y,z\n{rows}")).unwrap();
+    }
+
+    #[test]
+    fn a_directory_is_read_with_its_subdirectories_in_path_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let nested = dir.path().join("3D_gt").join("day2");
+        std::fs::create_dir_all(&nested).unwrap();
+        write_csv(&dir.path().join("3D_gt").join("b.csv"), 1.0);
+        write_csv(&nested.join("a.csv"), 2.0);
+        std::fs::write(dir.path().join("index.csv"), "not,a,trajectory\n").unwrap();
+        let trajs = read_path(dir.path(), None).unwrap();
+        assert_eq!(trajs.len(), 2);
+        // Sorted by path: 3D_gt/b.csv before 3D_gt/day2/a.csv.
+        assert_eq!(trajs[0].samples[0].p.x, 1.0);
+        assert_eq!(trajs[1].samples[0].p.x, 2.0);
+    }
+
+    #[test]
+    fn a_directory_without_recordings_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir(dir.path().join("empty")).unwrap();
+        assert!(matches!(
+            read_path(dir.path(), None),
+            Err(DataError::Empty { .. })
+        ));
+    }
 }
