@@ -20,6 +20,9 @@
 #![allow(clippy::approx_constant)]
 
 pub mod description;
+mod state;
+
+pub use state::{JointCommand, RobotState};
 
 /// One actuated joint.
 #[derive(Debug, Clone, Copy, PartialEq)]

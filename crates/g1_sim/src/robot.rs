@@ -19,10 +19,10 @@
 use crate::convert::{pose, pose_f64, vec, vec_f64};
 use crate::description::{Description, JointKind, Shape};
 use crate::SimError;
+use g1_model::JointCommand;
+use g1_model::RobotState;
 use g1_model::{JOINTS, NUM_JOINTS};
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector2, Vector3};
-use policy_runtime::control::JointCommand;
-use policy_runtime::obs::RobotState;
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 

@@ -5,8 +5,8 @@
 //! `mirror_*` functions map between the two; each is its own inverse.
 
 use crate::ball::Contact;
+use g1_model::RobotState;
 use nalgebra::{UnitQuaternion, Vector3};
-use policy_runtime::obs::RobotState;
 
 /// Which robot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

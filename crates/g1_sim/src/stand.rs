@@ -1,8 +1,8 @@
 //! Holding the standing pose under PD: the simulator's basic health check.
 
 use crate::{ModelSource, Sim, SimConfig, SimError};
+use g1_model::JointCommand;
 use g1_model::{JOINTS, NUM_JOINTS};
-use policy_runtime::control::JointCommand;
 use serde::Serialize;
 
 /// Which PD gains hold the pose.

@@ -67,59 +67,17 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
     }
 }
 
-fn stats_us(times: &mut [f64]) -> serde_json::Value {
-    times.sort_by(f64::total_cmp);
-    serde_json::json!({
-        "median_us": percentile(times, 0.5) * 1e6,
-        "p99_us": percentile(times, 0.99) * 1e6,
-        "p999_us": percentile(times, 0.999) * 1e6,
-        "max_us": times.last().copied().unwrap_or(0.0) * 1e6,
-    })
-}
-
 fn ipc(a: &IpcBench) -> Result<()> {
-    use mocap_io::transport::{Bus, BusSettings};
-    use mocap_io::{Heartbeat, MocapFrame, StrikeCommand};
-    let root = std::env::temp_dir().join(format!("hitter-bench-ipc-{}", std::process::id()));
-    let settings = BusSettings {
-        root: Some(root.clone()),
-        buffer: None,
+    let exe = std::env::current_exe()?;
+    let echo_planner = |poll: bool| {
+        let mut command = std::process::Command::new(&exe);
+        command.args(["node", "planner", "--echo"]);
+        if poll {
+            command.arg("--poll");
+        }
+        command
     };
-    let bus = Bus::open("hitter-bench-ipc", &settings)?;
-    let frames = bus.publisher::<MocapFrame>()?;
-    let answers = bus.subscriber::<StrikeCommand>()?;
-    let beats = bus.publisher::<Heartbeat>()?;
-
-    // Baseline in the same run: publish and receive in this process (no second process, no wake-up).
-    let local = bus.subscriber::<MocapFrame>()?;
-    let mut local_times = Vec::with_capacity(a.frames);
-    for k in 0..a.frames as u64 {
-        let t0 = Instant::now();
-        frames.publish(&MocapFrame {
-            frame: k,
-            ..Default::default()
-        })?;
-        while local.receive()?.is_none() {}
-        local_times.push(t0.elapsed().as_secs_f64());
-    }
-    drop(local);
-
-    let mut modes = vec![];
-    for poll in [false, true] {
-        let mut times = round_trips(a, &root, &frames, &answers, &beats, poll)?;
-        modes.push((poll, stats_us(&mut times)));
-    }
-    drop((frames, answers, beats, bus));
-    let _ = std::fs::remove_dir_all(&root);
-    let local = stats_us(&mut local_times);
-    let report = serde_json::json!({
-        "frames": a.frames,
-        "rate_hz": a.rate,
-        "round_trip_sleeping": modes[0].1,
-        "round_trip_polling": modes[1].1,
-        "publish_receive_same_process": local,
-        "message_bytes": std::mem::size_of::<MocapFrame>(),
-    });
+    let report = runtime::bench::ipc_round_trips(a.frames, a.rate, echo_planner)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
@@ -134,97 +92,25 @@ fn ipc(a: &IpcBench) -> Result<()> {
         }
     );
     for (label, r) in [
-        ("round trip, both sides sleep (WaitSet)", &modes[0].1),
-        ("round trip, both sides busy-poll", &modes[1].1),
-        ("publish + receive, one process", &local),
+        (
+            "round trip, both sides sleep (WaitSet)",
+            &report.round_trip_sleeping,
+        ),
+        (
+            "round trip, both sides busy-poll",
+            &report.round_trip_polling,
+        ),
+        (
+            "publish + receive, one process",
+            &report.publish_receive_same_process,
+        ),
     ] {
         println!(
             "{label:<40} median {:>7.2} µs  p99 {:>7.2} µs  p99.9 {:>7.2} µs  max {:>8.1} µs",
-            r["median_us"].as_f64().unwrap_or(0.0),
-            r["p99_us"].as_f64().unwrap_or(0.0),
-            r["p999_us"].as_f64().unwrap_or(0.0),
-            r["max_us"].as_f64().unwrap_or(0.0)
+            r.median_us, r.p99_us, r.p999_us, r.max_us
         );
     }
     Ok(())
-}
-
-/// Times `a.frames` round trips through a `hitter node planner --echo` child.
-fn round_trips(
-    a: &IpcBench,
-    root: &std::path::Path,
-    frames: &mocap_io::transport::Publisher<mocap_io::MocapFrame>,
-    answers: &mocap_io::transport::Subscriber<mocap_io::StrikeCommand>,
-    beats: &mocap_io::transport::Publisher<mocap_io::Heartbeat>,
-    poll: bool,
-) -> Result<Vec<f64>> {
-    use mocap_io::{Heartbeat, MocapFrame};
-    use std::time::Duration;
-    let mut args = vec!["node", "planner", "--echo"];
-    if poll {
-        args.push("--poll");
-    }
-    let mut child = std::process::Command::new(std::env::current_exe()?)
-        .args(&args)
-        .env("HITTER_IPC_ROOT", root)
-        .spawn()?;
-    let start = Instant::now();
-    while frames.subscribers() < 1 || answers.publishers() < 1 {
-        std::thread::sleep(Duration::from_millis(5));
-        anyhow::ensure!(
-            start.elapsed() < Duration::from_secs(10),
-            "the echo planner did not connect"
-        );
-    }
-    while answers.receive()?.is_some() {}
-    let mut times = Vec::with_capacity(a.frames);
-    let warmup = 1000;
-    let period = (a.rate > 0.0).then(|| Duration::from_secs_f64(1.0 / a.rate));
-    let timeout = Duration::from_secs(1);
-    for k in 0..(warmup + a.frames) as u64 {
-        if let Some(p) = period {
-            std::thread::sleep(p);
-        }
-        let frame = MocapFrame {
-            t: k as f64 / 360.0,
-            frame: k,
-            ball_valid: true,
-            ..Default::default()
-        };
-        let t0 = Instant::now();
-        frames.publish(&frame)?;
-        loop {
-            let answer = if poll {
-                answers.poll_within(timeout)?
-            } else {
-                answers.receive_within(timeout)?
-            };
-            match answer {
-                Some(s) if s.frame == k => break,
-                Some(_) => continue,
-                None => anyhow::bail!("no answer to frame {k} within 1 s"),
-            }
-        }
-        if k >= warmup as u64 {
-            times.push(t0.elapsed().as_secs_f64());
-        }
-    }
-    for _ in 0..50 {
-        beats.publish(&Heartbeat {
-            role: 0,
-            state: 1,
-            ..Default::default()
-        })?;
-        if child.try_wait()?.is_some() {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let _ = child.kill();
-    let _ = child.wait();
-    // Let the child's ports go before the next mode connects.
-    std::thread::sleep(Duration::from_millis(50));
-    Ok(times)
 }
 
 fn sim(a: &SimBench) -> Result<()> {
@@ -292,10 +178,6 @@ fn sim(a: &SimBench) -> Result<()> {
     Ok(())
 }
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
-}
-
 fn policy(a: &PolicyBench) -> Result<()> {
     let graph = match &a.model {
         Some(p) => onnx::import(&std::fs::read(p)?)?,
@@ -309,6 +191,9 @@ fn policy(a: &PolicyBench) -> Result<()> {
         ("bf16", WeightPrecision::Bf16, kernel),
         ("f32 portable", WeightPrecision::F32, Kernel::Portable),
     ];
+    if a.steps == 0 {
+        anyhow::bail!("--steps must be at least 1");
+    }
     for (label, precision, k) in runs {
         let mut mlp = Mlp::new(&graph, precision, k)?;
         let obs: Vec<f32> = (0..mlp.input_dim())
@@ -325,8 +210,8 @@ fn policy(a: &PolicyBench) -> Result<()> {
             times.push(t0.elapsed().as_secs_f64());
         }
         times.sort_by(f64::total_cmp);
-        let median = percentile(&times, 0.5);
-        let p99 = percentile(&times, 0.99);
+        let median = runtime::bench::quantile(&times, 0.5);
+        let p99 = runtime::bench::quantile(&times, 0.99);
         results.push(serde_json::json!({
             "weights": label,
             "kernel": format!("{:?}", mlp.kernel()),

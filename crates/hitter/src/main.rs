@@ -7,11 +7,9 @@
 mod ball_cmd;
 mod bench_cmd;
 mod io_cmd;
-mod lockstep;
 mod plan_cmd;
 mod plot;
 mod policy_cmd;
-mod session;
 mod sim_cmd;
 
 use clap::{Parser, Subcommand};

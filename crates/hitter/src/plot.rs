@@ -165,7 +165,7 @@ where
 /// (y across, z up), coloured by outcome, shaped by swing (circle forehand,
 /// triangle backhand, cross when no plan was made), over the launcher's grid.
 pub fn session_figure(
-    report: &crate::session::SessionReport,
+    report: &rehearsal::SessionReport,
     grid: &g1_sim::game::LauncherConfig,
     path: &Path,
 ) -> Result<()> {
@@ -173,7 +173,7 @@ pub fn session_figure(
 }
 
 struct SessionFigure<'a> {
-    report: &'a crate::session::SessionReport,
+    report: &'a rehearsal::SessionReport,
     grid: &'a g1_sim::game::LauncherConfig,
 }
 
@@ -189,7 +189,7 @@ impl Figure for SessionFigure<'_> {
 
 fn draw_session<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
-    report: &crate::session::SessionReport,
+    report: &rehearsal::SessionReport,
     grid: &g1_sim::game::LauncherConfig,
 ) -> Result<()>
 where
@@ -246,7 +246,7 @@ where
             .draw_series(balls.iter().map(|r| {
                 let at = (r.target[0], r.target[1]);
                 match r.swing {
-                    Some(0) => Circle::new(at, 6, c.filled()).into_dyn(),
+                    Some(messages::Swing::Forehand) => Circle::new(at, 6, c.filled()).into_dyn(),
                     Some(_) => TriangleMarker::new(at, 7, c.filled()).into_dyn(),
                     None => Cross::new(at, 6, c.stroke_width(2)).into_dyn(),
                 }

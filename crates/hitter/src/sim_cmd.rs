@@ -5,6 +5,7 @@ use ball_model::{BallParams, BallState, Table};
 use clap::{Args, Subcommand, ValueEnum};
 use g1_sim::stand::{stand, Gains};
 use g1_sim::{BaseMode, ModelSource, SimBall, SimConfig};
+use nodes::ControllerSpec;
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -63,12 +64,12 @@ pub struct ProtocolArgs {
 
 impl ProtocolArgs {
     /// The session's protocol and controller.
-    pub fn resolve(&self) -> Result<(crate::session::Protocol, crate::session::ControllerSpec)> {
+    pub fn resolve(&self) -> Result<rehearsal::Rehearsal> {
         let planner = match &self.config {
             Some(p) => planner::PlannerConfig::from_toml_file(p)?,
-            None => crate::session::session_planner(),
+            None => rehearsal::session_planner(),
         };
-        let protocol = crate::session::Protocol {
+        let protocol = rehearsal::Protocol {
             seed: self.seed,
             balls: self.balls,
             planner,
@@ -78,7 +79,10 @@ impl ProtocolArgs {
                 ..Default::default()
             },
         };
-        Ok((protocol, controller_spec(&self.controller)?))
+        Ok(rehearsal::Rehearsal {
+            protocol,
+            controller: controller_spec(&self.controller)?,
+        })
     }
 }
 
@@ -248,8 +252,7 @@ pub fn run(args: SimArgs) -> Result<()> {
     }
 }
 
-pub fn controller_spec(a: &ControllerArgs) -> Result<crate::session::ControllerSpec> {
-    use crate::session::ControllerSpec;
+pub fn controller_spec(a: &ControllerArgs) -> Result<ControllerSpec> {
     if a.controller == "model" {
         return Ok(ControllerSpec::Model(Box::new(controller_settings(
             &a.controller_config,
@@ -276,8 +279,7 @@ fn controller_settings(path: &Option<PathBuf>) -> Result<strike_control::StrikeS
 }
 
 fn rally_cmd(a: &RallyArgs) -> Result<()> {
-    let spec =
-        crate::session::ControllerSpec::Model(Box::new(controller_settings(&a.controller_config)?));
+    let spec = ControllerSpec::Model(Box::new(controller_settings(&a.controller_config)?));
     let bar = indicatif::ProgressBar::new_spinner();
     bar.set_style(
         indicatif::ProgressStyle::with_template("{spinner} rally: {pos} returns")
@@ -287,10 +289,9 @@ fn rally_cmd(a: &RallyArgs) -> Result<()> {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     let g1 = a.opponent == OpponentArg::G1;
-    let report =
-        crate::session::run_rally(a.seed, a.max_shots, &spec, g1, a.log.as_deref(), |n| {
-            bar.set_position(n as u64)
-        })?;
+    let report = rehearsal::run_rally(a.seed, a.max_shots, &spec, g1, a.log.as_deref(), |n| {
+        bar.set_position(n as u64)
+    })?;
     bar.finish_and_clear();
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
@@ -310,16 +311,16 @@ fn rally_cmd(a: &RallyArgs) -> Result<()> {
 }
 
 fn session_cmd(a: &SessionArgs) -> Result<()> {
-    let (protocol, spec) = a.protocol.resolve()?;
-    let agents = crate::session::InProcess::boxed(&spec, protocol.planner)?;
-    play_and_report(&protocol, agents, &a.report, a.log.as_deref())
+    let rehearsal = a.protocol.resolve()?;
+    let agents = rehearsal::InProcess::boxed(&rehearsal.controller, rehearsal.protocol.planner)?;
+    play_and_report(&rehearsal.protocol, agents, &a.report, a.log.as_deref())
 }
 
 /// Plays the protocol with `agents`, printing each ball as it ends (or a
 /// progress bar with `--json`), then the report and the figures.
 pub fn play_and_report(
-    protocol: &crate::session::Protocol,
-    agents: Box<dyn crate::session::Agents>,
+    protocol: &rehearsal::Protocol,
+    agents: Box<dyn rehearsal::Agents>,
     a: &ReportArgs,
     log: Option<&std::path::Path>,
 ) -> Result<()> {
@@ -335,7 +336,7 @@ pub fn play_and_report(
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     let mut returns = 0;
-    let report = crate::session::run_protocol(protocol, agents, log, |r| {
+    let report = rehearsal::run_protocol(protocol, agents, log, |r| {
         returns += (r.outcome == g1_sim::game::Outcome::Returned) as usize;
         bar.set_message(format!("{returns} returned"));
         bar.inc(1);
@@ -371,7 +372,7 @@ pub fn play_and_report(
     Ok(())
 }
 
-fn write_figures(report: &crate::session::SessionReport, path: &std::path::Path) -> Result<()> {
+fn write_figures(report: &rehearsal::SessionReport, path: &std::path::Path) -> Result<()> {
     crate::plot::session_figure(report, &g1_sim::game::LauncherConfig::default(), path)
         .with_context(|| format!("cannot write the figure {}", path.display()))?;
     let fig3 = path.with_file_name(format!(
@@ -383,7 +384,7 @@ fn write_figures(report: &crate::session::SessionReport, path: &std::path::Path)
         .with_context(|| format!("cannot write the figure {}", fig3.display()))
 }
 
-fn print_summary(report: &crate::session::SessionReport) {
+fn print_summary(report: &rehearsal::SessionReport) {
     println!(
         "{} balls: {} hit ({:.1}%), {} returned ({:.1}%); seed {}, {} controller, {} base (legs stand in for a trained policy); {:.1} s simulated in {:.1} s",
         report.balls,

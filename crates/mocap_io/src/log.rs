@@ -5,7 +5,7 @@
 //! process killed without writing the summary loses at most that much: the
 //! reader reads such a file up to its last complete chunk and says so.
 
-use crate::messages::{json_schema, Message};
+use messages::{json_schema, Message};
 use std::collections::{BTreeMap, HashMap};
 use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};

@@ -11,7 +11,6 @@
 //! with SIGKILL can be restarted on the same service names (the stale-resource
 //! trap of iceoryx2 issues #601 and #1584).
 
-use crate::messages::Message;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher as IoxPublisher;
@@ -19,6 +18,7 @@ use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 use iceoryx2::waitset::WaitSetRunResult;
+use messages::Message;
 use std::path::{Path as StdPath, PathBuf};
 use std::time::Duration;
 

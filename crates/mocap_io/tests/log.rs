@@ -1,7 +1,7 @@
 //! MCAP recording and reading, cut files, bad content.
 
 use mocap_io::log::{Log, LogError, Recorder};
-use mocap_io::{MocapFrame, StrikeCommand};
+use mocap_io::{MocapFrame, StrikeMsg};
 
 fn frames(n: u64) -> Vec<MocapFrame> {
     (0..n)
@@ -24,7 +24,7 @@ fn typed_messages_round_trip_bit_for_bit() {
     let written = frames(2000);
     for f in &written {
         rec.write(f).unwrap();
-        rec.write(&StrikeCommand {
+        rec.write(&StrikeMsg {
             t: f.t,
             frame: f.frame,
             ..Default::default()
@@ -37,7 +37,7 @@ fn typed_messages_round_trip_bit_for_bit() {
     let log = Log::open(&path).unwrap();
     assert!(log.warning.is_none());
     assert_eq!(log.read::<MocapFrame>().unwrap(), written);
-    assert_eq!(log.read::<StrikeCommand>().unwrap().len(), 2000);
+    assert_eq!(log.read::<StrikeMsg>().unwrap().len(), 2000);
     assert_eq!(
         log.notes(),
         vec![("gap".to_string(), "planner silent for 0.2 s".to_string())]
@@ -88,7 +88,7 @@ fn wrong_schemas_and_bad_json_are_typed_errors() {
     let err = log.read::<MocapFrame>().unwrap_err();
     assert!(matches!(err, LogError::WrongSchema { .. }), "{err}");
     assert!(err.to_string().contains("other.Type"), "{err}");
-    let err = log.read::<StrikeCommand>().unwrap_err();
+    let err = log.read::<StrikeMsg>().unwrap_err();
     assert!(matches!(err, LogError::BadMessage { .. }), "{err}");
     let not = dir.path().join("not.mcap");
     std::fs::write(&not, "t,x,y,z\n").unwrap();

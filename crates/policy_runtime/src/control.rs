@@ -4,29 +4,7 @@ use crate::obs::{ObservationBuilder, RobotState, TaskCommand, ACTOR_DIM};
 use crate::{Policy, PolicyError};
 use g1_model::{JOINTS, NUM_JOINTS};
 
-/// What goes to the robot or simulator each control step (SDK order).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JointCommand {
-    /// Position targets, rad.
-    pub q: [f64; NUM_JOINTS],
-    /// Stiffness, N·m/rad.
-    pub kp: [f64; NUM_JOINTS],
-    /// Damping, N·m·s/rad.
-    pub kd: [f64; NUM_JOINTS],
-    /// Feed-forward torque, N·m.
-    pub tau_ff: [f64; NUM_JOINTS],
-}
-
-impl Default for JointCommand {
-    fn default() -> Self {
-        Self {
-            q: JOINTS.map(|j| j.default_q),
-            kp: [0.0; NUM_JOINTS],
-            kd: [0.0; NUM_JOINTS],
-            tau_ff: [0.0; NUM_JOINTS],
-        }
-    }
-}
+pub use g1_model::JointCommand;
 
 /// `q* = q_default + action_scale ⊙ a`, per joint, remapped from the policy's
 /// order to the SDK order and clamped to the joint limits.
@@ -91,6 +69,22 @@ pub fn pd_torque(
     }
 }
 
+/// Why a controller step failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ControlError {
+    /// The policy's inference or its observation failed.
+    #[error(transparent)]
+    Policy(#[from] PolicyError),
+    /// Another controller's own failure (its solver, its model).
+    #[error("{controller} controller: {source}")]
+    Controller {
+        /// The controller's [`Controller::name`].
+        controller: &'static str,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+}
+
 /// Anything that turns the robot state and the task into joint commands: the
 /// MLP policy, the damping safe stop, a model-based striking controller.
 pub trait Controller {
@@ -104,7 +98,7 @@ pub trait Controller {
         state: &RobotState,
         task: &TaskCommand,
         out: &mut JointCommand,
-    ) -> Result<(), PolicyError>;
+    ) -> Result<(), ControlError>;
 }
 
 /// Safe stop: zero stiffness, damping only, targets at the current position.
@@ -132,7 +126,7 @@ impl Controller for Damping {
         state: &RobotState,
         _task: &TaskCommand,
         out: &mut JointCommand,
-    ) -> Result<(), PolicyError> {
+    ) -> Result<(), ControlError> {
         out.q = state.q;
         out.kp = [0.0; NUM_JOINTS];
         out.kd = self.kd;
@@ -221,7 +215,7 @@ impl Controller for MlpPolicy {
         state: &RobotState,
         task: &TaskCommand,
         out: &mut JointCommand,
-    ) -> Result<(), PolicyError> {
+    ) -> Result<(), ControlError> {
         self.builder
             .actor(state, task, &self.action, &mut self.obs)?;
         self.policy.mlp_mut().step(&self.obs, &mut self.action)?;

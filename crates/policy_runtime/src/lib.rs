@@ -19,7 +19,9 @@ pub mod obs;
 pub mod onnx;
 pub mod onnx_proto;
 
-pub use control::{pd_torque, ActionMap, Controller, Damping, JointCommand, MlpPolicy};
+pub use control::{
+    pd_torque, ActionMap, ControlError, Controller, Damping, JointCommand, MlpPolicy,
+};
 pub use metadata::PolicyMetadata;
 pub use mlp::{Kernel, Mlp, WeightPrecision};
 pub use obs::{CriticExtras, ObsConfig, ObservationBuilder, RobotState, TaskCommand, ACTOR_DIM};

@@ -19,34 +19,7 @@ use g1_model::NUM_JOINTS;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// Robot state as the controller sees it (SDK joint order).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RobotState {
-    pub q: [f64; NUM_JOINTS],
-    pub dq: [f64; NUM_JOINTS],
-    /// Base (pelvis) orientation in the world, quaternion w, x, y, z.
-    pub base_quat_wxyz: [f64; 4],
-    /// Base angular velocity in the base frame (IMU gyro), rad/s.
-    pub base_ang_vel: [f64; 3],
-    /// Base position in the world (table frame), m.
-    pub base_pos: [f64; 3],
-    /// Base linear velocity in the world, m/s (privileged: critic only).
-    pub base_lin_vel: [f64; 3],
-}
-
-impl RobotState {
-    /// Standing still in the default pose at `base_pos`, facing +x.
-    pub fn standing(base_pos: [f64; 3]) -> Self {
-        Self {
-            q: g1_model::JOINTS.map(|j| j.default_q),
-            dq: [0.0; NUM_JOINTS],
-            base_quat_wxyz: [1.0, 0.0, 0.0, 0.0],
-            base_ang_vel: [0.0; 3],
-            base_pos,
-            base_lin_vel: [0.0; 3],
-        }
-    }
-}
+pub use g1_model::RobotState;
 
 /// The task the policy is given (HITTER's command), world frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,18 +28,6 @@ pub struct TaskCommand {
     pub racket_pos: [f64; 3],
     pub racket_vel: [f64; 3],
     pub time_to_strike: f64,
-}
-
-impl TaskCommand {
-    /// From a planner command at time `now`.
-    pub fn from_strike(c: &planner::StrikeCommand, now: f64) -> Self {
-        Self {
-            base_target_xy: c.base_target,
-            racket_pos: c.racket_pos.into(),
-            racket_vel: c.racket_vel.into(),
-            time_to_strike: c.t_strike - now,
-        }
-    }
 }
 
 /// Scale and clip of one term.

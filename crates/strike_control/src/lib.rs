@@ -29,12 +29,13 @@ use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
 };
 use g1_model::description::Description;
+use g1_model::{JointCommand, RobotState};
 use g1_model::{JOINTS, NUM_JOINTS};
 use nalgebra::{
     Isometry3, Matrix3, Quaternion, SMatrix, SVector, Translation3, UnitQuaternion, Vector3,
 };
-use policy_runtime::control::{Controller, JointCommand};
-use policy_runtime::obs::{RobotState, TaskCommand};
+use policy_runtime::control::{ControlError, Controller};
+use policy_runtime::obs::TaskCommand;
 use policy_runtime::PolicyError;
 use serde::{Deserialize, Serialize};
 
@@ -567,7 +568,7 @@ impl Controller for StrikeController {
         state: &RobotState,
         task: &TaskCommand,
         out: &mut JointCommand,
-    ) -> Result<(), PolicyError> {
+    ) -> Result<(), ControlError> {
         if !self.started {
             self.reset(state);
         }

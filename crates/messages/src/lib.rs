@@ -6,6 +6,9 @@
 //! layouts refuse to connect instead of misreading each other's memory.
 //! Quaternions are spelled out as `*_wxyz`; times are seconds on the mocap clock.
 
+mod codes;
+
+pub use codes::{BeatState, NoStrikeReason, RallyPhase, Role, Swing};
 use iceoryx2::prelude::*;
 use schemars::JsonSchema;
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
@@ -75,7 +78,7 @@ message!(MocapFrame, "hitter/mocap", "hitter.MocapFrame");
     Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
 )]
 #[type_name("hitter.BallEstimate.v2")]
-pub struct BallEstimate {
+pub struct BallEstimateMsg {
     /// Time of the frame that produced it, s.
     pub t: f64,
     /// Frame number it answers.
@@ -96,7 +99,7 @@ pub struct BallEstimate {
     /// Standard deviation of each perpendicular spin component, rad/s.
     pub spin_sigma: f64,
 }
-message!(BallEstimate, "hitter/estimate", "hitter.BallEstimate");
+message!(BallEstimateMsg, "hitter/estimate", "hitter.BallEstimate");
 
 /// The strike planner's output after a frame: a command, or the reason there is none.
 #[repr(C)]
@@ -104,18 +107,18 @@ message!(BallEstimate, "hitter/estimate", "hitter.BallEstimate");
     Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
 )]
 #[type_name("hitter.StrikeCommand.v1")]
-pub struct StrikeCommand {
+pub struct StrikeMsg {
     /// Time of the frame that produced it, s.
     pub t: f64,
     /// Frame number it answers.
     pub frame: u64,
-    /// Rally state: 0 idle, 1 tracking, 2 committed, 3 struck.
+    /// Rally state, a [`RallyPhase`] code.
     pub state: u8,
     /// A strike is planned (the fields below are meaningful).
     pub valid: bool,
-    /// Why there is no strike when not `valid` (see [`NO_STRIKE_REASONS`]).
+    /// Why there is no strike when not `valid`, a [`NoStrikeReason`] code.
     pub reason: u8,
-    /// 0 forehand, 1 backhand.
+    /// A [`Swing`] code.
     pub swing: u8,
     /// Strikes committed so far in this run.
     pub strikes: u32,
@@ -134,30 +137,13 @@ pub struct StrikeCommand {
     /// Planned landing point, m.
     pub landing: [f64; 3],
 }
-message!(StrikeCommand, "hitter/strike", "hitter.StrikeCommand");
-
-/// `StrikeCommand::reason` codes, index = code.
-pub const NO_STRIKE_REASONS: [&str; 13] = [
-    "none",
-    "no_estimate",
-    "not_in_flight",
-    "not_incoming",
-    "does_not_reach_plane",
-    "double_bounce",
-    "no_bounce_on_our_side",
-    "too_late",
-    "infeasible",
-    "ball_lost",
-    "ball_changed_course",
-    "after_strike",
-    "unknown",
-];
+message!(StrikeMsg, "hitter/strike", "hitter.StrikeCommand");
 
 /// Joint and base state of the robot.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend)]
 #[type_name("hitter.RobotState.v1")]
-pub struct RobotState {
+pub struct RobotStateMsg {
     /// Time, s.
     pub t: f64,
     /// Joint angles, rad (SDK order).
@@ -175,9 +161,9 @@ pub struct RobotState {
     /// The base pose is known (mocap or simulator).
     pub base_valid: bool,
 }
-message!(RobotState, "hitter/robot_state", "hitter.RobotState");
+message!(RobotStateMsg, "hitter/robot_state", "hitter.RobotState");
 
-impl Default for RobotState {
+impl Default for RobotStateMsg {
     fn default() -> Self {
         Self {
             t: 0.0,
@@ -196,7 +182,7 @@ impl Default for RobotState {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend)]
 #[type_name("hitter.JointCommand.v1")]
-pub struct JointCommand {
+pub struct JointCommandMsg {
     /// Time, s.
     pub t: f64,
     /// Position targets, rad.
@@ -208,9 +194,9 @@ pub struct JointCommand {
     /// Feed-forward torque, N m.
     pub tau_ff: [f64; JOINTS],
 }
-message!(JointCommand, "hitter/joint_cmd", "hitter.JointCommand");
+message!(JointCommandMsg, "hitter/joint_cmd", "hitter.JointCommand");
 
-impl Default for JointCommand {
+impl Default for JointCommandMsg {
     fn default() -> Self {
         Self {
             t: 0.0,
@@ -222,9 +208,6 @@ impl Default for JointCommand {
     }
 }
 
-/// Process roles, for heartbeats.
-pub const ROLES: [&str; 6] = ["mocap", "planner", "recorder", "controller", "sim", "other"];
-
 /// A process announcing itself; `state` 1 ends the stream.
 #[repr(C)]
 #[derive(
@@ -234,9 +217,9 @@ pub const ROLES: [&str; 6] = ["mocap", "planner", "recorder", "controller", "sim
 pub struct Heartbeat {
     /// Mocap-clock time of the sender's latest work, s.
     pub t: f64,
-    /// Sender role (index into [`ROLES`]).
+    /// Sender, a [`Role`] code.
     pub role: u8,
-    /// 0 running, 1 finished (the source has no more data), 2 stopping.
+    /// A [`BeatState`] code.
     pub state: u8,
     /// Sender process id.
     pub pid: u32,
@@ -244,6 +227,46 @@ pub struct Heartbeat {
     pub seq: u64,
 }
 message!(Heartbeat, "hitter/heartbeat", "hitter.Heartbeat");
+
+impl StrikeMsg {
+    /// The rally state after the frame.
+    pub fn rally_phase(&self) -> RallyPhase {
+        RallyPhase::from_code(self.state)
+    }
+    /// Why there is no strike ([`NoStrikeReason::None`] when `valid`).
+    pub fn no_strike_reason(&self) -> NoStrikeReason {
+        NoStrikeReason::from_code(self.reason)
+    }
+    /// The planned swing (meaningful when `valid`).
+    pub fn swing(&self) -> Swing {
+        Swing::from_code(self.swing)
+    }
+}
+
+impl Heartbeat {
+    /// A heartbeat of this process (`pid` is its own).
+    pub fn new(role: Role, state: BeatState, t: f64, seq: u64) -> Self {
+        Self {
+            t,
+            role: role.code(),
+            state: state.code(),
+            pid: std::process::id(),
+            seq,
+        }
+    }
+    /// The sender's role.
+    pub fn sender(&self) -> Role {
+        Role::from_code(self.role)
+    }
+    /// The sender's news.
+    pub fn beat_state(&self) -> BeatState {
+        BeatState::from_code(self.state)
+    }
+    /// A data source (recorded mocap, the simulator) announcing its end.
+    pub fn ends_the_data(&self) -> bool {
+        self.sender().is_source() && self.beat_state() == BeatState::Finished
+    }
+}
 
 /// The JSON Schema (draft 2020-12) of a message type, as MCAP stores it.
 pub fn json_schema<T: Message>() -> String {
@@ -274,15 +297,15 @@ mod tests {
             base_quat_wxyz: [1.0, 0.0, 0.0, 0.0],
             base_valid: true,
         });
-        round_trip(StrikeCommand {
+        round_trip(StrikeMsg {
             t: 3.0,
             valid: true,
             racket_pos: [-1.37, 0.1, 0.3],
             t_strike: std::f64::consts::PI,
             ..Default::default()
         });
-        round_trip(RobotState::default());
-        round_trip(JointCommand::default());
+        round_trip(RobotStateMsg::default());
+        round_trip(JointCommandMsg::default());
         round_trip(Heartbeat {
             t: 1.5,
             role: 1,
@@ -290,7 +313,7 @@ mod tests {
             pid: 42,
             seq: 9,
         });
-        round_trip(BallEstimate::default());
+        round_trip(BallEstimateMsg::default());
     }
 
     #[test]

@@ -1,78 +1,24 @@
 //! `hitter sim`: HITTER's protocol in the simulator, planner and striking
 //! controller in the loop, in one process.
 
-use crate::io_cmd::SceneWriter;
-use anyhow::{Context, Result};
+use crate::error::{RehearsalError, Result};
 use ball_model::evaluation::{summarize, EvalSummary, FrameResult, TrajectoryEval};
 use ball_model::{BallModel, Predictor};
+use g1_model::{JointCommand, RobotState};
 use g1_sim::game::{LauncherConfig, Opponent, OpponentConfig, Outcome, Referee, Serve};
 use g1_sim::side::{mirror_contact, mirror_point, mirror_quat_wxyz, mirror_state, mirror_xy, Side};
 use g1_sim::{Contact, ModelSource, Sim, SimConfig};
-use mocap_io::convert::PlannerPipeline;
-use mocap_io::{messages, Recorder};
-use mocap_io::{MocapFrame, StrikeCommand};
+use messages::{BallEstimateMsg, MocapFrame, StrikeMsg, Swing};
+use mocap_io::Recorder;
+use nodes::convert::{command_message, state_message};
+use nodes::{ControllerNode, ControllerSpec, PlannerNode, PlannerOutput, TaskTracker};
 use planner::PlannerConfig;
-use policy_runtime::control::{Controller, JointCommand};
-use policy_runtime::obs::{RobotState, TaskCommand};
-use serde::Serialize;
+use policy_runtime::TaskCommand;
+use runtime::notes::PLANNER_CONFIG_NOTE;
+use runtime::SceneWriter;
+use serde::{Deserialize, Serialize};
 use std::io::BufWriter;
 use std::path::Path;
-use strike_control::{StrikeController, StrikeSettings};
-
-/// A trained policy's control period: HITTER runs its policy at 50 Hz.
-pub const POLICY_DT: f64 = 0.02;
-
-/// Which controller plays.
-#[derive(Debug, Clone)]
-pub enum ControllerSpec {
-    /// The model-based striking controller (no training needed).
-    Model(Box<StrikeSettings>),
-    /// A trained ONNX policy through `policy_runtime` (104-float HITTER
-    /// actor observation, 29 actions), at [`POLICY_DT`]; `metadata` is an
-    /// optional TOML sidecar.
-    Policy {
-        path: std::path::PathBuf,
-        metadata: Option<std::path::PathBuf>,
-    },
-}
-
-impl ControllerSpec {
-    /// The control period, s.
-    pub fn dt(&self) -> f64 {
-        match self {
-            ControllerSpec::Model(settings) => settings.dt,
-            ControllerSpec::Policy { .. } => POLICY_DT,
-        }
-    }
-
-    /// The name the controller reports (`model` or `mlp`).
-    pub fn name(&self) -> &'static str {
-        match self {
-            ControllerSpec::Model(_) => "model",
-            ControllerSpec::Policy { .. } => "mlp",
-        }
-    }
-
-    /// Loads the controller.
-    pub fn build(&self) -> Result<(Box<dyn Controller>, f64)> {
-        Ok(match self {
-            ControllerSpec::Model(settings) => {
-                (Box::new(StrikeController::new(**settings)?), settings.dt)
-            }
-            ControllerSpec::Policy { path, metadata } => {
-                let policy = policy_runtime::Policy::load(
-                    path,
-                    metadata.as_deref(),
-                    policy_runtime::WeightPrecision::F32,
-                )
-                .with_context(|| format!("loading the policy {}", path.display()))?;
-                let mlp = policy_runtime::control::MlpPolicy::new(policy, Default::default())
-                    .with_context(|| format!("the policy {}", path.display()))?;
-                (Box::new(mlp), POLICY_DT)
-            }
-        })
-    }
-}
 
 /// The planner's configuration in a session: the model controller strikes
 /// with the right arm on its own side, so forehands only.
@@ -83,61 +29,9 @@ pub fn session_planner() -> PlannerConfig {
     }
 }
 
-/// The task a controller follows, from the planner's strike commands: the
-/// latest command's racket target while a strike is planned, else no target
-/// and the last base target. The in-process session and the controller
-/// process (`hitter node controller`) both build their tasks with it, so the
-/// two runs give the controller the same input.
-#[derive(Debug, Clone, Copy)]
-pub struct TaskTracker {
-    latest: StrikeCommand,
-    base_target: [f64; 2],
-}
-
-impl TaskTracker {
-    /// Before any command: hold the base at `base_xy`.
-    pub fn new(base_xy: [f64; 2]) -> Self {
-        Self {
-            latest: StrikeCommand::default(),
-            base_target: base_xy,
-        }
-    }
-
-    /// Takes the planner's answer to one mocap frame.
-    pub fn observe(&mut self, strike: &StrikeCommand) {
-        self.latest = *strike;
-    }
-
-    /// The task at time `now` (a control tick).
-    pub fn task(&mut self, now: f64) -> TaskCommand {
-        let s = &self.latest;
-        if s.valid {
-            self.base_target = s.base_target;
-            TaskCommand {
-                base_target_xy: s.base_target,
-                racket_pos: s.racket_pos,
-                racket_vel: s.racket_vel,
-                time_to_strike: s.t_strike - now,
-            }
-        } else {
-            TaskCommand {
-                base_target_xy: self.base_target,
-                racket_pos: [0.0; 3],
-                racket_vel: [0.0; 3],
-                time_to_strike: -1.0,
-            }
-        }
-    }
-
-    /// Where the base should go (the last planned base target).
-    pub fn base_target(&self) -> [f64; 2] {
-        self.base_target
-    }
-}
-
 /// The planner and the controller a session talks to: in this process
 /// ([`InProcess`]), or other processes over iceoryx2 in lock-step
-/// (`crate::lockstep::Remote`).
+/// ([`crate::Remote`]).
 pub trait Agents {
     /// The controller's period, s.
     fn control_dt(&self) -> f64;
@@ -147,10 +41,7 @@ pub trait Agents {
     fn reset(&mut self, t: f64, state: &RobotState) -> Result<()>;
     /// The planner's answer to one mocap frame (and its ball estimate when
     /// the planner runs here).
-    fn plan(
-        &mut self,
-        frame: &MocapFrame,
-    ) -> Result<(Option<messages::BallEstimate>, StrikeCommand)>;
+    fn plan(&mut self, frame: &MocapFrame) -> Result<(Option<BallEstimateMsg>, StrikeMsg)>;
     /// The controller's joint command for the state at `t`; `task` is the
     /// session's own [`TaskTracker`] task for it.
     fn control(
@@ -166,21 +57,23 @@ pub trait Agents {
     }
 }
 
-/// Planner and controller in this process.
+/// Planner and controller in this process: the same nodes the planner and
+/// controller processes run.
 pub struct InProcess {
-    pipeline: PlannerPipeline,
-    controller: Box<dyn Controller>,
+    planner: PlannerNode,
+    controller: ControllerNode,
+    output: PlannerOutput,
     dt: f64,
 }
 
 impl InProcess {
     /// The planner with `planner` and the controller `spec` describes.
     pub fn boxed(spec: &ControllerSpec, planner: PlannerConfig) -> Result<Box<dyn Agents>> {
-        let (controller, dt) = spec.build()?;
         Ok(Box::new(Self {
-            pipeline: PlannerPipeline::new(planner)?,
-            controller,
-            dt,
+            planner: PlannerNode::new(planner)?,
+            controller: ControllerNode::new(spec.build()?, None)?,
+            output: PlannerOutput::default(),
+            dt: spec.dt(),
         }))
     }
 }
@@ -199,22 +92,23 @@ impl Agents for InProcess {
         Ok(())
     }
 
-    fn plan(
-        &mut self,
-        frame: &MocapFrame,
-    ) -> Result<(Option<messages::BallEstimate>, StrikeCommand)> {
-        let (estimate, strike) = self.pipeline.step(frame);
-        Ok((Some(estimate), strike))
+    fn plan(&mut self, frame: &MocapFrame) -> Result<(Option<BallEstimateMsg>, StrikeMsg)> {
+        self.planner.process(frame, &mut self.output);
+        self.controller.observe(&self.output.strike);
+        Ok((Some(self.output.estimate), self.output.strike))
     }
 
+    /// The controller node builds its task from the strike commands it was
+    /// shown, as the controller process does; `task` is the same.
     fn control(
         &mut self,
-        _t: f64,
+        t: f64,
         state: &RobotState,
-        task: &TaskCommand,
+        _task: &TaskCommand,
         out: &mut JointCommand,
     ) -> Result<()> {
-        Ok(self.controller.step(state, task, out)?)
+        self.controller.process(t, state, out)?;
+        Ok(())
     }
 }
 
@@ -281,8 +175,8 @@ pub struct BallResult {
     pub outcome: Outcome,
     /// Why.
     pub reason: &'static str,
-    /// Forehand (0) or backhand (1) in the last plan, if any.
-    pub swing: Option<u8>,
+    /// The swing of the last plan, if any (JSON: 0 forehand, 1 backhand).
+    pub swing: Option<Swing>,
     /// Racket position error at contact against the last plan, m.
     pub racket_pos_error: Option<f64>,
     /// Racket velocity error at contact against the last plan, m/s.
@@ -322,7 +216,7 @@ pub struct Session {
     tasks: TaskTracker,
     command: JointCommand,
     /// The last valid plan of this ball, and the racket error once its strike time passed.
-    plan: Option<StrikeCommand>,
+    plan: Option<StrikeMsg>,
     strike_error: Option<(f64, f64)>,
     control_every: u64,
     log: Option<SessionLog>,
@@ -342,23 +236,21 @@ struct SessionLog {
 
 impl SessionLog {
     fn create(path: &Path, planner: &PlannerConfig) -> Result<Self> {
-        let mut recorder =
-            Recorder::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-        let scene = SceneWriter::new(&mut recorder)?;
+        let mut recorder = Recorder::create(path).map_err(|source| RehearsalError::CreateLog {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let scene = SceneWriter::for_planner(&mut recorder, planner)?;
         // `hitter replay` reads the planner configuration back from this note.
-        recorder.note(
-            0.0,
-            crate::io_cmd::PLANNER_CONFIG_NOTE,
-            &planner.to_toml_string(),
-        )?;
+        recorder.note(0.0, PLANNER_CONFIG_NOTE, &planner.to_toml_string())?;
         Ok(Self { recorder, scene })
     }
 
     fn frame(
         &mut self,
         frame: &MocapFrame,
-        estimate: Option<&messages::BallEstimate>,
-        strike: &StrikeCommand,
+        estimate: Option<&BallEstimateMsg>,
+        strike: &StrikeMsg,
     ) -> Result<()> {
         self.recorder.write(frame)?;
         if let Some(e) = estimate {
@@ -370,67 +262,14 @@ impl SessionLog {
             frame,
             estimate.filter(|e| e.valid),
             Some(strike),
-        )
+        )?;
+        Ok(())
     }
 
-    fn control(
-        &mut self,
-        t: f64,
-        state: &policy_runtime::obs::RobotState,
-        command: &JointCommand,
-    ) -> Result<()> {
+    fn control(&mut self, t: f64, state: &RobotState, command: &JointCommand) -> Result<()> {
         self.recorder.write(&state_message(t, state))?;
         self.recorder.write(&command_message(t, command))?;
         Ok(())
-    }
-}
-
-/// The robot state as the `hitter/robot_state` topic carries it.
-pub fn state_message(t: f64, state: &RobotState) -> messages::RobotState {
-    messages::RobotState {
-        t,
-        q: state.q,
-        dq: state.dq,
-        imu_quat_wxyz: state.base_quat_wxyz,
-        imu_ang_vel: state.base_ang_vel,
-        base_pos: state.base_pos,
-        base_quat_wxyz: state.base_quat_wxyz,
-        base_valid: true,
-    }
-}
-
-/// A controller's view of a `hitter/robot_state` message. The topic does not
-/// carry the base's linear velocity (a real robot does not measure it; only a
-/// critic sees it), so it is zero here.
-pub fn state_from_message(m: &messages::RobotState) -> RobotState {
-    RobotState {
-        q: m.q,
-        dq: m.dq,
-        base_quat_wxyz: m.base_quat_wxyz,
-        base_ang_vel: m.imu_ang_vel,
-        base_pos: m.base_pos,
-        base_lin_vel: [0.0; 3],
-    }
-}
-
-/// A joint command as the `hitter/joint_cmd` topic carries it.
-pub fn command_message(t: f64, c: &JointCommand) -> messages::JointCommand {
-    messages::JointCommand {
-        t,
-        q: c.q,
-        kp: c.kp,
-        kd: c.kd,
-        tau_ff: c.tau_ff,
-    }
-}
-
-/// The PD loop's view of a `hitter/joint_cmd` message.
-pub fn command_from_message(m: &messages::JointCommand) -> JointCommand {
-    JointCommand {
-        q: m.q,
-        kp: m.kp,
-        kd: m.kd,
-        tau_ff: m.tau_ff,
     }
 }
 
@@ -682,7 +521,7 @@ impl Session {
         while self.sim.time() - settle < BETWEEN_BALLS {
             self.step(&mut idle)?;
         }
-        let swing = self.plan.map(|p| p.swing);
+        let swing = self.plan.map(|p| p.swing());
         let (pos_err, vel_err) = self
             .strike_error
             .map_or((None, None), |(p, v)| (Some(p), Some(v)));
@@ -751,7 +590,7 @@ impl Session {
 /// noise, how many balls, the planner's configuration and the launcher's
 /// (a launcher that spins its serves makes the simulated ball the spin
 /// model's: Magnus flight and friction bounce).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Protocol {
     pub seed: u64,
     pub balls: usize,
@@ -768,6 +607,15 @@ impl Protocol {
             BallModel::NoSpin
         }
     }
+}
+
+/// A whole rehearsal's settings: the protocol and the controller. `hitter run
+/// sim` writes it once (JSON) for its simulator and controller processes, so
+/// no child's settings can drift from the parent's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Rehearsal {
+    pub protocol: Protocol,
+    pub controller: ControllerSpec,
 }
 
 /// The simulator configuration, the first `balls` protocol serves and a

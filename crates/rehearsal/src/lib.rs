@@ -1,0 +1,19 @@
+//! # rehearsal
+//!
+//! Everything is rehearsed in the simulator before it meets a robot: HITTER's
+//! 26-ball protocol ([`run_protocol`]), rallies against the scripted opponent
+//! or a second G1 ([`run_rally`]), with the planner and the controller in
+//! this process ([`InProcess`]) or in other processes in lock-step
+//! ([`Remote`], the simulator side of `hitter run sim`), and the reports
+//! (`hitter sim`'s JSON).
+
+mod error;
+mod lockstep;
+mod session;
+
+pub use error::RehearsalError;
+pub use lockstep::{Remote, RemoteSettings};
+pub use session::{
+    run_protocol, run_rally, session_planner, Agents, BallResult, InProcess, Protocol,
+    RallyOpponent, RallyReport, Rehearsal, Session, SessionReport,
+};
