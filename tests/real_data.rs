@@ -1,6 +1,6 @@
 //! Every recording in `../shared/data/ball`.
 //!
-//! Expectations (figures measured here are in the README):
+//! Expectations (figures measured here are in docs/figures.md):
 //! - every file reads, converts to the table frame with the ball flying toward
 //!   -x, and bounces at ball-centre height ≈ radius (±1 cm);
 //! - the estimator never emits NaN, on any sample of any file;
@@ -215,7 +215,7 @@ type Accuracy2 = ((f64, f64, f64), (f64, f64, f64));
 /// post-bounce prior mixture). Vicon's coverage stays lower (70 % against 73 % today):
 /// at the default friction (SpinDOE's table) slow steep throws end the bounce
 /// rolling and the predicted ball bounces again short of the plane; the lab's
-/// own fit (μ 0.09) restores it (README).
+/// own fit (μ 0.09) restores it (docs/figures.md).
 #[test]
 fn the_spin_model_is_as_accurate_as_no_spin_on_human_play_and_low_spin() {
     let Some(shared) = shared_dir() else { return };
@@ -314,7 +314,7 @@ fn spin_identification_on_spindoe() {
     );
     assert!(report.bounces >= 60 && report.flight_trajectories >= 90);
     assert!(report.bounce_rows >= 15 * report.bounces);
-    // The launcher's spin has a clear along-flight part (see the README).
+    // The launcher's spin has a clear along-flight part (see docs/figures.md).
     assert!(
         (-0.8..=-0.3).contains(&report.spin_parallel_gain),
         "{}",

@@ -535,7 +535,7 @@ fn prediction_median(report: &serde_json::Value, t_before: f64) -> f64 {
 /// (the simulated ball then flies and bounces by the spin model). HITTER's
 /// no-spin planner misses the bounce and returns fewer; the spin planner
 /// (`[predictor] model = "spin"`) predicts the hit point to under a centimetre
-/// and returns nearly all (README, "Spinning serves").
+/// and returns nearly all (docs/simulator.md, "Spinning serves").
 #[test]
 fn the_spin_planner_returns_spinning_serves_the_no_spin_planner_misses() {
     let d = setup();
