@@ -446,7 +446,7 @@ fn eval(a: EvalArgs) -> Result<()> {
     } else {
         None
     };
-    crate::plot::eval_figure(&summary, &a.plot, &source_label(&a.data))
+    figures::eval_figure(&summary, &a.plot, &source_label(&a.data))
         .with_context(|| format!("cannot write the figure {}", a.plot.display()))?;
     if a.json {
         let mut v = serde_json::to_value(&summary)?;

@@ -338,7 +338,7 @@ pub fn run_log(cmd: LogCommand) -> Result<()> {
 
 pub fn replay(a: &ReplayArgs) -> Result<ExitCode> {
     let config = match &a.config {
-        Some(p) => ReplayConfig::Given(PlannerConfig::from_toml_file(p)?),
+        Some(p) => ReplayConfig::Given(Box::new(PlannerConfig::from_toml_file(p)?)),
         None => ReplayConfig::FromLog,
     };
     let report = runtime::replay(&a.log, &config, a.output.as_ref())?;

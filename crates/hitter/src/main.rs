@@ -8,7 +8,6 @@ mod ball_cmd;
 mod bench_cmd;
 mod io_cmd;
 mod plan_cmd;
-mod plot;
 mod policy_cmd;
 mod sim_cmd;
 

@@ -325,7 +325,7 @@ pub fn play_and_report(
     log: Option<&std::path::Path>,
 ) -> Result<()> {
     if let Some(p) = &a.plot {
-        crate::plot::Format::of(p).context("--plot")?;
+        figures::Format::of(p).context("--plot")?;
     }
     let bar = indicatif::ProgressBar::new(protocol.balls as u64);
     bar.set_style(
@@ -373,14 +373,14 @@ pub fn play_and_report(
 }
 
 fn write_figures(report: &rehearsal::SessionReport, path: &std::path::Path) -> Result<()> {
-    crate::plot::session_figure(report, &g1_sim::game::LauncherConfig::default(), path)
+    figures::session_figure(report, &g1_sim::game::LauncherConfig::default(), path)
         .with_context(|| format!("cannot write the figure {}", path.display()))?;
     let fig3 = path.with_file_name(format!(
         "{}_prediction.{}",
         path.file_stem().and_then(|s| s.to_str()).unwrap_or("fig"),
         path.extension().and_then(|s| s.to_str()).unwrap_or("svg")
     ));
-    crate::plot::eval_figure(&report.prediction, &fig3, "hitter sim (simulated mocap)")
+    figures::eval_figure(&report.prediction, &fig3, "hitter sim (simulated mocap)")
         .with_context(|| format!("cannot write the figure {}", fig3.display()))
 }
 

@@ -21,7 +21,7 @@ pub enum ReplayConfig {
     /// The log's `planner_config` note, else the defaults.
     FromLog,
     /// This configuration, whatever the log says.
-    Given(PlannerConfig),
+    Given(Box<PlannerConfig>),
 }
 
 /// The first field where a replayed strike command differs from the logged one.
@@ -105,7 +105,7 @@ pub fn replay(
         .map(|s| (s.frame, s))
         .collect();
     let (config, config_source) = match (config, logged_config(&log)?) {
-        (ReplayConfig::Given(c), _) => (*c, "given"),
+        (ReplayConfig::Given(c), _) => (**c, "given"),
         (ReplayConfig::FromLog, Some(c)) => (c, "log"),
         (ReplayConfig::FromLog, None) => (PlannerConfig::default(), "defaults"),
     };

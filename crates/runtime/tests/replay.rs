@@ -13,13 +13,14 @@ use runtime::{replay, ReplayConfig};
 /// A world whose drag and bounce differ from the defaults the way a lab's
 /// fitted parameters do (drag +40 %, vertical restitution -8 %).
 fn fitted_config() -> PlannerConfig {
-    let mut config = PlannerConfig::default();
-    config.ball = BallParams {
-        drag_k: BallParams::default().drag_k * 1.4,
-        restitution_v: BallParams::default().restitution_v * 0.92,
-        ..BallParams::default()
-    };
-    config
+    PlannerConfig {
+        ball: BallParams {
+            drag_k: BallParams::default().drag_k * 1.4,
+            restitution_v: BallParams::default().restitution_v * 0.92,
+            ..BallParams::default()
+        },
+        ..PlannerConfig::default()
+    }
 }
 
 /// Three incoming balls flown in that world, at 360 Hz, logged with the
@@ -73,7 +74,7 @@ fn a_log_with_fitted_ball_parameters_replays_and_evaluates_with_them() {
     assert_eq!(from_log.eval.trajectories, 3);
 
     // The defaults plan differently from what ran, and predict this world worse.
-    let defaults = replay(&log, &ReplayConfig::Given(PlannerConfig::default()), None).unwrap();
+    let defaults = replay(&log, &ReplayConfig::Given(Box::default()), None).unwrap();
     assert_eq!(defaults.reproduced, Some(false));
     let err = |r: &runtime::ReplayReport| r.eval.bin(0.3).map(|b| b.pos_median).unwrap();
     assert!(

@@ -1,10 +1,35 @@
-//! Figures (plotters): SVG, or PNG with the embedded DejaVu Sans.
+//! # figures
+//!
+//! The figures people look at, drawn with plotters as SVG, or PNG with the
+//! embedded DejaVu Sans: HITTER's Fig. 3 (hit-point prediction error against
+//! the time before the crossing, [`eval_figure`]) and Fig. 6 (a session's
+//! balls on the hit plane, [`session_figure`]).
 
-use anyhow::{bail, Result};
 use ball_model::evaluation::EvalSummary;
 use plotters::coord::Shift;
+use plotters::drawing::DrawingAreaErrorKind;
 use plotters::prelude::*;
 use std::path::Path;
+
+/// Why a figure could not be drawn.
+#[derive(Debug, thiserror::Error)]
+pub enum FigureError {
+    /// The path names neither format.
+    #[error("figures are SVG or PNG: give a path ending in .svg or .png, not {0}")]
+    Format(std::path::PathBuf),
+    /// The backend failed (a file that cannot be written, a font).
+    #[error("cannot draw the figure: {0}")]
+    Draw(String),
+}
+
+impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for FigureError {
+    fn from(e: DrawingAreaErrorKind<E>) -> Self {
+        FigureError::Draw(e.to_string())
+    }
+}
+
+/// The figures' results.
+pub type Result<T, E = FigureError> = std::result::Result<T, E>;
 
 /// The figure formats, chosen by the path's extension.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -19,10 +44,7 @@ impl Format {
         match path.extension().and_then(|e| e.to_str()) {
             Some(e) if e.eq_ignore_ascii_case("svg") => Ok(Format::Svg),
             Some(e) if e.eq_ignore_ascii_case("png") => Ok(Format::Png),
-            _ => bail!(
-                "figures are SVG or PNG: give a path ending in .svg or .png, not {}",
-                path.display()
-            ),
+            _ => Err(FigureError::Format(path.to_path_buf())),
         }
     }
 }
