@@ -6,9 +6,11 @@
 //! to each other (8 × 64 bytes). The kernel then reads one sequential stream
 //! per layer, loads each 16-float slice of the input once per 8 rows, and keeps
 //! 8 accumulators in flight to hide the fused multiply-add latency. The kernel is compiled
-//! three times, for AVX-512, AVX2 + FMA and portable code, and the best one the
-//! CPU supports is picked once when the model is built. Optionally the weights
-//! are stored as bf16 (half the bytes to stream; accumulation stays f32).
+//! three times, for AVX-512, AVX2 + FMA and portable code; [`Kernel::detect`]
+//! picks the best one the CPU supports, and [`Mlp::new`] refuses a kernel whose
+//! CPU features the running CPU lacks, so [`Mlp::step`] never executes an
+//! instruction the CPU does not have. Optionally the weights are stored as bf16
+//! or f16 (half the bytes to stream; accumulation stays f32).
 
 use crate::onnx::{Activation, ElementOp, PolicyGraph, Stage};
 use crate::PolicyError;
@@ -29,28 +31,72 @@ pub enum WeightPrecision {
 /// The SIMD kernel in use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kernel {
+    /// x86_64 with AVX-512F (and the AVX2, FMA and F16C it implies).
     Avx512,
+    /// x86_64 with AVX2 and FMA.
     Avx2Fma,
+    /// Any CPU.
     Portable,
 }
 
 impl Kernel {
     /// The best kernel this CPU runs.
     pub fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                return Kernel::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                return Kernel::Avx2Fma;
-            }
+        [Kernel::Avx512, Kernel::Avx2Fma]
+            .into_iter()
+            .find(|k| check_kernel(*k, cpu_has).is_ok())
+            .unwrap_or(Kernel::Portable)
+    }
+
+    /// The target features the kernel's code is compiled with (rustc names).
+    /// rustc lets `avx512f` imply `avx2`, `fma` and `f16c`, so code built for
+    /// it may use them and they are required too.
+    fn features(self) -> &'static [&'static str] {
+        match self {
+            Kernel::Avx512 => &["avx512f", "avx2", "fma", "f16c"],
+            Kernel::Avx2Fma => &["avx2", "fma"],
+            Kernel::Portable => &[],
         }
-        Kernel::Portable
+    }
+}
+
+/// Whether the running CPU (and OS) supports `feature`, one of the names in
+/// [`Kernel::features`]; false off x86_64.
+fn cpu_has(feature: &str) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::is_x86_feature_detected as has;
+        match feature {
+            "avx512f" => has!("avx512f"),
+            "avx2" => has!("avx2"),
+            "fma" => has!("fma"),
+            "f16c" => has!("f16c"),
+            _ => false,
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = feature;
+        false
+    }
+}
+
+/// `Ok` when `has` reports every feature `kernel` is compiled with, else a
+/// [`PolicyError::Model`] naming the missing ones.
+fn check_kernel(kernel: Kernel, has: impl Fn(&str) -> bool) -> Result<(), PolicyError> {
+    let missing: Vec<&str> = kernel
+        .features()
+        .iter()
+        .copied()
+        .filter(|f| !has(f))
+        .collect();
+    if missing.is_empty() {
+        Ok(())
+    } else {
+        Err(PolicyError::Model(format!(
+            "the {kernel:?} kernel needs CPU features this CPU lacks: {}",
+            missing.join(", ")
+        )))
     }
 }
 
@@ -93,6 +139,7 @@ pub struct Mlp {
     layers: Vec<Layer>,
     input_dim: usize,
     output_dim: usize,
+    /// Checked against the CPU in [`Mlp::new`]; never changes afterwards.
     kernel: Kernel,
     buf: [Vec<f32>; 2],
     flops: u64,
@@ -117,11 +164,31 @@ fn to_bf16(x: f32) -> u16 {
 
 impl Mlp {
     /// Compiles an imported graph for `kernel` (use [`Kernel::detect`]).
+    ///
+    /// A [`PolicyError::Model`] if the running CPU lacks a feature `kernel`
+    /// needs ([`Kernel::Portable`] always works).
     pub fn new(
         graph: &PolicyGraph,
         precision: WeightPrecision,
         kernel: Kernel,
     ) -> Result<Self, PolicyError> {
+        // SAFETY: cpu_has(f) is true only where is_x86_feature_detected! finds
+        // f on the running CPU.
+        unsafe { Self::compile(graph, precision, kernel, cpu_has) }
+    }
+
+    /// [`Mlp::new`] trusting `has` about the CPU's features.
+    ///
+    /// # Safety
+    /// `has(f)` may be true only if the running CPU supports `f` ([`cpu_has`],
+    /// or a stricter test double): [`Mlp::step`] runs the code it allows.
+    unsafe fn compile(
+        graph: &PolicyGraph,
+        precision: WeightPrecision,
+        kernel: Kernel,
+        has: impl Fn(&str) -> bool,
+    ) -> Result<Self, PolicyError> {
+        check_kernel(kernel, &has)?;
         let mut layers = Vec::with_capacity(graph.stages.len());
         let mut widest = graph.input_dim;
         let (mut flops, mut weight_bytes) = (0u64, 0u64);
@@ -217,20 +284,19 @@ impl Mlp {
                 found: format!("obs {} and out {}", obs.len(), out.len()),
             });
         }
+        let (layers, buf, n) = (&self.layers, &mut self.buf, self.input_dim);
         match self.kernel {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: Kernel::Avx512 / Avx2Fma are only chosen by Kernel::detect
-            // after the run-time check of these CPU features (tests call them
-            // only when detect() reports them).
-            Kernel::Avx512 => unsafe {
-                run_avx512(&self.layers, &mut self.buf, self.input_dim, obs, out)
-            },
+            // SAFETY: Mlp::new (compile) returned an error unless the CPU has
+            // every feature of Kernel::Avx512 (avx512f, avx2, fma, f16c), which
+            // covers the features run_avx512 is compiled with; `kernel` is
+            // private and never changes after construction.
+            Kernel::Avx512 => unsafe { run_avx512(layers, buf, n, obs, out) },
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above.
-            Kernel::Avx2Fma => unsafe {
-                run_avx2(&self.layers, &mut self.buf, self.input_dim, obs, out)
-            },
-            _ => run_portable(&self.layers, &mut self.buf, self.input_dim, obs, out),
+            // SAFETY: likewise, Mlp::new checked avx2 and fma for Avx2Fma.
+            Kernel::Avx2Fma => unsafe { run_avx2(layers, buf, n, obs, out) },
+            // Off x86_64, Mlp::new accepts only Kernel::Portable.
+            _ => run_portable(layers, buf, n, obs, out),
         }
         Ok(())
     }
@@ -306,8 +372,10 @@ fn run_portable(
     )
 }
 
+/// The forward pass with the AVX-512 dense kernels (the closures inherit
+/// this function's target features).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,fma")]
+#[target_feature(enable = "avx512f,avx2,fma,f16c")]
 fn run_avx512(
     layers: &[Layer],
     buf: &mut [Vec<f32>; 2],
@@ -321,15 +389,13 @@ fn run_avx512(
         input_dim,
         obs,
         out,
-        // SAFETY: this function only runs on CPUs with avx512f and fma (see Mlp::step).
-        |w, b, s, r, x, y| unsafe { x86::dense_f32_avx512(w, b, s, r, x, y) },
-        // SAFETY: as above.
-        |w, b, s, r, x, y| unsafe { x86::dense_bf16_avx512(w, b, s, r, x, y) },
-        // SAFETY: as above (vcvtph2ps on zmm is part of avx512f).
-        |w, b, s, r, x, y| unsafe { x86::dense_f16_avx512(w, b, s, r, x, y) },
+        |w, b, s, r, x, y| x86::dense_f32_avx512(w, b, s, r, x, y),
+        |w, b, s, r, x, y| x86::dense_bf16_avx512(w, b, s, r, x, y),
+        |w, b, s, r, x, y| x86::dense_f16_avx512(w, b, s, r, x, y),
     )
 }
 
+/// The forward pass with the AVX2 + FMA dense kernels.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn run_avx2(
@@ -345,11 +411,9 @@ fn run_avx2(
         input_dim,
         obs,
         out,
-        // SAFETY: this function only runs on CPUs with avx2 and fma (see Mlp::step).
-        |w, b, s, r, x, y| unsafe { x86::dense_f32_avx2(w, b, s, r, x, y) },
-        // SAFETY: as above.
-        |w, b, s, r, x, y| unsafe { x86::dense_bf16_avx2(w, b, s, r, x, y) },
-        // Half weights on AVX2 need F16C, which Kernel::detect does not require: portable.
+        |w, b, s, r, x, y| x86::dense_f32_avx2(w, b, s, r, x, y),
+        |w, b, s, r, x, y| x86::dense_bf16_avx2(w, b, s, r, x, y),
+        // Half weights on AVX2 need F16C, which Kernel::Avx2Fma does not require: portable.
         dense_rows::<Half>,
     )
 }
@@ -479,8 +543,14 @@ fn horizontal_sum(a: &[f32; LANES]) -> f32 {
     (t[0] + t[2]) + (t[1] + t[3])
 }
 
-/// Explicit AVX-512 and AVX2 kernels: four rows per pass, one accumulator
-/// register per row and 16-column chunk, fused multiply-adds.
+/// Explicit AVX-512 and AVX2 kernels: eight rows per pass, one accumulator
+/// register per row, fused multiply-adds.
+///
+/// Every function here that executes SIMD instructions carries the
+/// `#[target_feature]`s of those instructions, so the compiler makes callers
+/// without them use `unsafe`; the only such callers are `run_avx512` and
+/// `run_avx2`, reached from [`Mlp::step`] after [`Mlp::new`] checked the CPU.
+/// The pointer loops are bounded by `check`.
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use super::{Half, LANES, ROWS};
@@ -495,10 +565,8 @@ mod x86 {
         );
     }
 
-    /// # Safety
-    /// The CPU must support avx512f and fma.
     #[target_feature(enable = "avx512f,fma")]
-    pub unsafe fn dense_f32_avx512(
+    pub fn dense_f32_avx512(
         w: &[f32],
         bias: &[f32],
         stride: usize,
@@ -506,14 +574,15 @@ mod x86 {
         x: &[f32],
         y: &mut [f32],
     ) {
-        // SAFETY: 16 f32 are readable at every pointer dense_avx512 passes.
-        unsafe { dense_avx512(w, bias, stride, rows, x, y, |p| _mm512_loadu_ps(p)) }
+        // SAFETY: dense_avx512 passes only pointers to 16 readable f32.
+        let load = |p: *const f32| unsafe { _mm512_loadu_ps(p) };
+        // SAFETY: `load` reads just the 16 f32 at its pointer; this function
+        // has dense_avx512's target features.
+        unsafe { dense_avx512(w, bias, stride, rows, x, y, load) }
     }
 
-    /// # Safety
-    /// The CPU must support avx512f and fma.
     #[target_feature(enable = "avx512f,fma")]
-    pub unsafe fn dense_bf16_avx512(
+    pub fn dense_bf16_avx512(
         w: &[u16],
         bias: &[f32],
         stride: usize,
@@ -521,20 +590,18 @@ mod x86 {
         x: &[f32],
         y: &mut [f32],
     ) {
-        // SAFETY: 16 u16 are readable at every pointer dense_avx512 passes.
-        unsafe {
-            dense_avx512(w, bias, stride, rows, x, y, |p| {
-                _mm512_castsi512_ps(_mm512_slli_epi32::<16>(_mm512_cvtepu16_epi32(
-                    _mm256_loadu_si256(p.cast()),
-                )))
-            })
-        }
+        let load = |p: *const u16| {
+            // SAFETY: dense_avx512 passes only pointers to 16 readable u16.
+            let v = unsafe { _mm256_loadu_si256(p.cast()) };
+            _mm512_castsi512_ps(_mm512_slli_epi32::<16>(_mm512_cvtepu16_epi32(v)))
+        };
+        // SAFETY: `load` reads just the 16 u16 (32 bytes) at its pointer; same
+        // target features.
+        unsafe { dense_avx512(w, bias, stride, rows, x, y, load) }
     }
 
-    /// # Safety
-    /// The CPU must support avx512f and fma.
     #[target_feature(enable = "avx512f,fma")]
-    pub unsafe fn dense_f16_avx512(
+    pub fn dense_f16_avx512(
         w: &[Half],
         bias: &[f32],
         stride: usize,
@@ -542,17 +609,25 @@ mod x86 {
         x: &[f32],
         y: &mut [f32],
     ) {
-        // SAFETY: 16 halves are readable at every pointer dense_avx512 passes.
-        unsafe {
-            dense_avx512(w, bias, stride, rows, x, y, |p| {
-                _mm512_cvtph_ps(_mm256_loadu_si256(p.cast()))
-            })
-        }
+        let load = |p: *const Half| {
+            // SAFETY: dense_avx512 passes only pointers to 16 readable halves.
+            let v = unsafe { _mm256_loadu_si256(p.cast()) };
+            // vcvtph2ps on zmm is AVX-512F.
+            _mm512_cvtph_ps(v)
+        };
+        // SAFETY: `load` reads just the 16 halves (32 bytes) at its pointer;
+        // same target features.
+        unsafe { dense_avx512(w, bias, stride, rows, x, y, load) }
     }
 
+    /// The AVX-512 dense kernel over the blocked layout, with `load` turning the
+    /// 16 weights at a pointer into f32 lanes.
+    ///
     /// # Safety
-    /// avx512f and fma; `load` must read 16 weights at the pointer it gets.
-    #[inline(always)]
+    /// `load` must read nothing but the 16 `W` at the pointer it is given (this
+    /// function only passes pointers with 16 weights left in `w`).
+    #[target_feature(enable = "avx512f,fma")]
+    #[inline]
     unsafe fn dense_avx512<W>(
         w: &[W],
         bias: &[f32],
@@ -565,18 +640,22 @@ mod x86 {
         check(w, bias, stride, rows, x, y);
         let mut p = w.as_ptr();
         for r in (0..rows).step_by(ROWS) {
-            // SAFETY: check() guarantees rows × stride weights (read exactly once,
-            // in order), stride inputs and rows outputs.
-            unsafe {
-                let mut acc = [_mm512_setzero_ps(); ROWS];
-                for c in (0..stride).step_by(LANES) {
+            let mut acc = [_mm512_setzero_ps(); ROWS];
+            for c in (0..stride).step_by(LANES) {
+                // SAFETY: check() guarantees stride inputs (c + 16 <= stride) and
+                // rows × stride weights, read exactly once and in order, so the
+                // 8 × 16 weights from p stay inside `w`.
+                unsafe {
                     let xv = _mm512_loadu_ps(x.as_ptr().add(c));
                     for (k, a) in acc.iter_mut().enumerate() {
                         *a = _mm512_fmadd_ps(load(p.add(k * LANES)), xv, *a);
                     }
                     p = p.add(ROWS * LANES);
                 }
-                for (k, a) in acc.iter().enumerate() {
+            }
+            for (k, a) in acc.iter().enumerate() {
+                // SAFETY: check() guarantees rows outputs and biases.
+                unsafe {
                     *y.get_unchecked_mut(r + k) =
                         _mm512_reduce_add_ps(*a) + *bias.get_unchecked(r + k);
                 }
@@ -584,23 +663,19 @@ mod x86 {
         }
     }
 
-    #[inline(always)]
+    #[target_feature(enable = "avx")]
+    #[inline]
     fn hsum256(v: __m256) -> f32 {
-        // SAFETY: plain register arithmetic; avx is implied by the callers' avx2.
-        unsafe {
-            let lo = _mm256_castps256_ps128(v);
-            let hi = _mm256_extractf128_ps::<1>(v);
-            let s = _mm_add_ps(lo, hi);
-            let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
-            let s = _mm_add_ss(s, _mm_shuffle_ps::<1>(s, s));
-            _mm_cvtss_f32(s)
-        }
+        let lo = _mm256_castps256_ps128(v);
+        let hi = _mm256_extractf128_ps::<1>(v);
+        let s = _mm_add_ps(lo, hi);
+        let s = _mm_add_ps(s, _mm_movehl_ps(s, s));
+        let s = _mm_add_ss(s, _mm_shuffle_ps::<1>(s, s));
+        _mm_cvtss_f32(s)
     }
 
-    /// # Safety
-    /// The CPU must support avx2 and fma.
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn dense_f32_avx2(
+    pub fn dense_f32_avx2(
         w: &[f32],
         bias: &[f32],
         stride: usize,
@@ -608,15 +683,15 @@ mod x86 {
         x: &[f32],
         y: &mut [f32],
     ) {
-        dense_avx2_impl(w, bias, stride, rows, x, y, |p| unsafe {
-            _mm256_loadu_ps(p)
-        })
+        // SAFETY: dense_avx2 passes only pointers to 8 readable f32.
+        let load = |p: *const f32| unsafe { _mm256_loadu_ps(p) };
+        // SAFETY: `load` reads just the 8 f32 at its pointer; this function has
+        // dense_avx2's target features.
+        unsafe { dense_avx2(w, bias, stride, rows, x, y, load) }
     }
 
-    /// # Safety
-    /// The CPU must support avx2 and fma.
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn dense_bf16_avx2(
+    pub fn dense_bf16_avx2(
         w: &[u16],
         bias: &[f32],
         stride: usize,
@@ -624,16 +699,26 @@ mod x86 {
         x: &[f32],
         y: &mut [f32],
     ) {
-        // SAFETY: reads 8 u16 values at p, which the loop guarantees exist.
-        dense_avx2_impl(w, bias, stride, rows, x, y, |p| unsafe {
-            _mm256_castsi256_ps(_mm256_slli_epi32::<16>(_mm256_cvtepu16_epi32(
-                _mm_loadu_si128(p.cast()),
-            )))
-        })
+        let load = |p: *const u16| {
+            // SAFETY: dense_avx2 passes only pointers to 8 readable u16.
+            let v = unsafe { _mm_loadu_si128(p.cast()) };
+            _mm256_castsi256_ps(_mm256_slli_epi32::<16>(_mm256_cvtepu16_epi32(v)))
+        };
+        // SAFETY: `load` reads just the 8 u16 (16 bytes) at its pointer; same
+        // target features.
+        unsafe { dense_avx2(w, bias, stride, rows, x, y, load) }
     }
 
-    #[inline(always)]
-    fn dense_avx2_impl<W>(
+    /// The AVX2 dense kernel over the blocked layout (two 8-lane halves per
+    /// 16-column chunk into one accumulator), with `load` turning the 8
+    /// weights at a pointer into f32 lanes.
+    ///
+    /// # Safety
+    /// `load` must read nothing but the 8 `W` at the pointer it is given (this
+    /// function only passes pointers with 8 weights left in `w`).
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn dense_avx2<W>(
         w: &[W],
         bias: &[f32],
         stride: usize,
@@ -645,11 +730,12 @@ mod x86 {
         check(w, bias, stride, rows, x, y);
         let mut p = w.as_ptr();
         for r in (0..rows).step_by(ROWS) {
-            // SAFETY: check() bounds every offset (weights read once, in order);
-            // avx2/fma are enabled by the callers.
-            unsafe {
-                let mut acc = [_mm256_setzero_ps(); ROWS];
-                for c in (0..stride).step_by(LANES) {
+            let mut acc = [_mm256_setzero_ps(); ROWS];
+            for c in (0..stride).step_by(LANES) {
+                // SAFETY: check() guarantees stride inputs (c + 16 <= stride) and
+                // rows × stride weights, read exactly once and in order, so the
+                // 8 × 16 weights from p stay inside `w`.
+                unsafe {
                     let x0 = _mm256_loadu_ps(x.as_ptr().add(c));
                     let x1 = _mm256_loadu_ps(x.as_ptr().add(c + 8));
                     for (k, a) in acc.iter_mut().enumerate() {
@@ -659,9 +745,9 @@ mod x86 {
                     }
                     p = p.add(ROWS * LANES);
                 }
-                for (k, a) in acc.iter().enumerate() {
-                    y[r + k] = hsum256(*a) + bias[r + k];
-                }
+            }
+            for (k, a) in acc.iter().enumerate() {
+                y[r + k] = hsum256(*a) + bias[r + k];
             }
         }
     }
@@ -751,14 +837,11 @@ mod tests {
     #[test]
     fn every_kernel_matches_a_double_precision_reference() {
         let g = graph();
-        let mut kernels = vec![Kernel::Portable];
-        if Kernel::detect() != Kernel::Portable {
-            kernels.push(Kernel::Avx2Fma);
-        }
-        if Kernel::detect() == Kernel::Avx512 {
-            kernels.push(Kernel::Avx512);
-        }
-        for k in kernels {
+        let kernels = [Kernel::Portable, Kernel::Avx2Fma, Kernel::Avx512];
+        for k in kernels
+            .into_iter()
+            .filter(|k| check_kernel(*k, cpu_has).is_ok())
+        {
             let mut mlp = Mlp::new(&g, WeightPrecision::F32, k).unwrap();
             let x = [0.3f32, -1.2, 0.7];
             let mut y = [0.0f32; 2];
@@ -768,6 +851,48 @@ mod tests {
                 assert!((y[i] as f64 - r[i]).abs() < 1e-6, "{k:?}: {y:?} vs {r:?}");
             }
         }
+    }
+
+    /// `compile` with a test double that hides CPU features (never adds any,
+    /// so the code it allows still runs here).
+    fn compile_without(
+        hidden: &[&str],
+        precision: WeightPrecision,
+        kernel: Kernel,
+    ) -> Result<Mlp, PolicyError> {
+        let has = |f: &str| !hidden.contains(&f) && cpu_has(f);
+        // SAFETY: `has` reports a subset of what cpu_has reports.
+        unsafe { Mlp::compile(&graph(), precision, kernel, has) }
+    }
+
+    #[test]
+    fn a_kernel_the_cpu_lacks_is_an_error() {
+        for (hidden, kernel, named) in [
+            (&["avx512f"][..], Kernel::Avx512, "avx512f"),
+            (&["f16c"][..], Kernel::Avx512, "f16c"),
+            (&["avx2"][..], Kernel::Avx2Fma, "avx2"),
+            (&["fma"][..], Kernel::Avx2Fma, "fma"),
+        ] {
+            match compile_without(hidden, WeightPrecision::F32, kernel) {
+                Err(PolicyError::Model(m)) => {
+                    assert!(
+                        m.contains(&format!("{kernel:?}")) && m.contains(named),
+                        "{m}"
+                    )
+                }
+                other => panic!("{kernel:?} without {hidden:?}: {other:?}"),
+            }
+        }
+        let all = ["avx512f", "avx2", "fma", "f16c"];
+        let mut mlp = compile_without(&all, WeightPrecision::F32, Kernel::Portable).unwrap();
+        let mut y = [0.0f32; 2];
+        mlp.step(&[0.3, -1.2, 0.7], &mut y).unwrap();
+        assert!(check_kernel(Kernel::Portable, |_| false).is_ok());
+    }
+
+    #[test]
+    fn detect_picks_a_kernel_the_cpu_has() {
+        assert!(check_kernel(Kernel::detect(), cpu_has).is_ok());
     }
 
     #[test]
