@@ -33,7 +33,8 @@ pub enum WeightPrecision {
 pub enum Kernel {
     /// x86_64 with AVX-512F (and the AVX2, FMA and F16C it implies).
     Avx512,
-    /// x86_64 with AVX2 and FMA.
+    /// x86_64 with AVX2 and FMA; f16 weights also use F16C where the CPU has
+    /// it (every AVX2 CPU does), else the portable f16 kernel.
     Avx2Fma,
     /// Any CPU.
     Portable,
@@ -61,7 +62,7 @@ impl Kernel {
 }
 
 /// Whether the running CPU (and OS) supports `feature`, one of the names in
-/// [`Kernel::features`]; false off x86_64.
+/// [`Kernel::features`] or `f16c`; false off x86_64.
 fn cpu_has(feature: &str) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
@@ -141,6 +142,9 @@ pub struct Mlp {
     output_dim: usize,
     /// Checked against the CPU in [`Mlp::new`]; never changes afterwards.
     kernel: Kernel,
+    /// The AVX2 kernel may run its F16C f16 dense kernel: true only when
+    /// `kernel` is `Avx2Fma` and the CPU has F16C (checked in [`Mlp::new`]).
+    avx2_f16c: bool,
     buf: [Vec<f32>; 2],
     flops: u64,
     weight_bytes: u64,
@@ -189,6 +193,7 @@ impl Mlp {
         has: impl Fn(&str) -> bool,
     ) -> Result<Self, PolicyError> {
         check_kernel(kernel, &has)?;
+        let avx2_f16c = kernel == Kernel::Avx2Fma && has("f16c");
         let mut layers = Vec::with_capacity(graph.stages.len());
         let mut widest = graph.input_dim;
         let (mut flops, mut weight_bytes) = (0u64, 0u64);
@@ -251,6 +256,7 @@ impl Mlp {
             input_dim: graph.input_dim,
             output_dim: graph.output_dim,
             kernel,
+            avx2_f16c,
             buf: [vec![0.0; size], vec![0.0; size]],
             flops,
             weight_bytes,
@@ -293,8 +299,9 @@ impl Mlp {
             // private and never changes after construction.
             Kernel::Avx512 => unsafe { run_avx512(layers, buf, n, obs, out) },
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: likewise, Mlp::new checked avx2 and fma for Avx2Fma.
-            Kernel::Avx2Fma => unsafe { run_avx2(layers, buf, n, obs, out) },
+            // SAFETY: likewise, Mlp::new checked avx2 and fma for Avx2Fma, and
+            // set avx2_f16c only where the CPU also has f16c.
+            Kernel::Avx2Fma => unsafe { run_avx2(layers, buf, n, obs, out, self.avx2_f16c) },
             // Off x86_64, Mlp::new accepts only Kernel::Portable.
             _ => run_portable(layers, buf, n, obs, out),
         }
@@ -395,15 +402,20 @@ fn run_avx512(
     )
 }
 
-/// The forward pass with the AVX2 + FMA dense kernels.
+/// The forward pass with the AVX2 + FMA dense kernels; f16 weights use the
+/// F16C kernel when `f16c`, else the portable one.
+///
+/// # Safety
+/// `f16c` only if the CPU supports F16C.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn run_avx2(
+unsafe fn run_avx2(
     layers: &[Layer],
     buf: &mut [Vec<f32>; 2],
     input_dim: usize,
     obs: &[f32],
     out: &mut [f32],
+    f16c: bool,
 ) {
     run_with(
         layers,
@@ -413,8 +425,16 @@ fn run_avx2(
         out,
         |w, b, s, r, x, y| x86::dense_f32_avx2(w, b, s, r, x, y),
         |w, b, s, r, x, y| x86::dense_bf16_avx2(w, b, s, r, x, y),
-        // Half weights on AVX2 need F16C, which Kernel::Avx2Fma does not require: portable.
-        dense_rows::<Half>,
+        |w, b, s, r, x, y| {
+            if f16c {
+                // SAFETY: the caller guarantees F16C when f16c is set, and this
+                // function has the avx2 and fma dense_f16_avx2 also needs.
+                unsafe { x86::dense_f16_avx2(w, b, s, r, x, y) }
+            } else {
+                // Kernel::Avx2Fma does not require F16C.
+                dense_rows::<Half>(w, b, s, r, x, y)
+            }
+        },
     )
 }
 
@@ -709,6 +729,27 @@ mod x86 {
         unsafe { dense_avx2(w, bias, stride, rows, x, y, load) }
     }
 
+    /// f16 weights on AVX2: vcvtph2ps (F16C) widens 8 halves at a time,
+    /// exactly (every half is an f32).
+    #[target_feature(enable = "avx2,fma,f16c")]
+    pub fn dense_f16_avx2(
+        w: &[Half],
+        bias: &[f32],
+        stride: usize,
+        rows: usize,
+        x: &[f32],
+        y: &mut [f32],
+    ) {
+        let load = |p: *const Half| {
+            // SAFETY: dense_avx2 passes only pointers to 8 readable halves.
+            let v = unsafe { _mm_loadu_si128(p.cast()) };
+            _mm256_cvtph_ps(v)
+        };
+        // SAFETY: `load` reads just the 8 halves (16 bytes) at its pointer;
+        // this function has dense_avx2's target features (and F16C for load).
+        unsafe { dense_avx2(w, bias, stride, rows, x, y, load) }
+    }
+
     /// The AVX2 dense kernel over the blocked layout (two 8-lane halves per
     /// 16-column chunk into one accumulator), with `load` turning the 8
     /// weights at a pointer into f32 lanes.
@@ -888,6 +929,30 @@ mod tests {
         let mut y = [0.0f32; 2];
         mlp.step(&[0.3, -1.2, 0.7], &mut y).unwrap();
         assert!(check_kernel(Kernel::Portable, |_| false).is_ok());
+    }
+
+    #[test]
+    fn f16_weights_on_avx2_use_f16c_only_where_the_cpu_has_it() {
+        if check_kernel(Kernel::Avx2Fma, cpu_has).is_err() {
+            return;
+        }
+        let f16 = WeightPrecision::F16;
+        let native = compile_without(&[], f16, Kernel::Avx2Fma).unwrap();
+        assert_eq!(native.avx2_f16c, cpu_has("f16c"));
+        assert!(
+            !compile_without(&[], f16, Kernel::Portable)
+                .unwrap()
+                .avx2_f16c
+        );
+        // Without F16C the f16 layers take the portable kernel, bit for bit.
+        let mut fallback = compile_without(&["f16c"], f16, Kernel::Avx2Fma).unwrap();
+        assert!(!fallback.avx2_f16c);
+        let mut portable = compile_without(&[], f16, Kernel::Portable).unwrap();
+        let x = [0.3f32, -1.2, 0.7];
+        let (mut a, mut b) = ([0.0f32; 2], [0.0f32; 2]);
+        fallback.step(&x, &mut a).unwrap();
+        portable.step(&x, &mut b).unwrap();
+        assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits));
     }
 
     #[test]
