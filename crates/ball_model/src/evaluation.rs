@@ -333,3 +333,44 @@ pub fn spin_accuracy(
         magnitude_rel: quantiles(&mut magnitudes),
     })
 }
+
+impl std::fmt::Display for EvalSummary {
+    /// The table `hitter ball eval` and `hitter replay` print: coverage, then
+    /// per bin the median, mean and spread of the hit position (cm) and time
+    /// (ms) errors.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "{} trajectories ({} never cross their plane), {} frames before the crossing, valid predictions on {:.1}%",
+            self.trajectories,
+            self.skipped,
+            self.frames,
+            100.0 * self.coverage
+        )?;
+        writeln!(f, "t_before[s]  frames  valid   pos_med[cm] pos_mean[cm] pos_std[cm]   t_med[ms] t_mean[ms] t_std[ms]")?;
+        for b in &self.bins {
+            if b.valid == 0 {
+                writeln!(
+                    f,
+                    "{:>10.1} {:>7} {:>6} {:>13} {:>12} {:>11} {:>11} {:>10} {:>9}",
+                    b.t_before, b.frames, 0, "-", "-", "-", "-", "-", "-"
+                )?;
+                continue;
+            }
+            writeln!(
+                f,
+                "{:>10.1} {:>7} {:>6} {:>13.2} {:>12.2} {:>11.2} {:>11.1} {:>10.1} {:>9.1}",
+                b.t_before,
+                b.frames,
+                b.valid,
+                100.0 * b.pos_median,
+                100.0 * b.pos_mean,
+                100.0 * b.pos_std,
+                1e3 * b.time_median,
+                1e3 * b.time_mean,
+                1e3 * b.time_std
+            )?;
+        }
+        Ok(())
+    }
+}

@@ -357,3 +357,52 @@ fn solve_bounded(
         other => Err(IdentifyError::Solver(format!("{other:?}"))),
     }
 }
+
+fn bound_note(active: bool) -> &'static str {
+    if active {
+        "  (at its bound)"
+    } else {
+        ""
+    }
+}
+
+impl std::fmt::Display for IdentifyReport {
+    /// What `hitter ball fit` prints: each fitted coefficient with its rows,
+    /// trimmed outliers, residual and whether it sits at a bound.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let p = &self.params;
+        writeln!(
+            f,
+            "fitted on {} trajectories ({} bounces), solver: {}",
+            self.trajectories_used, self.bounces_used, self.status
+        )?;
+        writeln!(
+            f,
+            "  drag_k        = {:.4} 1/m   rows {:5} (trimmed {:4}), rms residual {:.3} m/s^2{}",
+            p.drag_k,
+            self.drag.rows,
+            self.drag.trimmed,
+            self.drag.rms,
+            bound_note(self.at_bound[0])
+        )?;
+        writeln!(
+            f,
+            "  restitution_h = {:.4}       rows {:5} (trimmed {:4}), rms residual {:.3} m/s{}",
+            p.restitution_h,
+            self.bounce_h.rows,
+            self.bounce_h.trimmed,
+            self.bounce_h.rms,
+            bound_note(self.at_bound[1])
+        )?;
+        writeln!(
+            f,
+            "  restitution_v = {:.4}       rows {:5} (trimmed {:4}), rms residual {:.3} m/s{}",
+            p.restitution_v,
+            self.bounce_v.rows,
+            self.bounce_v.trimmed,
+            self.bounce_v.rms,
+            bound_note(self.at_bound[2])
+        )?;
+        Ok(())
+    }
+}

@@ -382,6 +382,55 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
+impl std::fmt::Display for SpinReport {
+    /// What `hitter ball fit --model spin` prints after the no-spin fit.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "spin model ({} labelled trajectories; {} bounces, {} spin estimates before them):",
+            self.labelled_trajectories, self.bounces, self.bounce_rows
+        )?;
+        if self.flight_trajectories > 0 {
+            writeln!(
+    f,
+            "  magnus_k           = {:.5}  median over {} pre-bounce flights (quartiles {:.5} .. {:.5}); residual vs w x v: median angle {:.0} deg",
+            self.magnus_k, self.flight_trajectories, self.magnus_k_quartiles[0], self.magnus_k_quartiles[1], self.flight_median_angle_deg
+        )?;
+            writeln!(
+                f,
+                "                       residual vs w x v angle deg, 10/25/50/75/90 %: {}",
+                self.flight_angle_deg.map(|a| format!("{a:.0}")).join(" / ")
+            )?;
+            writeln!(
+    f,
+            "                       the best single magnus_k leaves a median spin magnitude error of {:.0} %",
+            100.0 * self.flight_magnitude_floor
+        )?;
+        } else {
+            writeln!(
+                f,
+                "  magnus_k           = {:.5}  (kept: no spin labels)",
+                self.magnus_k
+            )?;
+        }
+        writeln!(f, "  table_friction     = {:.2}", self.table_friction)?;
+        let labels = if self.bounce_median_error_labels.is_nan() {
+            String::new()
+        } else {
+            format!("; labelled spin: {:.3}", self.bounce_median_error_labels)
+        };
+        writeln!(
+    f,
+        "  spin_parallel_gain = {:.2}     median tangential bounce error {:.3} m/s (gain 0: {:.3}{labels}; no-spin Ch bounce: {:.3})",
+        self.spin_parallel_gain,
+        self.bounce_median_error,
+        self.bounce_median_error_no_parallel,
+        self.bounce_median_error_nospin
+    )?;
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

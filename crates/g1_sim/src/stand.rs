@@ -140,3 +140,25 @@ pub fn stand(
         steps_per_s: sim.steps() as f64 / wall_s,
     })
 }
+
+impl std::fmt::Display for StandReport {
+    /// The two lines `hitter sim stand` prints.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "{} base, {} gains, {:.1} s ({} steps in {:.2} s wall, {:.0} steps/s)",
+            self.base, self.gains, self.sim_s, self.steps, self.wall_s, self.steps_per_s
+        )?;
+        writeln!(
+            f,
+            "pelvis z {:.4} .. {:.4} m (start {:.4}); largest joint error {:.3} rad at {}; limit violation {:.4} rad; finite: {}",
+            self.pelvis_z_min,
+            self.pelvis_z_max,
+            self.pelvis_z_start,
+            self.max_joint_error_rad,
+            self.worst_joint,
+            self.max_limit_violation_rad,
+            self.finite
+        )
+    }
+}

@@ -2,9 +2,9 @@
 
 use anyhow::{bail, Context, Result};
 use ball_data::Format;
-use ball_model::evaluation::{evaluate_set, spin_accuracy, EvalSummary, PlaneRule};
+use ball_model::evaluation::{evaluate_set, spin_accuracy, PlaneRule};
 use ball_model::identify::{identify, IdentifySettings};
-use ball_model::identify_spin::{identify_spin, SpinReport};
+use ball_model::identify_spin::identify_spin;
 use ball_model::synthetic::{self, SyntheticSettings};
 use ball_model::{
     BallModel, BallParams, Estimator, EstimatorSettings, Integrator, Predictor, PredictorSettings,
@@ -262,29 +262,26 @@ fn predict(a: PredictArgs) -> Result<()> {
     let predictor = a.model.predictor(params)?;
     let traj = ball_data::read_tcsv(&a.input)?;
     let mut est = Estimator::new(a.model.estimator_settings(), params, a.model.table())?;
-    let file = std::fs::File::create(&a.output)
-        .with_context(|| format!("cannot create {}", a.output.display()))?;
-    let mut out = std::io::BufWriter::new(file);
-    writeln!(out, "t,valid,t_hit,y_hit,z_hit,vx_hit,vy_hit,vz_hit")?;
-    for s in &traj.samples {
-        let update = est.push(s.t, s.p.into());
-        let hit = update
-            .estimate
-            .filter(|e| e.is_usable())
-            .and_then(|e| predictor.predict_estimate(&e, a.plane_x).ok())
-            .filter(|h| h.reached_plane());
-        match hit {
-            Some(h) => {
-                let (p, v) = (h.state.p, h.state.v);
-                let row = [h.state.t, p.y, p.z, v.x, v.y, v.z].map(fmt_f).join(",");
-                writeln!(out, "{},1,{row}", fmt_f(s.t))?;
+    crate::output::write_output(&a.output, &[&a.input], |out| {
+        writeln!(out, "t,valid,t_hit,y_hit,z_hit,vx_hit,vy_hit,vz_hit")?;
+        for s in &traj.samples {
+            let update = est.push(s.t, s.p.into());
+            let hit = update
+                .estimate
+                .filter(|e| e.is_usable())
+                .and_then(|e| predictor.predict_estimate(&e, a.plane_x).ok())
+                .filter(|h| h.reached_plane());
+            match hit {
+                Some(h) => {
+                    let (p, v) = (h.state.p, h.state.v);
+                    let row = [h.state.t, p.y, p.z, v.x, v.y, v.z].map(fmt_f).join(",");
+                    writeln!(out, "{},1,{row}", fmt_f(s.t))?;
+                }
+                None => writeln!(out, "{},0,0,0,0,0,0,0", fmt_f(s.t))?,
             }
-            None => writeln!(out, "{},0,0,0,0,0,0,0", fmt_f(s.t))?,
         }
-    }
-    out.flush()
-        .with_context(|| format!("cannot write {}", a.output.display()))?;
-    Ok(())
+        Ok(())
+    })
 }
 
 fn spin(a: SpinArgs) -> Result<()> {
@@ -298,22 +295,19 @@ fn spin(a: SpinArgs) -> Result<()> {
     }
     let traj = ball_data::read_tcsv(&a.input)?;
     let mut est = Estimator::new(EstimatorSettings::spin(), params, Table::default())?;
-    let file = std::fs::File::create(&a.output)
-        .with_context(|| format!("cannot create {}", a.output.display()))?;
-    let mut out = std::io::BufWriter::new(file);
-    writeln!(out, "t,valid,wx,wy,wz")?;
-    for s in &traj.samples {
-        match est.push(s.t, s.p.into()).estimate.filter(|e| e.is_usable()) {
-            Some(e) => {
-                let w = e.spin.as_slice().iter().map(|&x| fmt_f(x));
-                writeln!(out, "{},1,{}", fmt_f(s.t), w.collect::<Vec<_>>().join(","))?
+    crate::output::write_output(&a.output, &[&a.input], |out| {
+        writeln!(out, "t,valid,wx,wy,wz")?;
+        for s in &traj.samples {
+            match est.push(s.t, s.p.into()).estimate.filter(|e| e.is_usable()) {
+                Some(e) => {
+                    let w = e.spin.as_slice().iter().map(|&x| fmt_f(x));
+                    writeln!(out, "{},1,{}", fmt_f(s.t), w.collect::<Vec<_>>().join(","))?
+                }
+                None => writeln!(out, "{},0,0,0,0", fmt_f(s.t))?,
             }
-            None => writeln!(out, "{},0,0,0,0", fmt_f(s.t))?,
         }
-    }
-    out.flush()
-        .with_context(|| format!("cannot write {}", a.output.display()))?;
-    Ok(())
+        Ok(())
+    })
 }
 
 fn fit(a: FitArgs) -> Result<()> {
@@ -332,8 +326,10 @@ fn fit(a: FitArgs) -> Result<()> {
         }
         ModelArg::Nospin => None,
     };
-    std::fs::write(&a.output, report.params.to_toml_string())
-        .with_context(|| format!("cannot write {}", a.output.display()))?;
+    let inputs: Vec<&Path> = a.data.files.iter().map(PathBuf::as_path).collect();
+    crate::output::write_output(&a.output, &inputs, |out| {
+        Ok(out.write_all(report.params.to_toml_string().as_bytes())?)
+    })?;
     if a.json {
         let mut v = serde_json::to_value(&report)?;
         v["params"] = serde_json::to_value(report.params)?;
@@ -343,87 +339,12 @@ fn fit(a: FitArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    let p = &report.params;
-    println!(
-        "fitted on {} trajectories ({} bounces), solver: {}",
-        report.trajectories_used, report.bounces_used, report.status
-    );
-    println!(
-        "  drag_k        = {:.4} 1/m   rows {:5} (trimmed {:4}), rms residual {:.3} m/s^2{}",
-        p.drag_k,
-        report.drag.rows,
-        report.drag.trimmed,
-        report.drag.rms,
-        bound_note(report.at_bound[0])
-    );
-    println!(
-        "  restitution_h = {:.4}       rows {:5} (trimmed {:4}), rms residual {:.3} m/s{}",
-        p.restitution_h,
-        report.bounce_h.rows,
-        report.bounce_h.trimmed,
-        report.bounce_h.rms,
-        bound_note(report.at_bound[1])
-    );
-    println!(
-        "  restitution_v = {:.4}       rows {:5} (trimmed {:4}), rms residual {:.3} m/s{}",
-        p.restitution_v,
-        report.bounce_v.rows,
-        report.bounce_v.trimmed,
-        report.bounce_v.rms,
-        bound_note(report.at_bound[2])
-    );
+    print!("{report}");
     if let Some(s) = &spin {
-        print_spin_report(s);
+        print!("{s}");
     }
     println!("wrote {}", a.output.display());
     Ok(())
-}
-
-fn print_spin_report(s: &SpinReport) {
-    println!(
-        "spin model ({} labelled trajectories; {} bounces, {} spin estimates before them):",
-        s.labelled_trajectories, s.bounces, s.bounce_rows
-    );
-    if s.flight_trajectories > 0 {
-        println!(
-            "  magnus_k           = {:.5}  median over {} pre-bounce flights (quartiles {:.5} .. {:.5}); residual vs w x v: median angle {:.0} deg",
-            s.magnus_k, s.flight_trajectories, s.magnus_k_quartiles[0], s.magnus_k_quartiles[1], s.flight_median_angle_deg
-        );
-        println!(
-            "                       residual vs w x v angle deg, 10/25/50/75/90 %: {}",
-            s.flight_angle_deg.map(|a| format!("{a:.0}")).join(" / ")
-        );
-        println!(
-            "                       the best single magnus_k leaves a median spin magnitude error of {:.0} %",
-            100.0 * s.flight_magnitude_floor
-        );
-    } else {
-        println!(
-            "  magnus_k           = {:.5}  (kept: no spin labels)",
-            s.magnus_k
-        );
-    }
-    println!("  table_friction     = {:.2}", s.table_friction);
-    let labels = if s.bounce_median_error_labels.is_nan() {
-        String::new()
-    } else {
-        format!("; labelled spin: {:.3}", s.bounce_median_error_labels)
-    };
-    println!(
-        "  spin_parallel_gain = {:.2}     median tangential bounce error {:.3} m/s (gain 0: {:.3}{labels}; no-spin Ch bounce: {:.3})",
-        s.spin_parallel_gain,
-        s.bounce_median_error,
-        s.bounce_median_error_no_parallel,
-        s.bounce_median_error_nospin
-    );
-}
-
-fn bound_note(active: bool) -> &'static str {
-    if active {
-        "  (at its bound)"
-    } else {
-        ""
-    }
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
@@ -455,7 +376,7 @@ fn eval(a: EvalArgs) -> Result<()> {
         }
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        print_summary(&summary);
+        print!("{summary}");
         if let Some(s) = &spin {
             let q = |x: [f64; 5], scale: f64| x.map(|v| format!("{:.0}", v * scale)).join(" / ");
             println!(
@@ -492,36 +413,4 @@ fn short(p: &Path) -> String {
         .map(|c| c.as_os_str().to_string_lossy())
         .collect::<Vec<_>>()
         .join("/")
-}
-
-pub fn print_summary(s: &EvalSummary) {
-    println!(
-        "{} trajectories ({} never cross their plane), {} frames before the crossing, valid predictions on {:.1}%",
-        s.trajectories,
-        s.skipped,
-        s.frames,
-        100.0 * s.coverage
-    );
-    println!("t_before[s]  frames  valid   pos_med[cm] pos_mean[cm] pos_std[cm]   t_med[ms] t_mean[ms] t_std[ms]");
-    for b in &s.bins {
-        if b.valid == 0 {
-            println!(
-                "{:>10.1} {:>7} {:>6} {:>13} {:>12} {:>11} {:>11} {:>10} {:>9}",
-                b.t_before, b.frames, 0, "-", "-", "-", "-", "-", "-"
-            );
-            continue;
-        }
-        println!(
-            "{:>10.1} {:>7} {:>6} {:>13.2} {:>12.2} {:>11.2} {:>11.1} {:>10.1} {:>9.1}",
-            b.t_before,
-            b.frames,
-            b.valid,
-            100.0 * b.pos_median,
-            100.0 * b.pos_mean,
-            100.0 * b.pos_std,
-            1e3 * b.time_median,
-            1e3 * b.time_mean,
-            1e3 * b.time_std
-        );
-    }
 }

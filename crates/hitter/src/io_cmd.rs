@@ -348,32 +348,7 @@ pub fn replay(a: &ReplayArgs) -> Result<ExitCode> {
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
-        println!(
-            "{} mocap frames, {} with a strike planned",
-            report.frames, report.strike_frames
-        );
-        match (report.reproduced, &report.first_difference) {
-            (None, _) => println!("the log holds no strike commands to check"),
-            (Some(true), _) => println!(
-                "reproduced all {} logged strike commands bit for bit",
-                report.compared
-            ),
-            (Some(false), Some(d)) => println!(
-                "first difference: frame {} (t {} s), {}: logged {}, replayed {}",
-                d.frame, d.t, d.field, d.logged, d.replayed
-            ),
-            (Some(false), None) => println!(
-                "{} frames have no logged strike command (the planner missed them)",
-                report.frames_without_logged_command
-            ),
-        }
-        if report.scene_rollout_errors > 0 {
-            println!(
-                "{} scene frames drawn without a predicted path",
-                report.scene_rollout_errors
-            );
-        }
-        crate::ball_cmd::print_summary(&report.eval);
+        print!("{report}");
     }
     Ok(if report.reproduced == Some(false) {
         ExitCode::from(1)

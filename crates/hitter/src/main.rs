@@ -7,6 +7,7 @@
 mod ball_cmd;
 mod bench_cmd;
 mod io_cmd;
+mod output;
 mod plan_cmd;
 mod policy_cmd;
 mod sim_cmd;

@@ -1,8 +1,8 @@
 //! `hitter plan`: one strike from a ball state, or the rally state machine over
 //! a recorded trajectory.
 
-use anyhow::{bail, Context, Result};
-use ball_model::{BallState, EstimatorSettings};
+use anyhow::{Context, Result};
+use ball_model::EstimatorSettings;
 use clap::{ArgGroup, Args};
 use planner::{Frame, PlannerConfig, Rally, StrikeCommand, StrikePlanner};
 use serde_json::json;
@@ -52,21 +52,6 @@ pub fn run(a: PlanArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn parse_state(text: &str) -> Result<BallState> {
-    let v: Vec<f64> = text
-        .split(',')
-        .map(|f| {
-            f.trim()
-                .parse::<f64>()
-                .with_context(|| format!("--state: cannot parse {f:?} as a number"))
-        })
-        .collect::<Result<_>>()?;
-    if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
-        bail!("--state needs six finite numbers x,y,z,vx,vy,vz, got {text:?}");
-    }
-    Ok(BallState::new(0.0, [v[0], v[1], v[2]], [v[3], v[4], v[5]]))
-}
-
 fn vec3(v: &nalgebra::Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
 }
@@ -91,7 +76,7 @@ pub fn command_json(c: &StrikeCommand, t0: f64) -> serde_json::Value {
 }
 
 fn plan_state(text: &str, config: PlannerConfig) -> Result<ExitCode> {
-    let state = parse_state(text)?;
+    let state = crate::output::parse_ball_state("--state", text)?;
     let planner = StrikePlanner::new(config)?;
     match planner.plan_state(&state) {
         Ok(cmd) => {
@@ -116,68 +101,65 @@ fn plan_recording(
     let traj = ball_data::read_tcsv(input)?;
     let estimator = EstimatorSettings::for_model(config.predictor.model);
     let mut rally = Rally::new(config, estimator)?;
-    let file = std::fs::File::create(output)
-        .with_context(|| format!("cannot create {}", output.display()))?;
-    let mut out = std::io::BufWriter::new(file);
-    writeln!(out, "{HEADER}")?;
-    for s in &traj.samples {
-        let ball = s.is_valid().then(|| s.p.into());
-        let o = rally.step(&Frame {
-            t: s.t,
-            ball,
-            base: None,
-        });
-        match o.command {
-            Ok(c) => {
-                let q = c.racket_quat.into_inner();
-                let nums = [
-                    c.t_strike,
-                    c.racket_pos.x,
-                    c.racket_pos.y,
-                    c.racket_pos.z,
-                    c.racket_vel.x,
-                    c.racket_vel.y,
-                    c.racket_vel.z,
-                    c.racket_normal.x,
-                    c.racket_normal.y,
-                    c.racket_normal.z,
-                    q.w,
-                    q.i,
-                    q.j,
-                    q.k,
-                    c.base_target[0],
-                    c.base_target[1],
-                ]
-                .map(|x| x.to_string())
-                .join(",");
-                let land = [c.landing.x, c.landing.y, c.landing.z]
+    crate::output::write_output(output, &[input], |out| {
+        writeln!(out, "{HEADER}")?;
+        for s in &traj.samples {
+            let ball = s.is_valid().then(|| s.p.into());
+            let o = rally.step(&Frame {
+                t: s.t,
+                ball,
+                base: None,
+            });
+            match o.command {
+                Ok(c) => {
+                    let q = c.racket_quat.into_inner();
+                    let nums = [
+                        c.t_strike,
+                        c.racket_pos.x,
+                        c.racket_pos.y,
+                        c.racket_pos.z,
+                        c.racket_vel.x,
+                        c.racket_vel.y,
+                        c.racket_vel.z,
+                        c.racket_normal.x,
+                        c.racket_normal.y,
+                        c.racket_normal.z,
+                        q.w,
+                        q.i,
+                        q.j,
+                        q.k,
+                        c.base_target[0],
+                        c.base_target[1],
+                    ]
                     .map(|x| x.to_string())
                     .join(",");
-                writeln!(
-                    out,
-                    "{},{},1,{nums},{},{land},{},",
-                    s.t,
-                    o.state.as_str(),
-                    c.swing.as_str(),
-                    o.strikes
-                )?;
-            }
-            Err(reason) => {
-                let zeros = ["0"; 16].join(",");
-                writeln!(
-                    out,
-                    "{},{},0,{zeros},,0,0,0,{},{}",
-                    s.t,
-                    o.state.as_str(),
-                    o.strikes,
-                    csv_text(&reason.to_string())
-                )?;
+                    let land = [c.landing.x, c.landing.y, c.landing.z]
+                        .map(|x| x.to_string())
+                        .join(",");
+                    writeln!(
+                        out,
+                        "{},{},1,{nums},{},{land},{},",
+                        s.t,
+                        o.state.as_str(),
+                        c.swing.as_str(),
+                        o.strikes
+                    )?;
+                }
+                Err(reason) => {
+                    let zeros = ["0"; 16].join(",");
+                    writeln!(
+                        out,
+                        "{},{},0,{zeros},,0,0,0,{},{}",
+                        s.t,
+                        o.state.as_str(),
+                        o.strikes,
+                        csv_text(&reason.to_string())
+                    )?;
+                }
             }
         }
-    }
-    out.flush()
-        .with_context(|| format!("cannot write {}", output.display()))?;
-    Ok(())
+        Ok(())
+    })
 }
 
 fn csv_text(s: &str) -> String {

@@ -159,15 +159,13 @@ fn run_policy(a: &RunArgs) -> Result<()> {
     let mut policy = Policy::load(&a.model, a.metadata.as_deref(), a.precision.into())?;
     let (n_in, n_out) = (policy.mlp().input_dim(), policy.mlp().output_dim());
     let rows = read_obs(&a.obs, n_in)?;
-    let file = std::fs::File::create(&a.output)
-        .with_context(|| format!("cannot create {}", a.output.display()))?;
-    let mut out = std::io::BufWriter::new(file);
     let mut act = vec![0.0f32; n_out];
-    for row in &rows {
-        policy.mlp_mut().step(row, &mut act)?;
-        let line: Vec<String> = act.iter().map(|v| v.to_string()).collect();
-        writeln!(out, "{}", line.join(","))?;
-    }
-    out.flush()?;
-    Ok(())
+    crate::output::write_output(&a.output, &[&a.model, &a.obs], |out| {
+        for row in &rows {
+            policy.mlp_mut().step(row, &mut act)?;
+            let line: Vec<String> = act.iter().map(|v| v.to_string()).collect();
+            writeln!(out, "{}", line.join(","))?;
+        }
+        Ok(())
+    })
 }

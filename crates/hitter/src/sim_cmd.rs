@@ -1,7 +1,7 @@
 //! `hitter sim ...`: the simulator's own checks (the closed-loop session comes with the controller).
 
 use anyhow::{bail, Context, Result};
-use ball_model::{BallParams, BallState, Table};
+use ball_model::{BallParams, Table};
 use clap::{Args, Subcommand, ValueEnum};
 use g1_sim::stand::{stand, Gains};
 use g1_sim::{BaseMode, ModelSource, SimBall, SimConfig};
@@ -296,16 +296,7 @@ fn rally_cmd(a: &RallyArgs) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
-        println!(
-            "rally of {} returns ({} by the opponent), ended by {}; seed {}, {} opponent, kinematic base (legs stand in for a trained policy); {:.1} s simulated in {:.1} s",
-            report.shots,
-            report.opponent_shots,
-            report.ended_by,
-            report.seed,
-            report.opponent,
-            report.sim_s,
-            report.wall_s
-        );
+        println!("{report}");
     }
     Ok(())
 }
@@ -367,7 +358,7 @@ pub fn play_and_report(
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
-        print_summary(&report);
+        print!("{report}");
     }
     Ok(())
 }
@@ -382,40 +373,6 @@ fn write_figures(report: &rehearsal::SessionReport, path: &std::path::Path) -> R
     ));
     figures::eval_figure(&report.prediction, &fig3, "hitter sim (simulated mocap)")
         .with_context(|| format!("cannot write the figure {}", fig3.display()))
-}
-
-fn print_summary(report: &rehearsal::SessionReport) {
-    println!(
-        "{} balls: {} hit ({:.1}%), {} returned ({:.1}%); seed {}, {} controller, {} base (legs stand in for a trained policy); {:.1} s simulated in {:.1} s",
-        report.balls,
-        report.hits,
-        100.0 * report.hit_rate,
-        report.returns,
-        100.0 * report.return_rate,
-        report.seed,
-        report.controller,
-        report.base,
-        report.sim_s,
-        report.wall_s
-    );
-    if let (Some(p), Some(v)) = (
-        report.racket_pos_error_median,
-        report.racket_vel_error_median,
-    ) {
-        println!(
-            "racket at the planned strike time: median {:.1} cm, {:.2} m/s from the plan",
-            100.0 * p,
-            v
-        );
-    }
-    if let Some(b) = report.prediction.bin(0.3).filter(|b| b.valid > 0) {
-        println!(
-            "hit-point prediction 0.3 s before the crossing: median {:.1} cm, {:.1} ms ({} frames)",
-            100.0 * b.pos_median,
-            1e3 * b.time_median,
-            b.valid
-        );
-    }
 }
 
 pub fn model_source(urdf: &Option<PathBuf>) -> ModelSource {
@@ -436,50 +393,13 @@ fn stand_cmd(a: &StandArgs) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
-        println!(
-            "{} base, {} gains, {:.1} s ({} steps in {:.2} s wall, {:.0} steps/s)",
-            report.base,
-            report.gains,
-            report.sim_s,
-            report.steps,
-            report.wall_s,
-            report.steps_per_s
-        );
-        println!(
-            "pelvis z {:.4} .. {:.4} m (start {:.4}); largest joint error {:.3} rad at {}; limit violation {:.4} rad; finite: {}",
-            report.pelvis_z_min,
-            report.pelvis_z_max,
-            report.pelvis_z_start,
-            report.max_joint_error_rad,
-            report.worst_joint,
-            report.max_limit_violation_rad,
-            report.finite
-        );
+        print!("{report}");
     }
     Ok(())
 }
 
-fn parse_state(text: &str) -> Result<BallState> {
-    let values: Vec<f64> = text
-        .split(',')
-        .map(|s| s.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .with_context(|| format!("--state `{text}`: expected six numbers x,y,z,vx,vy,vz"))?;
-    let [x, y, z, vx, vy, vz] = values[..] else {
-        bail!(
-            "--state `{text}`: expected six numbers x,y,z,vx,vy,vz, got {}",
-            values.len()
-        );
-    };
-    let s = BallState::new(0.0, [x, y, z], [vx, vy, vz]);
-    if !s.is_finite() {
-        bail!("--state `{text}`: every number must be finite");
-    }
-    Ok(s)
-}
-
 fn ball_cmd(a: &BallArgs) -> Result<()> {
-    let start = parse_state(&a.state)?;
+    let start = crate::output::parse_ball_state("--state", &a.state)?;
     if !(a.seconds.is_finite() && a.seconds > 0.0) {
         bail!("--seconds must be positive, got {}", a.seconds);
     }
@@ -489,26 +409,30 @@ fn ball_cmd(a: &BallArgs) -> Result<()> {
     };
     params.validate()?;
     let mut ball = SimBall::new(start, params, Table::default());
-    let file = std::fs::File::create(&a.output)
-        .with_context(|| format!("cannot create {}", a.output.display()))?;
-    let mut out = std::io::BufWriter::new(file);
-    writeln!(out, "t,x,y,z,vx,vy,vz")?;
     let rate = 360.0;
-    let rows = (a.seconds * rate).round() as u64;
-    for k in 0..=rows {
-        if k > 0 {
-            // The simulator's ball step, one mocap period long (contacts located inside).
-            let target = k as f64 / rate;
-            ball.step(target - ball.state.t, None);
-            ball.state.t = target;
-        }
-        let s = &ball.state;
-        writeln!(
-            out,
-            "{},{},{},{},{},{},{}",
-            s.t, s.p.x, s.p.y, s.p.z, s.v.x, s.v.y, s.v.z
-        )?;
+    let rows = (a.seconds * rate).round();
+    if rows > 1e7 {
+        bail!(
+            "--seconds {}: more than 10^7 rows; fly a shorter time",
+            a.seconds
+        );
     }
-    out.flush()?;
-    Ok(())
+    crate::output::write_output(&a.output, &[], |out| {
+        writeln!(out, "t,x,y,z,vx,vy,vz")?;
+        for k in 0..=rows as u64 {
+            if k > 0 {
+                // The simulator's ball step, one mocap period long (contacts located inside).
+                let target = k as f64 / rate;
+                ball.step(target - ball.state.t, None);
+                ball.state.t = target;
+            }
+            let s = &ball.state;
+            writeln!(
+                out,
+                "{},{},{},{},{},{},{}",
+                s.t, s.p.x, s.p.y, s.p.z, s.v.x, s.v.y, s.v.z
+            )?;
+        }
+        Ok(())
+    })
 }

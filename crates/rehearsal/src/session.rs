@@ -763,3 +763,57 @@ pub fn run_rally(
         wall_s: started.elapsed().as_secs_f64(),
     })
 }
+
+impl std::fmt::Display for SessionReport {
+    /// The summary `hitter sim` prints: rates, racket error, the 0.3 s prediction.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "{} balls: {} hit ({:.1}%), {} returned ({:.1}%); seed {}, {} controller, {} base (legs stand in for a trained policy); {:.1} s simulated in {:.1} s",
+            self.balls,
+            self.hits,
+            100.0 * self.hit_rate,
+            self.returns,
+            100.0 * self.return_rate,
+            self.seed,
+            self.controller,
+            self.base,
+            self.sim_s,
+            self.wall_s
+        )?;
+        if let (Some(p), Some(v)) = (self.racket_pos_error_median, self.racket_vel_error_median) {
+            writeln!(
+                f,
+                "racket at the planned strike time: median {:.1} cm, {v:.2} m/s from the plan",
+                100.0 * p
+            )?;
+        }
+        if let Some(b) = self.prediction.bin(0.3).filter(|b| b.valid > 0) {
+            writeln!(
+                f,
+                "hit-point prediction 0.3 s before the crossing: median {:.1} cm, {:.1} ms ({} frames)",
+                100.0 * b.pos_median,
+                1e3 * b.time_median,
+                b.valid
+            )?;
+        }
+        Ok(())
+    }
+}
+
+impl std::fmt::Display for RallyReport {
+    /// The line `hitter sim rally` prints.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "rally of {} returns ({} by the opponent), ended by {}; seed {}, {} opponent, kinematic base (legs stand in for a trained policy); {:.1} s simulated in {:.1} s",
+            self.shots,
+            self.opponent_shots,
+            self.ended_by,
+            self.seed,
+            self.opponent,
+            self.sim_s,
+            self.wall_s
+        )
+    }
+}

@@ -66,6 +66,43 @@ fn is_zero(n: &u64) -> bool {
     *n == 0
 }
 
+impl std::fmt::Display for ReplayReport {
+    /// What `hitter replay` prints: the check, then the prediction table.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "{} mocap frames, {} with a strike planned",
+            self.frames, self.strike_frames
+        )?;
+        match (self.reproduced, &self.first_difference) {
+            (None, _) => writeln!(f, "the log holds no strike commands to check")?,
+            (Some(true), _) => writeln!(
+                f,
+                "reproduced all {} logged strike commands bit for bit",
+                self.compared
+            )?,
+            (Some(false), Some(d)) => writeln!(
+                f,
+                "first difference: frame {} (t {} s), {}: logged {}, replayed {}",
+                d.frame, d.t, d.field, d.logged, d.replayed
+            )?,
+            (Some(false), None) => writeln!(
+                f,
+                "{} frames have no logged strike command (the planner missed them)",
+                self.frames_without_logged_command
+            )?,
+        }
+        if self.scene_rollout_errors > 0 {
+            writeln!(
+                f,
+                "{} scene frames drawn without a predicted path",
+                self.scene_rollout_errors
+            )?;
+        }
+        write!(f, "{}", self.eval)
+    }
+}
+
 /// The planner configuration a log recorded, if any.
 pub fn logged_config(log: &Log) -> Result<Option<PlannerConfig>> {
     log.notes()
