@@ -1,6 +1,6 @@
 //! Holding the standing pose under PD: the simulator's basic health check.
 
-use crate::{ModelSource, Sim, SimConfig, SimError};
+use crate::{BaseMode, JointModel, ModelSource, Sim, SimConfig, SimError};
 use g1_model::JointCommand;
 use g1_model::{JOINTS, NUM_JOINTS};
 use serde::Serialize;
@@ -139,6 +139,58 @@ pub fn stand(
         wall_s,
         steps_per_s: sim.steps() as f64 / wall_s,
     })
+}
+
+/// One configuration of [`bench`] (the rows of `hitter bench sim`).
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchRow {
+    pub base: &'static str,
+    pub joints: String,
+    pub solver_iterations: usize,
+    /// Physics step, s.
+    pub dt: f64,
+    pub steps: u64,
+    pub steps_per_s: f64,
+    pub realtime_factor: f64,
+    pub max_joint_error_rad: f64,
+    pub pelvis_drop_m: f64,
+    pub finite: bool,
+}
+
+/// Steps per second of the standing G1 with a ball in flight, `seconds`
+/// simulated per configuration: each base mode at 4 and 2 solver iterations
+/// (impulse joints), and floating multibody joints with `multibody`.
+pub fn bench(seconds: f64, multibody: bool) -> Result<Vec<BenchRow>, SimError> {
+    let mut runs = vec![];
+    for base in [BaseMode::Floating, BaseMode::Fixed, BaseMode::Kinematic] {
+        for iterations in [4, 2] {
+            runs.push((base, JointModel::Impulse, iterations));
+        }
+    }
+    if multibody {
+        runs.push((BaseMode::Floating, JointModel::Multibody, 4));
+    }
+    let mut rows = vec![];
+    for (base, joints, iterations) in runs {
+        let mut config = SimConfig::default();
+        config.robot.base = base;
+        config.robot.joints = joints;
+        config.solver_iterations = iterations;
+        let r = stand(config, &ModelSource::Builtin, Gains::Standby, seconds, true)?;
+        rows.push(BenchRow {
+            base: base.as_str(),
+            joints: format!("{joints:?}").to_lowercase(),
+            solver_iterations: iterations,
+            dt: config.dt,
+            steps: r.steps,
+            steps_per_s: r.steps_per_s,
+            realtime_factor: r.sim_s / r.wall_s,
+            max_joint_error_rad: r.max_joint_error_rad,
+            pelvis_drop_m: r.pelvis_z_start - r.pelvis_z_min,
+            finite: r.finite,
+        });
+    }
+    Ok(rows)
 }
 
 impl std::fmt::Display for StandReport {

@@ -114,45 +114,9 @@ fn ipc(a: &IpcBench) -> Result<()> {
 }
 
 fn sim(a: &SimBench) -> Result<()> {
-    use g1_sim::stand::{stand, Gains};
-    use g1_sim::{BaseMode, JointModel, ModelSource, SimConfig};
-    let mut runs = vec![];
-    for base in [BaseMode::Floating, BaseMode::Fixed, BaseMode::Kinematic] {
-        for iterations in [4, 2] {
-            runs.push((base, JointModel::Impulse, iterations));
-        }
-    }
-    if a.multibody {
-        runs.push((BaseMode::Floating, JointModel::Multibody, 4));
-    }
-    let mut results = vec![];
-    for (base, joints, iterations) in runs {
-        let mut config = SimConfig::default();
-        config.robot.base = base;
-        config.robot.joints = joints;
-        config.solver_iterations = iterations;
-        let r = stand(
-            config,
-            &ModelSource::Builtin,
-            Gains::Standby,
-            a.seconds,
-            true,
-        )?;
-        results.push(serde_json::json!({
-            "base": base.as_str(),
-            "joints": format!("{joints:?}").to_lowercase(),
-            "solver_iterations": iterations,
-            "dt": config.dt,
-            "steps": r.steps,
-            "steps_per_s": r.steps_per_s,
-            "realtime_factor": r.sim_s / r.wall_s,
-            "max_joint_error_rad": r.max_joint_error_rad,
-            "pelvis_drop_m": r.pelvis_z_start - r.pelvis_z_min,
-            "finite": r.finite,
-        }));
-    }
+    let rows = g1_sim::stand::bench(a.seconds, a.multibody)?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&results)?);
+        println!("{}", serde_json::to_string_pretty(&rows)?);
         return Ok(());
     }
     println!(
@@ -163,16 +127,16 @@ fn sim(a: &SimBench) -> Result<()> {
         "{:<10} {:<10} {:>5} {:>8} {:>12} {:>10} {:>10}",
         "base", "joints", "iters", "dt ms", "steps/s", "x realtime", "joint err"
     );
-    for r in &results {
+    for r in &rows {
         println!(
             "{:<10} {:<10} {:>5} {:>8.1} {:>12.0} {:>10.1} {:>10.3}",
-            r["base"].as_str().unwrap_or(""),
-            r["joints"].as_str().unwrap_or(""),
-            r["solver_iterations"],
-            r["dt"].as_f64().unwrap_or(0.0) * 1e3,
-            r["steps_per_s"].as_f64().unwrap_or(0.0),
-            r["realtime_factor"].as_f64().unwrap_or(0.0),
-            r["max_joint_error_rad"].as_f64().unwrap_or(0.0)
+            r.base,
+            r.joints,
+            r.solver_iterations,
+            r.dt * 1e3,
+            r.steps_per_s,
+            r.realtime_factor,
+            r.max_joint_error_rad
         );
     }
     Ok(())

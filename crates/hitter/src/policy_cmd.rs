@@ -1,11 +1,11 @@
 //! `hitter policy info|run`.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use policy_runtime::onnx::{self, Stage};
 use policy_runtime::{Policy, PolicyMetadata, WeightPrecision};
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(Subcommand)]
 pub enum PolicyCommand {
@@ -118,47 +118,10 @@ fn info(a: &InfoArgs) -> Result<()> {
     Ok(())
 }
 
-fn read_obs(path: &Path, dim: usize) -> Result<Vec<Vec<f32>>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut rows = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let row: Vec<f32> = line
-            .split(',')
-            .map(|f| {
-                f.trim().parse::<f32>().map_err(|_| {
-                    anyhow::anyhow!(
-                        "{}:{}: cannot parse {:?} as a number",
-                        path.display(),
-                        i + 1,
-                        f.trim()
-                    )
-                })
-            })
-            .collect::<Result<_>>()?;
-        if row.len() != dim {
-            bail!(
-                "{}:{}: {} values, the policy takes {dim}",
-                path.display(),
-                i + 1,
-                row.len()
-            );
-        }
-        if row.iter().any(|v| !v.is_finite()) {
-            bail!("{}:{}: non-finite observation", path.display(), i + 1);
-        }
-        rows.push(row);
-    }
-    Ok(rows)
-}
-
 fn run_policy(a: &RunArgs) -> Result<()> {
     let mut policy = Policy::load(&a.model, a.metadata.as_deref(), a.precision.into())?;
     let (n_in, n_out) = (policy.mlp().input_dim(), policy.mlp().output_dim());
-    let rows = read_obs(&a.obs, n_in)?;
+    let rows = policy_runtime::obs_csv::read_observations(&a.obs, n_in)?;
     let mut act = vec![0.0f32; n_out];
     crate::output::write_output(&a.output, &[&a.model, &a.obs], |out| {
         for row in &rows {

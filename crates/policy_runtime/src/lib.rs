@@ -16,6 +16,7 @@ pub mod control;
 pub mod metadata;
 pub mod mlp;
 pub mod obs;
+pub mod obs_csv;
 pub mod onnx;
 pub mod onnx_proto;
 
@@ -51,6 +52,9 @@ pub enum PolicyError {
     },
     #[error("non-finite value in the {0}")]
     NonFinite(&'static str),
+    /// An input file's content (`origin`: file and line).
+    #[error("{origin}: {message}")]
+    Input { origin: String, message: String },
 }
 
 /// A loaded, validated policy: graph, metadata, joint remap and compiled MLP.
