@@ -137,6 +137,44 @@ fn separate_processes_give_the_strike_commands_of_one_process() {
     );
 }
 
+/// The heartbeats on a run's iceoryx2 root: every role sends one every
+/// 100 ms with the mocap-clock time of its latest work, so a test can wait
+/// until a role has got somewhere instead of sleeping "long enough".
+struct Heartbeats {
+    bus: mocap_io::Bus,
+    beats: mocap_io::transport::Subscriber<messages::Heartbeat>,
+}
+
+impl Heartbeats {
+    fn open(root: &Path) -> Self {
+        let settings = mocap_io::BusSettings {
+            root: Some(root.to_path_buf()),
+            buffer: None,
+        };
+        let bus =
+            mocap_io::Bus::open(&format!("hitter-test-{}", std::process::id()), &settings).unwrap();
+        let beats = bus.subscriber().unwrap();
+        Self { bus, beats }
+    }
+
+    /// Waits (at most `limit`) for a heartbeat of `role` at mocap time `t` or later.
+    fn wait_until(&self, role: messages::Role, t: f64, limit: Duration) {
+        let start = Instant::now();
+        loop {
+            while let Some(hb) = self.beats.receive().unwrap() {
+                if hb.sender() == role && hb.t >= t {
+                    return;
+                }
+            }
+            assert!(
+                start.elapsed() < limit,
+                "no {role} heartbeat at t >= {t} s within {limit:?}"
+            );
+            self.bus.wait(Duration::from_millis(10));
+        }
+    }
+}
+
 fn wait_for(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
     let start = Instant::now();
     loop {
@@ -155,6 +193,7 @@ fn wait_for(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
 fn a_killed_planner_restarts_on_the_same_services_and_the_gap_is_logged() {
     let (dir, root, csv) = setup(3);
     let log = dir.path().join("kill.mcap");
+    let beats = Heartbeats::open(&root);
     let mut recorder = spawn(&["node", "recorder", "--output", s(&log)], &root);
     let mut planner = spawn(&["node", "planner"], &root);
     let mut mocap = spawn(
@@ -170,10 +209,13 @@ fn a_killed_planner_restarts_on_the_same_services_and_the_gap_is_logged() {
         ],
         &root,
     );
-    std::thread::sleep(Duration::from_millis(1500));
+    // Mid-stream: the planner is into the second ball (frames from t = 1.5 s).
+    let long = Duration::from_secs(20);
+    beats.wait_until(messages::Role::Planner, 1.55, long);
     planner.kill().unwrap(); // SIGKILL: no cleanup of its shared memory
     planner.wait().unwrap();
-    std::thread::sleep(Duration::from_millis(300));
+    // Mocap flows on without a planner for more than the recorder's 100 ms gap.
+    beats.wait_until(messages::Role::Mocap, 1.85, long);
     let mut restarted = spawn(&["node", "planner"], &root);
     assert!(wait_for(&mut mocap, Duration::from_secs(20)).success());
     assert!(wait_for(&mut restarted, Duration::from_secs(20)).success());
@@ -193,6 +235,7 @@ fn a_killed_planner_restarts_on_the_same_services_and_the_gap_is_logged() {
 fn sigterm_stops_every_role_and_the_log_is_complete() {
     let (dir, root, csv) = setup(4);
     let log = dir.path().join("stopped.mcap");
+    let beats = Heartbeats::open(&root);
     let mut whole = spawn(
         &[
             "run",
@@ -207,7 +250,8 @@ fn sigterm_stops_every_role_and_the_log_is_complete() {
         ],
         &root,
     );
-    std::thread::sleep(Duration::from_millis(1200));
+    // Part-way: the planner is into the second ball of four (frames from t = 1.5 s).
+    beats.wait_until(messages::Role::Planner, 1.6, Duration::from_secs(20));
     // SAFETY: kill(2) on our own child, not yet reaped, with SIGTERM.
     unsafe {
         libc::kill(whole.id() as libc::pid_t, libc::SIGTERM);
@@ -221,9 +265,10 @@ fn sigterm_stops_every_role_and_the_log_is_complete() {
     );
     let v = json(&run(&["replay", s(&log), "--json"], &root));
     let frames = v["frames"].as_u64().unwrap();
+    let in_csv = std::fs::read_to_string(&csv).unwrap().lines().count() as u64 - 1;
     assert!(
-        frames > 200 && frames < 1500,
-        "stopped part-way: {frames} frames"
+        frames > 200 && frames < in_csv,
+        "stopped part-way: {frames} of {in_csv} frames"
     );
 }
 
@@ -327,17 +372,16 @@ fn a_simulator_without_peers_or_with_a_dead_controller_fails_with_a_clear_error(
     let text = String::from_utf8_lossy(&alone.stderr);
     assert!(text.contains("hitter node planner"), "{text}");
 
+    let beats = Heartbeats::open(&root);
     let mut planner = Reaped(spawn(&["node", "planner"], &root));
     let mut controller = Reaped(spawn(&["node", "controller"], &root));
-    std::thread::sleep(Duration::from_millis(300));
+    // (The simulator waits up to --connect-timeout, 10 s, for both.)
     let mut sim = Reaped(
         hitter()
             .args([
                 "node",
                 "sim",
-                // Long enough (≈ 45 s simulated) that 1.5 s of wall time is
-                // mid-session however fast the machine: with 3 balls an idle
-                // CI machine finished before the controller was killed.
+                // ≈ 45 s simulated: the controller dies mid-session.
                 "--balls",
                 "20",
                 "--json",
@@ -350,7 +394,8 @@ fn a_simulator_without_peers_or_with_a_dead_controller_fails_with_a_clear_error(
             .spawn()
             .unwrap(),
     );
-    std::thread::sleep(Duration::from_millis(1500)); // mid-session
+    // Mid-session: the simulator is 2 s into the protocol.
+    beats.wait_until(messages::Role::Sim, 2.0, Duration::from_secs(60));
     controller.0.kill().unwrap();
     controller.0.wait().unwrap();
     let status = wait_for(&mut sim.0, Duration::from_secs(20));
