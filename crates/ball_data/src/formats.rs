@@ -1,5 +1,5 @@
-use crate::read::{number, sample, DataError};
-use ball_model::{Estimator, EstimatorSettings, SampleEvent, Trajectory};
+use crate::error::{number, DataError};
+use ball_model::{Estimator, EstimatorSettings, Sample, SampleEvent, Trajectory};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -132,8 +132,10 @@ pub(crate) fn parse_tcsv(text: &str, path: &Path) -> Result<Trajectory, DataErro
     for rec in records(&mut rdr, path, 4) {
         let (line, r) = rec?;
         let v = |i: usize, c: &str| number(&r[i], path, line, c);
-        traj.samples
-            .push(sample(v(0, "t")?, [v(1, "x")?, v(2, "y")?, v(3, "z")?]));
+        traj.samples.push(Sample::new(
+            v(0, "t")?,
+            [v(1, "x")?, v(2, "y")?, v(3, "z")?],
+        ));
     }
     Ok(traj)
 }
@@ -177,7 +179,7 @@ pub(crate) fn parse_tt3d(text: &str, path: &Path) -> Result<Trajectory, DataErro
         let t = v(0, "Timestamp")?;
         let t0 = *t0.get_or_insert(t);
         traj.samples
-            .push(sample(t - t0, [v(1, "X")?, v(2, "Y")?, v(3, "Z")?]));
+            .push(Sample::new(t - t0, [v(1, "X")?, v(2, "Y")?, v(3, "Z")?]));
     }
     along_y_to_table(&mut traj);
     Ok(traj)
@@ -197,7 +199,7 @@ pub(crate) fn parse_spindoe(text: &str, path: &Path) -> Result<Trajectory, DataE
     for rec in records(&mut rdr, path, 4) {
         let (line, r) = rec?;
         let v = |i: usize, c: &str| number(&r[i], path, line, c);
-        traj.samples.push(sample(
+        traj.samples.push(Sample::new(
             v(0, "t")?,
             [v(1, "x")?, v(2, "y")?, v(3, "z")? + SPINDOE_Z_OFFSET],
         ));
@@ -257,7 +259,7 @@ pub(crate) fn parse_mpi(text: &str, path: &Path) -> Result<Vec<Trajectory>, Data
             ..Default::default()
         });
         traj.samples
-            .push(sample(t, [MPI_HALF_LENGTH - x, -y, z - MPI_TABLE_Z]));
+            .push(Sample::new(t, [MPI_HALF_LENGTH - x, -y, z - MPI_TABLE_Z]));
     }
     Ok(groups.into_values().collect())
 }
@@ -320,7 +322,7 @@ pub(crate) fn parse_vicon(text: &str, path: &Path) -> Result<Trajectory, DataErr
         } else {
             [f64::NAN; 3]
         };
-        traj.samples.push(sample(t, p));
+        traj.samples.push(Sample::new(t, p));
     }
     traj.orient_toward_negative_x();
     cut_at_first_contact(&mut traj);

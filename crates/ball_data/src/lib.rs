@@ -16,8 +16,10 @@
 //! The constants come from each data set's SOURCE.md (measured bounce heights and
 //! table calibration). Rows that fail to parse are errors naming the file and line.
 
+mod error;
 mod formats;
 mod read;
 
+pub use error::DataError;
 pub use formats::Format;
-pub use read::{read_path, read_paths, read_tcsv, DataError};
+pub use read::{read_path, read_paths, read_tcsv};
