@@ -407,11 +407,57 @@ impl Outcome {
     }
 }
 
+/// Why the referee decided as it did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum VerdictReason {
+    /// Unhit, it bounced on the opponent's half (a serve that came back).
+    BouncedOnTheirHalf,
+    /// Hit, it landed on the opponent's half: returned.
+    LandedOnTheirHalf,
+    /// Hit, it bounced on our own half.
+    LandedOnOurHalf,
+    /// Hit into the net.
+    Net,
+    /// Hit, it reached the floor without touching the table.
+    Out,
+    /// Unhit, it reached the floor.
+    Floor,
+    /// Still in the air when the ball's time was up.
+    Timeout,
+}
+
+impl VerdictReason {
+    /// The words reports print (and the JSON carries).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            VerdictReason::BouncedOnTheirHalf => "bounced on the opponent's half",
+            VerdictReason::LandedOnTheirHalf => "landed on the opponent's half",
+            VerdictReason::LandedOnOurHalf => "landed on our half",
+            VerdictReason::Net => "net",
+            VerdictReason::Out => "out",
+            VerdictReason::Floor => "floor",
+            VerdictReason::Timeout => "timeout",
+        }
+    }
+}
+
+impl std::fmt::Display for VerdictReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl Serialize for VerdictReason {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
+}
+
 /// Follows one ball from the serve (or the opponent's shot) and decides.
 #[derive(Debug, Clone, Default)]
 pub struct Referee {
     hit: bool,
-    verdict: Option<(Outcome, &'static str)>,
+    verdict: Option<(Outcome, VerdictReason)>,
 }
 
 impl Referee {
@@ -421,7 +467,7 @@ impl Referee {
     }
 
     /// The verdict and its reason, once decided.
-    pub fn verdict(&self) -> Option<(Outcome, &'static str)> {
+    pub fn verdict(&self) -> Option<(Outcome, VerdictReason)> {
         self.verdict
     }
 
@@ -443,26 +489,28 @@ impl Referee {
             }
             (ContactKind::Racket { .. }, true) => None, // a second touch of one swing
             (ContactKind::Table, false) if x > 0.0 => {
-                Some((Outcome::Missed, "bounced on the opponent's half"))
+                Some((Outcome::Missed, VerdictReason::BouncedOnTheirHalf))
             }
             (ContactKind::Table, false) => None, // the serve's bounce on our half
             (ContactKind::Table, true) if x > 0.0 => {
-                Some((Outcome::Returned, "landed on the opponent's half"))
+                Some((Outcome::Returned, VerdictReason::LandedOnTheirHalf))
             }
-            (ContactKind::Table, true) => Some((Outcome::HitNotReturned, "landed on our half")),
-            (ContactKind::Net, true) => Some((Outcome::HitNotReturned, "net")),
+            (ContactKind::Table, true) => {
+                Some((Outcome::HitNotReturned, VerdictReason::LandedOnOurHalf))
+            }
+            (ContactKind::Net, true) => Some((Outcome::HitNotReturned, VerdictReason::Net)),
             (ContactKind::Net, false) => None,
-            (ContactKind::Floor, true) => Some((Outcome::HitNotReturned, "out")),
-            (ContactKind::Floor, false) => Some((Outcome::Missed, "floor")),
+            (ContactKind::Floor, true) => Some((Outcome::HitNotReturned, VerdictReason::Out)),
+            (ContactKind::Floor, false) => Some((Outcome::Missed, VerdictReason::Floor)),
         };
     }
 
     /// Decides a ball that is still in the air when its time is up.
-    pub fn time_up(&mut self) -> (Outcome, &'static str) {
+    pub fn time_up(&mut self) -> (Outcome, VerdictReason) {
         *self.verdict.get_or_insert(if self.hit {
-            (Outcome::HitNotReturned, "timeout")
+            (Outcome::HitNotReturned, VerdictReason::Timeout)
         } else {
-            (Outcome::Missed, "timeout")
+            (Outcome::Missed, VerdictReason::Timeout)
         })
     }
 }

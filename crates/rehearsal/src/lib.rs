@@ -14,6 +14,6 @@ mod session;
 pub use error::RehearsalError;
 pub use lockstep::{Remote, RemoteSettings};
 pub use session::{
-    run_protocol, run_rally, session_planner, Agents, BallResult, InProcess, Protocol,
+    run_protocol, run_rally, session_planner, Agents, BallResult, InProcess, Protocol, RallyEnd,
     RallyOpponent, RallyReport, Rehearsal, Session, SessionReport,
 };

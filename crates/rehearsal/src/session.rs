@@ -5,7 +5,9 @@ use crate::error::{RehearsalError, Result};
 use ball_model::evaluation::{summarize, EvalSummary, FrameResult, TrajectoryEval};
 use ball_model::{BallModel, Predictor};
 use g1_model::{JointCommand, RobotState};
-use g1_sim::game::{LauncherConfig, Opponent, OpponentConfig, Outcome, Referee, Serve};
+use g1_sim::game::{
+    LauncherConfig, Opponent, OpponentConfig, Outcome, Referee, Serve, VerdictReason,
+};
 use g1_sim::side::{mirror_contact, mirror_point, mirror_quat_wxyz, mirror_state, mirror_xy, Side};
 use g1_sim::{Contact, ModelSource, Sim, SimConfig};
 use messages::{BallEstimateMsg, MocapFrame, StrikeMsg, Swing};
@@ -174,7 +176,7 @@ pub struct BallResult {
     /// The referee's verdict.
     pub outcome: Outcome,
     /// Why.
-    pub reason: &'static str,
+    pub reason: VerdictReason,
     /// The swing of the last plan, if any (JSON: 0 forehand, 1 backhand).
     pub swing: Option<Swing>,
     /// Racket position error at contact against the last plan, m.
@@ -406,7 +408,7 @@ impl Session {
     fn follow_to_verdict(
         &mut self,
         mut opponent: Option<&mut Opponent>,
-    ) -> Result<(Outcome, &'static str)> {
+    ) -> Result<(Outcome, VerdictReason)> {
         let mut referee = Referee::new();
         self.plan = None;
         self.strike_error = None;
@@ -444,7 +446,7 @@ impl Session {
 
     /// Follows our return to the opponent G1's verdict (its referee sees the
     /// contacts in its frame).
-    fn follow_rival_to_verdict(&mut self) -> Result<(Outcome, &'static str)> {
+    fn follow_rival_to_verdict(&mut self) -> Result<(Outcome, VerdictReason)> {
         let mut theirs = Referee::new();
         let mut idle = Referee::new();
         let start = self.sim.time();
@@ -464,7 +466,7 @@ impl Session {
         opponent: &mut RallyOpponent,
         max_shots: usize,
         mut progress: impl FnMut(usize),
-    ) -> Result<(usize, usize, String)> {
+    ) -> Result<(usize, usize, RallyEnd)> {
         self.sim.launch_spinning(&serve.launch, &serve.spin)?;
         let (mut ours, mut theirs) = (0, 0);
         loop {
@@ -479,25 +481,25 @@ impl Session {
                 &format!("shot {shot} (ours) {}: {reason}", outcome.as_str()),
             )?;
             if outcome != Outcome::Returned {
-                return Ok((ours, theirs, format!("{}: {reason}", outcome.as_str())));
+                return Ok((ours, theirs, RallyEnd::Ours(outcome, reason)));
             }
             ours += 1;
             progress(ours);
             if ours >= max_shots {
-                return Ok((ours, theirs, "shot_limit".to_string()));
+                return Ok((ours, theirs, RallyEnd::ShotLimit));
             }
             match opponent {
                 RallyOpponent::Scripted(o) => {
                     if !self.opponent_returns(o)? {
-                        return Ok((ours, theirs, "opponent_missed".to_string()));
+                        return Ok((ours, theirs, RallyEnd::OpponentMissed));
                     }
                 }
                 RallyOpponent::G1 => {
                     let (outcome, reason) = self.follow_rival_to_verdict()?;
-                    let text = format!("opponent {}: {reason}", outcome.as_str());
-                    self.note("shot", &format!("shot {} (opponent) {text}", shot + 1))?;
+                    let end = RallyEnd::Opponent(outcome, reason);
+                    self.note("shot", &format!("shot {} (opponent) {end}", shot + 1))?;
                     if outcome != Outcome::Returned {
-                        return Ok((ours, theirs, text));
+                        return Ok((ours, theirs, end));
                     }
                 }
             }
@@ -704,6 +706,37 @@ pub fn run_protocol(
     })
 }
 
+/// Why a rally ended (JSON and reports: `missed: floor`, `hit_not_returned:
+/// net`, `opponent_missed`, `opponent missed: ...`, `shot_limit`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RallyEnd {
+    /// Our robot did not return the ball.
+    Ours(Outcome, VerdictReason),
+    /// The scripted opponent did not strike our return.
+    OpponentMissed,
+    /// The opponent G1 did not return the ball.
+    Opponent(Outcome, VerdictReason),
+    /// We returned the shot limit.
+    ShotLimit,
+}
+
+impl std::fmt::Display for RallyEnd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RallyEnd::Ours(o, why) => write!(f, "{}: {why}", o.as_str()),
+            RallyEnd::OpponentMissed => f.write_str("opponent_missed"),
+            RallyEnd::Opponent(o, why) => write!(f, "opponent {}: {why}", o.as_str()),
+            RallyEnd::ShotLimit => f.write_str("shot_limit"),
+        }
+    }
+}
+
+impl Serialize for RallyEnd {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
 /// The result of `hitter sim rally`.
 #[derive(Debug, Clone, Serialize)]
 pub struct RallyReport {
@@ -714,7 +747,7 @@ pub struct RallyReport {
     /// Why the rally ended: `missed: ...`, `hit_not_returned: ...`,
     /// `opponent_missed` (scripted), `opponent missed: ...` /
     /// `opponent hit_not_returned: ...` (G1) or `shot_limit`.
-    pub ended_by: String,
+    pub ended_by: RallyEnd,
     pub seed: u64,
     pub opponent: &'static str,
     pub max_shots: usize,
