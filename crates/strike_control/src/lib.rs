@@ -25,9 +25,8 @@
 //! ([`g1_model::description`]), the same URDF the simulator is built from.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
-};
+use clarabel::solver::traits::ProblemData;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
 use g1_model::description::Description;
 use g1_model::{JOINTS, NUM_JOINTS};
 use nalgebra::{
@@ -37,6 +36,7 @@ use policy_runtime::control::{Controller, JointCommand};
 use policy_runtime::obs::{RobotState, TaskCommand};
 use policy_runtime::PolicyError;
 use serde::{Deserialize, Serialize};
+use std::iter::zip;
 
 /// Joints the controller moves (SDK indices): the waist and the right arm.
 pub const ACTIVE: [usize; 10] = [12, 13, 14, 22, 23, 24, 25, 26, 27, 28];
@@ -162,7 +162,9 @@ pub struct StrikeController {
     started: bool,
     /// Links below each joint (file-order joint index -> link indices), for gravity.
     subtree: Vec<Vec<usize>>,
-    /// Last QP status other than solved (for diagnostics).
+    /// The differential-IK QP, set up once.
+    qp: BoxQp,
+    /// QP solves that ended neither solved nor almost solved (for diagnostics).
     pub qp_failures: u64,
 }
 
@@ -269,6 +271,7 @@ impl StrikeController {
             target_normal: Vector3::x(),
             started: false,
             subtree,
+            qp: BoxQp::new().map_err(bad)?,
             qp_failures: 0,
         };
         let standing = RobotState::standing([0.0; 3]);
@@ -446,8 +449,8 @@ impl StrikeController {
         self.ready_offset
     }
 
-    /// One differential-IK QP: joint rates of the active joints.
-    fn solve_rates(&mut self, state: &RobotState) -> [f64; N] {
+    /// The differential-IK QP of this step (joint rates of the active joints).
+    fn ik_problem(&self, state: &RobotState) -> BoxProblem {
         let s = self.settings;
         let k = self.racket(state, &self.q_ref);
         let p = k.frame.translation.vector;
@@ -487,63 +490,177 @@ impl StrikeController {
                 .min((spec.upper - s.limit_margin - self.q_ref[j]) / s.dt)
                 .max(0.0);
         }
-        match qp_box(&h, &f, &lo, &hi) {
-            Some(x) => x,
-            None => {
-                self.qp_failures += 1;
-                [0.0; N]
-            }
-        }
+        BoxProblem { h, f, lo, hi }
     }
 }
 
-/// min ½ xᵀHx + fᵀx subject to lo <= x <= hi, with clarabel.
-fn qp_box(
-    h: &SMatrix<f64, N, N>,
-    f: &SVector<f64, N>,
-    lo: &[f64; N],
-    hi: &[f64; N],
-) -> Option<[f64; N]> {
-    // Upper triangle of H in compressed columns.
-    let mut colptr = vec![0];
-    let mut rowval = vec![];
-    let mut nzval = vec![];
-    for c in 0..N {
-        for r in 0..=c {
-            rowval.push(r);
-            nzval.push(h[(r, c)]);
+/// Structural nonzeros of the upper triangle of the (dense) Hessian.
+const P_NNZ: usize = N * (N + 1) / 2;
+
+/// One box-constrained QP: min ½ xᵀHx + fᵀx subject to lo <= x <= hi.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct BoxProblem {
+    h: SMatrix<f64, N, N>,
+    f: SVector<f64, N>,
+    lo: [f64; N],
+    hi: [f64; N],
+}
+
+/// The clarabel solver of [`BoxProblem`]s, set up once and updated in place.
+///
+/// The sparsity pattern is fixed: P is the full upper triangle of H (every
+/// entry structural, even when its value is zero) and A = [I; -I] with
+/// b = [hi; -lo] over one nonnegative cone, so each control step only
+/// overwrites values. Clarabel accepts updates only when set-up kept the
+/// problem's structure: presolve (which drops constraints with infinite
+/// bounds) and zero dropping are off; neither changed these problems before.
+///
+/// Each solve is the solve a new solver would make of the problem, to the bit:
+/// clarabel's interior point starts cold (no warm start), and the one thing a
+/// new solver computes from the data at set-up, the Ruiz equilibration, is
+/// redone here for each problem (clarabel's own updates reapply the set-up
+/// scaling instead, which changes the iterates: a few 1e-4 rad/s in the
+/// rates, more than the 1e-6 rad the targets are held to).
+struct BoxQp {
+    solver: DefaultSolver<f64>,
+    settings: DefaultSettings<f64>,
+    /// Values of P: the upper triangle of H, column by column.
+    p: Vec<f64>,
+    /// Linear cost (f).
+    q: Vec<f64>,
+    /// Values of A = [I; -I], column by column (constant).
+    a: Vec<f64>,
+    /// Constraint right-hand side [hi; -lo].
+    b: Vec<f64>,
+}
+
+impl BoxQp {
+    /// Clarabel settings for every solve.
+    fn settings() -> DefaultSettings<f64> {
+        DefaultSettings {
+            verbose: false,
+            max_iter: 50,
+            presolve_enable: false,
+            input_sparse_dropzeros: false,
+            ..DefaultSettings::default()
         }
-        colptr.push(rowval.len());
     }
-    let p = CscMatrix::new(N, N, colptr, rowval, nzval);
-    // [I; -I] x <= [hi; -lo]
-    let mut colptr = vec![0];
-    let mut rowval = vec![];
-    let mut nzval = vec![];
-    for c in 0..N {
-        rowval.extend([c, N + c]);
-        nzval.extend([1.0, -1.0]);
-        colptr.push(rowval.len());
-    }
-    let a = CscMatrix::new(2 * N, N, colptr, rowval, nzval);
-    let mut b = hi.to_vec();
-    b.extend(lo.iter().map(|x| -x));
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(50)
-        .build()
-        .ok()?;
-    let q: Vec<f64> = f.iter().copied().collect();
-    let mut solver =
-        DefaultSolver::new(&p, &q, &a, &b, &[NonnegativeConeT(2 * N)], settings).ok()?;
-    solver.solve();
-    match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {
-            let mut x = [0.0; N];
-            x.copy_from_slice(&solver.solution.x[..N]);
-            Some(x)
+
+    /// The fixed sparsity pattern of P (upper triangle, column-major).
+    fn p_matrix(values: Vec<f64>) -> CscMatrix<f64> {
+        let mut colptr = Vec::with_capacity(N + 1);
+        let mut rowval = Vec::with_capacity(P_NNZ);
+        colptr.push(0);
+        for c in 0..N {
+            rowval.extend(0..=c);
+            colptr.push(rowval.len());
         }
-        _ => None,
+        CscMatrix::new(N, N, colptr, rowval, values)
+    }
+
+    /// A = [I; -I].
+    fn a_matrix() -> CscMatrix<f64> {
+        let mut colptr = Vec::with_capacity(N + 1);
+        let mut rowval = Vec::with_capacity(2 * N);
+        let mut nzval = Vec::with_capacity(2 * N);
+        colptr.push(0);
+        for c in 0..N {
+            rowval.extend([c, N + c]);
+            nzval.extend([1.0, -1.0]);
+            colptr.push(rowval.len());
+        }
+        CscMatrix::new(2 * N, N, colptr, rowval, nzval)
+    }
+
+    /// Writes a problem's values in the solver's layout.
+    fn fill(problem: &BoxProblem, p: &mut [f64], q: &mut [f64], b: &mut [f64]) {
+        let mut k = 0;
+        for c in 0..N {
+            for r in 0..=c {
+                p[k] = problem.h[(r, c)];
+                k += 1;
+            }
+        }
+        q.copy_from_slice(problem.f.as_slice());
+        b[..N].copy_from_slice(&problem.hi);
+        for (b, lo) in b[N..].iter_mut().zip(&problem.lo) {
+            *b = -lo;
+        }
+    }
+
+    /// The solver, set up on a placeholder problem (H = I, f = 0, |x| <= 1).
+    fn new() -> Result<Self, String> {
+        let placeholder = BoxProblem {
+            h: SMatrix::identity(),
+            f: SVector::zeros(),
+            lo: [-1.0; N],
+            hi: [1.0; N],
+        };
+        let (mut p, mut q, mut b) = (vec![0.0; P_NNZ], vec![0.0; N], vec![0.0; 2 * N]);
+        Self::fill(&placeholder, &mut p, &mut q, &mut b);
+        let a = Self::a_matrix();
+        let settings = Self::settings();
+        let solver = DefaultSolver::new(
+            &Self::p_matrix(p.clone()),
+            &q,
+            &a,
+            &b,
+            &[NonnegativeConeT(2 * N)],
+            settings.clone(),
+        )
+        .map_err(|e| format!("cannot set up the IK QP: {e}"))?;
+        if !solver.is_data_update_allowed() {
+            return Err("the IK QP solver does not accept data updates".into());
+        }
+        Ok(Self {
+            solver,
+            settings,
+            p,
+            q,
+            a: a.nzval,
+            b,
+        })
+    }
+
+    /// Solves `problem` (None when clarabel neither solved nor almost solved it).
+    fn solve(&mut self, problem: &BoxProblem) -> Option<[f64; N]> {
+        Self::fill(problem, &mut self.p, &mut self.q, &mut self.b);
+        // The raw problem into the solver's copy, scaled as a new solver
+        // would scale it: from the identity, Ruiz iterations in place.
+        let data = &mut self.solver.data;
+        data.P.nzval.copy_from_slice(&self.p);
+        data.q.copy_from_slice(&self.q);
+        data.A.nzval.copy_from_slice(&self.a);
+        data.b.copy_from_slice(&self.b);
+        let scaling = &mut data.equilibration;
+        for v in [
+            &mut scaling.d,
+            &mut scaling.dinv,
+            &mut scaling.e,
+            &mut scaling.einv,
+        ] {
+            v.fill(1.0);
+        }
+        scaling.c = 1.0;
+        data.equilibrate(&self.solver.cones, &self.settings);
+        // Empty selective updates: no value changes (the scaled data is in
+        // place already), but P and A go into the KKT system and the cached
+        // norms of q and b are recomputed. They fail only when presolve or
+        // zero dropping changed the structure, which the settings rule out.
+        let none = || zip(&[] as &[usize], &[] as &[f64]);
+        self.solver.update_P(&none()).ok()?;
+        self.solver.update_A(&none()).ok()?;
+        self.solver.update_q(&none()).ok()?;
+        self.solver.update_b(&none()).ok()?;
+        self.solver.solve();
+        match self.solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                let mut x = [0.0; N];
+                x.copy_from_slice(&self.solver.solution.x[..N]);
+                Some(x)
+            }
+            _ => None,
+        }
     }
 }
 
@@ -568,11 +685,30 @@ impl Controller for StrikeController {
         task: &TaskCommand,
         out: &mut JointCommand,
     ) -> Result<(), PolicyError> {
+        self.step_with(state, task, out, BoxQp::solve);
+        Ok(())
+    }
+}
+
+impl StrikeController {
+    /// One control step, solving the IK QP with `solve` (the in-place solver
+    /// in [`Controller::step`]; the tests also pass a freshly built one).
+    fn step_with(
+        &mut self,
+        state: &RobotState,
+        task: &TaskCommand,
+        out: &mut JointCommand,
+        solve: impl FnOnce(&mut BoxQp, &BoxProblem) -> Option<[f64; N]>,
+    ) {
         if !self.started {
             self.reset(state);
         }
         self.advance_reference(state, task);
-        let rates = self.solve_rates(state);
+        let problem = self.ik_problem(state);
+        let rates = solve(&mut self.qp, &problem).unwrap_or_else(|| {
+            self.qp_failures += 1;
+            [0.0; N]
+        });
         let dt = self.settings.dt;
         let mut accel = [0.0; N];
         for (i, &j) in ACTIVE.iter().enumerate() {
@@ -596,13 +732,141 @@ impl Controller for StrikeController {
             out.kd[j] = kd;
             out.tau_ff[j] += self.settings.inertia_feedforward * inertia[i] * accel[i];
         }
-        Ok(())
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use clarabel::solver::DefaultSettingsBuilder;
+
+    /// The QP as it was solved before the in-place solver: new matrices and a
+    /// new clarabel solver (default equilibration and presolve) for each problem.
+    fn fresh_qp(_: &mut BoxQp, problem: &BoxProblem) -> Option<[f64; N]> {
+        let BoxProblem { h, f, lo, hi } = problem;
+        // Upper triangle of H in compressed columns.
+        let mut colptr = vec![0];
+        let mut rowval = vec![];
+        let mut nzval = vec![];
+        for c in 0..N {
+            for r in 0..=c {
+                rowval.push(r);
+                nzval.push(h[(r, c)]);
+            }
+            colptr.push(rowval.len());
+        }
+        let p = CscMatrix::new(N, N, colptr, rowval, nzval);
+        // [I; -I] x <= [hi; -lo]
+        let mut colptr = vec![0];
+        let mut rowval = vec![];
+        let mut nzval = vec![];
+        for c in 0..N {
+            rowval.extend([c, N + c]);
+            nzval.extend([1.0, -1.0]);
+            colptr.push(rowval.len());
+        }
+        let a = CscMatrix::new(2 * N, N, colptr, rowval, nzval);
+        let mut b = hi.to_vec();
+        b.extend(lo.iter().map(|x| -x));
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(50)
+            .build()
+            .ok()?;
+        let q: Vec<f64> = f.iter().copied().collect();
+        let mut solver =
+            DefaultSolver::new(&p, &q, &a, &b, &[NonnegativeConeT(2 * N)], settings).ok()?;
+        solver.solve();
+        match solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                let mut x = [0.0; N];
+                x.copy_from_slice(&solver.solution.x[..N]);
+                Some(x)
+            }
+            _ => None,
+        }
+    }
+
+    /// A scripted rally for the controller: the robot's state (base walking
+    /// sideways and turning, joints lagging the reference) and the planner's
+    /// task at each tick: ready, a strike whose target moves as the prediction
+    /// updates, follow-through and return, then a fast strike far out that
+    /// drives joints to their velocity limits.
+    fn script(tick: usize, dt: f64, last: &JointCommand) -> (RobotState, TaskCommand) {
+        let t = tick as f64 * dt;
+        let mut state = RobotState::standing([-1.8, 0.3 * (0.8 * t).sin(), 0.76]);
+        let yaw = 0.2 * (0.5 * t).sin();
+        state.base_quat_wxyz = [(yaw / 2.0).cos(), 0.0, 0.0, (yaw / 2.0).sin()];
+        if tick > 0 {
+            for j in ACTIVE {
+                state.q[j] = last.q[j] - 0.01 * (3.0 * t + j as f64).sin();
+            }
+        }
+        let none = TaskCommand {
+            base_target_xy: [-1.8, 0.0],
+            racket_pos: [0.0; 3],
+            racket_vel: [0.0; 3],
+            time_to_strike: 0.0,
+        };
+        let strike = |t_strike: f64, pos: [f64; 3], vel: [f64; 3]| TaskCommand {
+            racket_pos: pos,
+            racket_vel: vel,
+            time_to_strike: t_strike - t,
+            ..none
+        };
+        let task = match tick {
+            0..25 => none,
+            25..150 => {
+                // The prediction drifts by a few centimetres during the swing.
+                let drift = 0.04 * ((tick - 25) as f64 / 125.0);
+                strike(0.6, [-1.45, -0.35 + drift, 0.95 + drift], [2.0, 0.3, 0.8])
+            }
+            150..300 => none,
+            _ => strike(1.45, [-1.3, -0.75, 1.25], [5.0, -1.5, 2.5]),
+        };
+        (state, task)
+    }
+
+    #[test]
+    fn the_in_place_qp_matches_a_fresh_solver_on_every_step() {
+        let settings = StrikeSettings::default();
+        let mut in_place = StrikeController::new(settings).unwrap();
+        let mut fresh = StrikeController::new(settings).unwrap();
+        let (mut a, mut b) = (JointCommand::default(), JointCommand::default());
+        let (mut worst, mut worst_rate) = (0.0f64, 0.0f64);
+        let mut at_bound = 0;
+        let mut phases = [0; 3];
+        for tick in 0..400 {
+            let (state, task) = script(tick, settings.dt, &a);
+            in_place.step(&state, &task, &mut a).unwrap();
+            fresh.step_with(&state, &task, &mut b, fresh_qp);
+            let rates = in_place.dq_ref;
+            for (i, &j) in ACTIVE.iter().enumerate() {
+                worst = worst.max((a.q[j] - b.q[j]).abs());
+                worst_rate = worst_rate.max((rates[i] - fresh.dq_ref[i]).abs());
+                assert_eq!(a.kp[j], b.kp[j]);
+                assert_eq!(a.kd[j], b.kd[j]);
+                assert!((a.tau_ff[j] - b.tau_ff[j]).abs() < 1e-6, "tick {tick}");
+            }
+            if ACTIVE.iter().enumerate().any(|(i, &j)| {
+                let vmax = JOINTS[j].velocity * settings.velocity_fraction;
+                (rates[i].abs() - vmax).abs() < 1e-6
+            }) {
+                at_bound += 1;
+            }
+            assert_eq!(in_place.phase, fresh.phase, "tick {tick}");
+            phases[in_place.phase as usize] += 1;
+        }
+        assert!(phases.iter().all(|&n| n > 0), "ticks per phase {phases:?}");
+        assert_eq!(in_place.qp_failures, 0);
+        assert_eq!(fresh.qp_failures, 0);
+        println!(
+            "worst joint target difference {worst:e} rad, rate {worst_rate:e} rad/s, \
+             {at_bound} ticks at a velocity bound"
+        );
+        assert!(worst < 1e-6, "joint targets differ by {worst:e} rad");
+        assert!(at_bound > 0, "the script never reaches a velocity limit");
+    }
 
     #[test]
     fn hermite_meets_both_ends() {
