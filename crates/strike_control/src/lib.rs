@@ -142,14 +142,40 @@ pub struct RacketKinematics {
     pub jw: SMatrix<f64, 3, N>,
 }
 
-/// The model-based striking controller.
-pub struct StrikeController {
-    settings: StrikeSettings,
+/// The robot description and what the kinematics derive from it at construction.
+struct Model {
     desc: Description,
     /// SDK joint index -> index into `desc.actuated` (file order).
     to_file: [usize; NUM_JOINTS],
     wrist_link: usize,
     mount: Isometry3<f64>,
+    /// Links below each joint (file-order joint index -> link indices), for gravity.
+    subtree: Vec<Vec<usize>>,
+}
+
+/// Work space of the forward kinematics, sized for one description at
+/// construction so that a control step allocates nothing.
+struct Scratch {
+    /// Angle of each joint (file order; zero for fixed joints).
+    angle: Vec<f64>,
+    /// World pose of each link.
+    poses: Vec<Isometry3<f64>>,
+}
+
+impl Scratch {
+    fn new(desc: &Description) -> Self {
+        Self {
+            angle: vec![0.0; desc.joints.len()],
+            poses: vec![Isometry3::identity(); desc.links.len()],
+        }
+    }
+}
+
+/// The model-based striking controller.
+pub struct StrikeController {
+    settings: StrikeSettings,
+    model: Model,
+    scratch: Scratch,
     q_ref: [f64; NUM_JOINTS],
     dq_ref: [f64; N],
     p_ref: Vector3<f64>,
@@ -160,8 +186,6 @@ pub struct StrikeController {
     ready_normal: Vector3<f64>,
     target_normal: Vector3<f64>,
     started: bool,
-    /// Links below each joint (file-order joint index -> link indices), for gravity.
-    subtree: Vec<Vec<usize>>,
     /// The differential-IK QP, set up once.
     qp: BoxQp,
     /// QP solves that ended neither solved nor almost solved (for diagnostics).
@@ -254,12 +278,17 @@ impl StrikeController {
                 out
             })
             .collect();
+        let scratch = Scratch::new(&desc);
         let mut c = Self {
             settings,
-            desc,
-            to_file,
-            wrist_link,
-            mount,
+            model: Model {
+                desc,
+                to_file,
+                wrist_link,
+                mount,
+                subtree,
+            },
+            scratch,
             q_ref: ready_pose(),
             dq_ref: [0.0; N],
             p_ref: Vector3::zeros(),
@@ -270,7 +299,6 @@ impl StrikeController {
             ready_normal: Vector3::x(),
             target_normal: Vector3::x(),
             started: false,
-            subtree,
             qp: BoxQp::new().map_err(bad)?,
             qp_failures: 0,
         };
@@ -308,34 +336,10 @@ impl StrikeController {
         (self.p_ref, self.v_ref)
     }
 
-    fn file_q(&self, q: &[f64; NUM_JOINTS]) -> Vec<f64> {
-        let mut out = vec![0.0; NUM_JOINTS];
-        for (sdk, &f) in self.to_file.iter().enumerate() {
-            out[f] = q[sdk];
-        }
-        out
-    }
-
     /// Racket frame and Jacobians at joint angles `q` with the state's base pose.
     pub fn racket(&self, state: &RobotState, q: &[f64; NUM_JOINTS]) -> RacketKinematics {
-        let base = pose_of(state);
-        let poses = self
-            .desc
-            .forward_kinematics(&base, &self.file_q(q))
-            .expect("29 joints checked at construction");
-        let frame = poses[self.wrist_link] * self.mount;
-        let p = frame.translation.vector;
-        let mut jp = SMatrix::<f64, 3, N>::zeros();
-        let mut jw = SMatrix::<f64, 3, N>::zeros();
-        for (col, &sdk) in ACTIVE.iter().enumerate() {
-            let joint = &self.desc.joints[self.desc.actuated[self.to_file[sdk]]];
-            let child = &poses[joint.child];
-            let axis = child.rotation * joint.axis.into_inner();
-            let origin = child.translation.vector;
-            jw.set_column(col, &axis);
-            jp.set_column(col, &axis.cross(&(p - origin)));
-        }
-        RacketKinematics { frame, jp, jw }
+        let mut scratch = Scratch::new(&self.model.desc);
+        self.model.racket(state, q, &mut scratch)
     }
 
     /// Diagonal of the joint-space inertia for the active joints at `q`: the
@@ -343,64 +347,14 @@ impl StrikeController {
     /// the rotor armature (a cheap stand-in for the full mass matrix in the
     /// feed-forward `τ = M q̈`).
     pub fn axis_inertia(&self, state: &RobotState, q: &[f64; NUM_JOINTS]) -> [f64; N] {
-        let poses = self
-            .desc
-            .forward_kinematics(&pose_of(state), &self.file_q(q))
-            .expect("29 joints checked at construction");
-        let mut out = [0.0; N];
-        for (i, &sdk) in ACTIVE.iter().enumerate() {
-            let j = self.desc.actuated[self.to_file[sdk]];
-            let joint = &self.desc.joints[j];
-            let child = &poses[joint.child];
-            let axis = child.rotation * joint.axis.into_inner();
-            let origin = child.translation.vector;
-            let mut inertia = g1_model::armature(sdk);
-            for &l in &self.subtree[j] {
-                let link = &self.desc.links[l];
-                let r = poses[l].rotation.to_rotation_matrix();
-                let i_world = r.matrix() * link.inertial.inertia * r.matrix().transpose();
-                let c = (poses[l] * nalgebra::Point3::from(link.inertial.com)).coords - origin;
-                inertia += axis.dot(&(i_world * axis))
-                    + link.inertial.mass * axis.cross(&c).norm_squared();
-            }
-            if self.subtree[j].contains(&self.wrist_link) {
-                let c = (poses[self.wrist_link] * self.mount).translation.vector - origin;
-                inertia += g1_model::RACKET_MASS * axis.cross(&c).norm_squared();
-            }
-            out[i] = inertia;
-        }
-        out
+        let mut scratch = Scratch::new(&self.model.desc);
+        self.model.axis_inertia(state, q, &mut scratch)
     }
 
     /// Gravity torques (SDK order) holding the waist and arms at `q`.
     pub fn gravity_torques(&self, state: &RobotState, q: &[f64; NUM_JOINTS]) -> [f64; NUM_JOINTS] {
-        let base = pose_of(state);
-        let poses = self
-            .desc
-            .forward_kinematics(&base, &self.file_q(q))
-            .expect("29 joints checked at construction");
-        let g = Vector3::new(0.0, 0.0, -9.81);
-        let mut tau = [0.0; NUM_JOINTS];
-        for (sdk, t) in tau.iter_mut().enumerate().skip(12) {
-            let j = self.desc.actuated[self.to_file[sdk]];
-            let joint = &self.desc.joints[j];
-            let child = &poses[joint.child];
-            let axis = child.rotation * joint.axis.into_inner();
-            let origin = child.translation.vector;
-            let mut moment = Vector3::zeros();
-            for &l in &self.subtree[j] {
-                let link = &self.desc.links[l];
-                let com = poses[l] * nalgebra::Point3::from(link.inertial.com);
-                moment += (com.coords - origin).cross(&(g * link.inertial.mass));
-            }
-            if self.subtree[j].contains(&self.wrist_link) {
-                // The racket hangs on the wrist.
-                let c = (poses[self.wrist_link] * self.mount).translation.vector;
-                moment += (c - origin).cross(&(g * g1_model::RACKET_MASS));
-            }
-            *t = -axis.dot(&moment);
-        }
-        tau
+        let mut scratch = Scratch::new(&self.model.desc);
+        self.model.gravity_torques(state, q, &mut scratch)
     }
 
     /// Advances the racket reference by one period.
@@ -450,9 +404,9 @@ impl StrikeController {
     }
 
     /// The differential-IK QP of this step (joint rates of the active joints).
-    fn ik_problem(&self, state: &RobotState) -> BoxProblem {
+    fn ik_problem(&mut self, state: &RobotState) -> BoxProblem {
         let s = self.settings;
-        let k = self.racket(state, &self.q_ref);
+        let k = self.model.racket(state, &self.q_ref, &mut self.scratch);
         let p = k.frame.translation.vector;
         let n = k.frame.rotation * Vector3::z();
         let v_des = self.v_ref + (self.p_ref - p) * s.position_gain;
@@ -491,6 +445,120 @@ impl StrikeController {
                 .max(0.0);
         }
         BoxProblem { h, f, lo, hi }
+    }
+}
+
+impl Model {
+    /// World pose of every link (file order) at joint angles `q` (SDK order)
+    /// with the state's base pose, computed in `scratch`. The same arithmetic as
+    /// [`Description::forward_kinematics`], without its allocations.
+    fn poses<'s>(
+        &self,
+        state: &RobotState,
+        q: &[f64; NUM_JOINTS],
+        scratch: &'s mut Scratch,
+    ) -> &'s [Isometry3<f64>] {
+        let Scratch { angle, poses } = scratch;
+        angle.fill(0.0);
+        for (sdk, &f) in self.to_file.iter().enumerate() {
+            angle[self.desc.actuated[f]] = q[sdk];
+        }
+        poses.fill(Isometry3::identity());
+        poses[self.desc.root] = pose_of(state);
+        for &j in &self.desc.topological {
+            let joint = &self.desc.joints[j];
+            let motion = UnitQuaternion::from_axis_angle(&joint.axis, angle[j]);
+            poses[joint.child] = poses[joint.parent] * joint.origin * motion;
+        }
+        poses
+    }
+
+    /// See [`StrikeController::racket`].
+    fn racket(
+        &self,
+        state: &RobotState,
+        q: &[f64; NUM_JOINTS],
+        scratch: &mut Scratch,
+    ) -> RacketKinematics {
+        let poses = self.poses(state, q, scratch);
+        let frame = poses[self.wrist_link] * self.mount;
+        let p = frame.translation.vector;
+        let mut jp = SMatrix::<f64, 3, N>::zeros();
+        let mut jw = SMatrix::<f64, 3, N>::zeros();
+        for (col, &sdk) in ACTIVE.iter().enumerate() {
+            let joint = &self.desc.joints[self.desc.actuated[self.to_file[sdk]]];
+            let child = &poses[joint.child];
+            let axis = child.rotation * joint.axis.into_inner();
+            let origin = child.translation.vector;
+            jw.set_column(col, &axis);
+            jp.set_column(col, &axis.cross(&(p - origin)));
+        }
+        RacketKinematics { frame, jp, jw }
+    }
+
+    /// See [`StrikeController::axis_inertia`].
+    fn axis_inertia(
+        &self,
+        state: &RobotState,
+        q: &[f64; NUM_JOINTS],
+        scratch: &mut Scratch,
+    ) -> [f64; N] {
+        let poses = self.poses(state, q, scratch);
+        let mut out = [0.0; N];
+        for (i, &sdk) in ACTIVE.iter().enumerate() {
+            let j = self.desc.actuated[self.to_file[sdk]];
+            let joint = &self.desc.joints[j];
+            let child = &poses[joint.child];
+            let axis = child.rotation * joint.axis.into_inner();
+            let origin = child.translation.vector;
+            let mut inertia = g1_model::armature(sdk);
+            for &l in &self.subtree[j] {
+                let link = &self.desc.links[l];
+                let r = poses[l].rotation.to_rotation_matrix();
+                let i_world = r.matrix() * link.inertial.inertia * r.matrix().transpose();
+                let c = (poses[l] * nalgebra::Point3::from(link.inertial.com)).coords - origin;
+                inertia += axis.dot(&(i_world * axis))
+                    + link.inertial.mass * axis.cross(&c).norm_squared();
+            }
+            if self.subtree[j].contains(&self.wrist_link) {
+                let c = (poses[self.wrist_link] * self.mount).translation.vector - origin;
+                inertia += g1_model::RACKET_MASS * axis.cross(&c).norm_squared();
+            }
+            out[i] = inertia;
+        }
+        out
+    }
+
+    /// See [`StrikeController::gravity_torques`].
+    fn gravity_torques(
+        &self,
+        state: &RobotState,
+        q: &[f64; NUM_JOINTS],
+        scratch: &mut Scratch,
+    ) -> [f64; NUM_JOINTS] {
+        let poses = self.poses(state, q, scratch);
+        let g = Vector3::new(0.0, 0.0, -9.81);
+        let mut tau = [0.0; NUM_JOINTS];
+        for (sdk, t) in tau.iter_mut().enumerate().skip(12) {
+            let j = self.desc.actuated[self.to_file[sdk]];
+            let joint = &self.desc.joints[j];
+            let child = &poses[joint.child];
+            let axis = child.rotation * joint.axis.into_inner();
+            let origin = child.translation.vector;
+            let mut moment = Vector3::zeros();
+            for &l in &self.subtree[j] {
+                let link = &self.desc.links[l];
+                let com = poses[l] * nalgebra::Point3::from(link.inertial.com);
+                moment += (com.coords - origin).cross(&(g * link.inertial.mass));
+            }
+            if self.subtree[j].contains(&self.wrist_link) {
+                // The racket hangs on the wrist.
+                let c = (poses[self.wrist_link] * self.mount).translation.vector;
+                moment += (c - origin).cross(&(g * g1_model::RACKET_MASS));
+            }
+            *t = -axis.dot(&moment);
+        }
+        tau
     }
 }
 
@@ -672,7 +740,7 @@ impl Controller for StrikeController {
     fn reset(&mut self, state: &RobotState) {
         self.q_ref = state.q;
         self.dq_ref = [0.0; N];
-        let k = self.racket(state, &self.q_ref);
+        let k = self.model.racket(state, &self.q_ref, &mut self.scratch);
         self.p_ref = k.frame.translation.vector;
         self.v_ref = Vector3::zeros();
         self.phase = Phase::Ready;
@@ -717,8 +785,12 @@ impl StrikeController {
             self.dq_ref[i] = rates[i];
         }
         let ready = ready_pose();
-        let gravity = self.gravity_torques(state, &state.q);
-        let inertia = self.axis_inertia(state, &self.q_ref);
+        let gravity = self
+            .model
+            .gravity_torques(state, &state.q, &mut self.scratch);
+        let inertia = self
+            .model
+            .axis_inertia(state, &self.q_ref, &mut self.scratch);
         for j in 0..NUM_JOINTS {
             out.q[j] = ready[j];
             out.kp[j] = g1_model::STANDBY_KP[j];
@@ -897,11 +969,38 @@ mod tests {
         }
     }
 
+    /// Joint angles in the description's order.
+    fn file_q(c: &Model, q: &[f64; NUM_JOINTS]) -> Vec<f64> {
+        let mut out = vec![0.0; NUM_JOINTS];
+        for (sdk, &f) in c.to_file.iter().enumerate() {
+            out[f] = q[sdk];
+        }
+        out
+    }
+
+    #[test]
+    fn scratch_kinematics_match_the_description() {
+        let c = StrikeController::new(StrikeSettings::default()).unwrap();
+        let mut state = RobotState::standing([0.3, -0.2, 0.78]);
+        state.base_quat_wxyz = [0.9, 0.1, -0.2, 0.3];
+        let mut scratch = Scratch::new(&c.model.desc);
+        for k in 0..5 {
+            let q = std::array::from_fn(|j| 0.3 * ((j * 7 + k) as f64).sin());
+            let expected = c
+                .model
+                .desc
+                .forward_kinematics(&pose_of(&state), &file_q(&c.model, &q))
+                .unwrap();
+            assert_eq!(c.model.poses(&state, &q, &mut scratch), &expected[..]);
+        }
+    }
+
     /// Potential energy of the links below the waist yaw, and the racket.
     fn potential(c: &StrikeController, state: &RobotState, q: &[f64; NUM_JOINTS]) -> f64 {
+        let c = &c.model;
         let poses = c
             .desc
-            .forward_kinematics(&pose_of(state), &c.file_q(q))
+            .forward_kinematics(&pose_of(state), &file_q(c, q))
             .unwrap();
         let waist = c.desc.actuated[c.to_file[12]];
         let mut v = 0.0;
