@@ -107,6 +107,178 @@ impl Default for StrikeSettings {
     }
 }
 
+/// A setting out of its range: which field, its value and what it must be.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SettingsError {
+    /// The field's name (as in the settings file).
+    pub field: &'static str,
+    /// The element, for the per-joint arrays (`kp`, `kd`; order of [`ACTIVE`]).
+    pub index: Option<usize>,
+    /// The value given.
+    pub value: f64,
+    /// What the value must be.
+    pub requirement: &'static str,
+}
+
+impl std::fmt::Display for SettingsError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "strike controller setting {}", self.field)?;
+        if let Some(i) = self.index {
+            write!(f, "[{i}]")?;
+        }
+        write!(f, " = {}: must be {}", self.value, self.requirement)
+    }
+}
+
+impl std::error::Error for SettingsError {}
+
+impl StrikeSettings {
+    /// Checks every field: finite everywhere, and in the range the
+    /// controller's arithmetic needs. Gains are per second and multiply the
+    /// period (`q_ref += q̇ dt`), so each is at most `1 / dt`: beyond that the
+    /// feedback overshoots within a step; the return time likewise is at
+    /// least `dt`. The posture weights make the QP strictly convex (the racket
+    /// terms constrain 5 of the 10 rates), so they are positive; `kp` divides
+    /// the velocity lead `kd / kp`, so it is positive.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        let s = self;
+        let check = |field, index, value: f64, ok: bool, requirement| {
+            if ok && value.is_finite() {
+                Ok(())
+            } else {
+                Err(SettingsError {
+                    field,
+                    index,
+                    value,
+                    requirement,
+                })
+            }
+        };
+        check("dt", None, s.dt, s.dt > 0.0, "positive and finite")?;
+        let gain = |field, value: f64| {
+            check(
+                field,
+                None,
+                value,
+                value >= 0.0 && value * s.dt <= 1.0,
+                "at least 0 and at most 1/dt",
+            )
+        };
+        gain("position_gain", s.position_gain)?;
+        gain("normal_gain", s.normal_gain)?;
+        gain("posture_gain", s.posture_gain)?;
+        let at_least_0 = "at least 0 and finite";
+        let positive = "positive and finite";
+        check(
+            "normal_weight",
+            None,
+            s.normal_weight,
+            s.normal_weight >= 0.0,
+            at_least_0,
+        )?;
+        check(
+            "posture_weight",
+            None,
+            s.posture_weight,
+            s.posture_weight > 0.0,
+            positive,
+        )?;
+        check(
+            "ready_posture_weight",
+            None,
+            s.ready_posture_weight,
+            s.ready_posture_weight > 0.0,
+            positive,
+        )?;
+        check(
+            "velocity_fraction",
+            None,
+            s.velocity_fraction,
+            s.velocity_fraction > 0.0 && s.velocity_fraction <= 1.0,
+            "in (0, 1]",
+        )?;
+        let narrowest = ACTIVE
+            .iter()
+            .map(|&j| JOINTS[j].upper - JOINTS[j].lower)
+            .fold(f64::INFINITY, f64::min);
+        check(
+            "limit_margin",
+            None,
+            s.limit_margin,
+            s.limit_margin >= 0.0 && 2.0 * s.limit_margin < narrowest,
+            "at least 0 and under half the narrowest active joint range",
+        )?;
+        check(
+            "follow_through",
+            None,
+            s.follow_through,
+            s.follow_through >= 0.0,
+            at_least_0,
+        )?;
+        check(
+            "return_time",
+            None,
+            s.return_time,
+            s.return_time >= s.dt,
+            "at least dt and finite",
+        )?;
+        check(
+            "inertia_feedforward",
+            None,
+            s.inertia_feedforward,
+            (0.0..=1.0).contains(&s.inertia_feedforward),
+            "in [0, 1]",
+        )?;
+        for (i, &kp) in s.kp.iter().enumerate() {
+            check("kp", Some(i), kp, kp > 0.0, positive)?;
+        }
+        for (i, &kd) in s.kd.iter().enumerate() {
+            check("kd", Some(i), kd, kd >= 0.0, at_least_0)?;
+        }
+        Ok(())
+    }
+}
+
+/// Why a controller could not be built.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StrikeError {
+    /// A setting out of its range.
+    Settings(SettingsError),
+    /// The robot description lacks a joint or link the controller needs.
+    Description(String),
+    /// Clarabel would not set up the IK QP.
+    Solver(String),
+}
+
+impl std::fmt::Display for StrikeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StrikeError::Settings(e) => e.fmt(f),
+            StrikeError::Description(m) | StrikeError::Solver(m) => f.write_str(m),
+        }
+    }
+}
+
+impl std::error::Error for StrikeError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            StrikeError::Settings(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl From<SettingsError> for StrikeError {
+    fn from(e: SettingsError) -> Self {
+        StrikeError::Settings(e)
+    }
+}
+
+/// The one conversion into the [`Controller`] trait's error type.
+fn to_policy_error(e: StrikeError) -> PolicyError {
+    PolicyError::Model(e.to_string())
+}
+
 /// The comfortable pose: the default stance with the racket raised in front
 /// of the body (SDK order).
 pub fn ready_pose() -> [f64; NUM_JOINTS] {
@@ -226,7 +398,8 @@ fn hermite(
 }
 
 impl StrikeController {
-    /// A controller on the project's G1 description.
+    /// A controller on the project's G1 description (fails on settings out
+    /// of range, see [`StrikeSettings::validate`]).
     pub fn new(settings: StrikeSettings) -> Result<Self, PolicyError> {
         Self::with_description(settings, Description::g1())
     }
@@ -236,13 +409,16 @@ impl StrikeController {
         settings: StrikeSettings,
         desc: Description,
     ) -> Result<Self, PolicyError> {
-        let bad = PolicyError::Model;
-        if !(settings.dt > 0.0 && settings.dt.is_finite()) {
-            return Err(bad(format!(
-                "strike controller dt must be positive, got {}",
-                settings.dt
-            )));
-        }
+        Self::try_with_description(settings, desc).map_err(to_policy_error)
+    }
+
+    /// [`StrikeController::with_description`] with the error typed.
+    pub fn try_with_description(
+        settings: StrikeSettings,
+        desc: Description,
+    ) -> Result<Self, StrikeError> {
+        settings.validate()?;
+        let bad = StrikeError::Description;
         let names: Vec<&str> = desc.actuated_names().collect();
         let mut to_file = [0; NUM_JOINTS];
         for (sdk, spec) in JOINTS.iter().enumerate() {
@@ -299,7 +475,7 @@ impl StrikeController {
             ready_normal: Vector3::x(),
             target_normal: Vector3::x(),
             started: false,
-            qp: BoxQp::new().map_err(bad)?,
+            qp: BoxQp::new().map_err(StrikeError::Solver)?,
             qp_failures: 0,
         };
         let standing = RobotState::standing([0.0; 3]);
@@ -938,6 +1114,107 @@ mod tests {
         );
         assert!(worst < 1e-6, "joint targets differ by {worst:e} rad");
         assert!(at_bound > 0, "the script never reaches a velocity limit");
+    }
+
+    #[test]
+    fn the_default_settings_are_valid() {
+        assert_eq!(StrikeSettings::default().validate(), Ok(()));
+    }
+
+    #[test]
+    fn kp_zero_negative_or_nan_is_rejected_naming_the_field() {
+        // kp divides the velocity lead: kp = 0 gave NaN targets.
+        for bad in [0.0, -400.0, f64::NAN, f64::INFINITY] {
+            for i in [0, 3, N - 1] {
+                let mut s = StrikeSettings::default();
+                s.kp[i] = bad;
+                let e = s.validate().unwrap_err();
+                assert_eq!((e.field, e.index), ("kp", Some(i)));
+                assert!(e.value.total_cmp(&bad).is_eq(), "{} for {bad}", e.value);
+                let err = StrikeController::new(s).err().expect("kp {bad} accepted");
+                assert!(matches!(err, PolicyError::Model(_)));
+                let message = err.to_string();
+                assert!(message.contains(&format!("kp[{i}] = {bad}")), "{message}");
+                assert!(message.contains("must be positive"), "{message}");
+            }
+        }
+    }
+
+    #[test]
+    fn every_field_out_of_range_is_rejected_naming_the_field() {
+        type Set = fn(&mut StrikeSettings, f64);
+        let scalars: [(&str, Set, &[f64]); 12] = [
+            ("dt", |s, v| s.dt = v, &[0.0]),
+            ("position_gain", |s, v| s.position_gain = v, &[300.0]),
+            ("normal_gain", |s, v| s.normal_gain = v, &[300.0]),
+            ("normal_weight", |s, v| s.normal_weight = v, &[]),
+            ("posture_weight", |s, v| s.posture_weight = v, &[0.0]),
+            (
+                "ready_posture_weight",
+                |s, v| s.ready_posture_weight = v,
+                &[0.0],
+            ),
+            ("posture_gain", |s, v| s.posture_gain = v, &[300.0]),
+            (
+                "velocity_fraction",
+                |s, v| s.velocity_fraction = v,
+                &[0.0, 1.5],
+            ),
+            ("limit_margin", |s, v| s.limit_margin = v, &[1.0]),
+            ("follow_through", |s, v| s.follow_through = v, &[]),
+            ("return_time", |s, v| s.return_time = v, &[0.0, 0.001]),
+            (
+                "inertia_feedforward",
+                |s, v| s.inertia_feedforward = v,
+                &[1.5],
+            ),
+        ];
+        let always = [-1.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+        for (field, set, extra) in scalars {
+            for &bad in always.iter().chain(extra) {
+                let mut s = StrikeSettings::default();
+                set(&mut s, bad);
+                let e = s.validate().unwrap_err();
+                assert_eq!((e.field, e.index), (field, None), "{field} = {bad}");
+                assert!(e.value.total_cmp(&bad).is_eq());
+                assert!(e.to_string().contains(&format!("{field} = {bad}")));
+                let e = StrikeController::try_with_description(s, Description::g1())
+                    .err()
+                    .expect("rejected");
+                assert!(matches!(e, StrikeError::Settings(x) if x.field == field));
+            }
+        }
+        for bad in always {
+            let mut s = StrikeSettings::default();
+            s.kd[4] = bad;
+            let e = s.validate().unwrap_err();
+            assert_eq!((e.field, e.index), ("kd", Some(4)), "kd = {bad}");
+        }
+    }
+
+    #[test]
+    fn the_edges_of_the_ranges_are_accepted_and_give_finite_commands() {
+        let s = StrikeSettings {
+            position_gain: 0.0,
+            normal_gain: 0.0,
+            normal_weight: 0.0,
+            posture_gain: 1.0 / 0.004,
+            velocity_fraction: 1.0,
+            limit_margin: 0.0,
+            follow_through: 0.0,
+            return_time: 0.004,
+            inertia_feedforward: 0.0,
+            kd: [0.0; N],
+            ..StrikeSettings::default()
+        };
+        let mut c = StrikeController::new(s).unwrap();
+        let mut out = JointCommand::default();
+        for tick in 0..400 {
+            let (state, task) = script(tick, s.dt, &out);
+            c.step(&state, &task, &mut out).unwrap();
+            let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+            assert!(finite(&out.q) && finite(&out.tau_ff), "tick {tick}");
+        }
     }
 
     #[test]
