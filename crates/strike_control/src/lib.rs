@@ -764,7 +764,9 @@ struct BoxProblem {
 /// new solver computes from the data at set-up, the Ruiz equilibration, is
 /// redone here for each problem (clarabel's own updates reapply the set-up
 /// scaling instead, which changes the iterates: a few 1e-4 rad/s in the
-/// rates, more than the 1e-6 rad the targets are held to).
+/// rates, more than the 1e-6 rad the targets are held to). After a failed
+/// solve the solver is set up anew: what a failure leaves in clarabel's work
+/// vectors can carry into later solves.
 struct BoxQp {
     solver: DefaultSolver<f64>,
     settings: DefaultSettings<f64>,
@@ -903,7 +905,16 @@ impl BoxQp {
                 x.copy_from_slice(&self.solver.solution.x[..N]);
                 Some(x)
             }
-            _ => None,
+            _ => {
+                // A failed solve can leave NaN in clarabel's work vectors, and
+                // its `axpby(a, x, 0)` (y = a x + 0 y) carries them into every
+                // later solve. Start over with a new solver (this allocates,
+                // on failures only).
+                if let Ok(fresh) = Self::new() {
+                    *self = fresh;
+                }
+                None
+            }
         }
     }
 }
@@ -1073,6 +1084,30 @@ mod tests {
             _ => strike(1.45, [-1.3, -0.75, 1.25], [5.0, -1.5, 2.5]),
         };
         (state, task)
+    }
+
+    #[test]
+    fn the_in_place_qp_recovers_after_a_failed_solve() {
+        let mut c = StrikeController::new(StrikeSettings::default()).unwrap();
+        let state = RobotState::standing([-1.8, 0.0, 0.76]);
+        c.reset(&state);
+        let good = c.ik_problem(&state);
+        let mut qp = BoxQp::new().unwrap();
+        // An infinite Hessian entry left NaN in clarabel's work vectors, and
+        // every later solve failed.
+        let mut infinite = good;
+        infinite.h[(4, 4)] = f64::INFINITY;
+        let mut nan = good;
+        nan.f[2] = f64::NAN;
+        nan.lo[3] = f64::NAN;
+        for bad in [infinite, nan] {
+            assert_eq!(qp.solve(&bad), None);
+            assert_eq!(fresh_qp(&mut qp, &bad), None);
+            for _ in 0..2 {
+                let x = qp.solve(&good).expect("solved after the failure");
+                assert_eq!(Some(x), fresh_qp(&mut qp, &good));
+            }
+        }
     }
 
     #[test]
