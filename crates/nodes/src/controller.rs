@@ -17,7 +17,7 @@ pub const POLICY_DT: f64 = 0.02;
 pub enum NodeError {
     /// The model controller's settings or model.
     #[error("the model controller: {0}")]
-    Model(#[source] PolicyError),
+    Model(#[source] strike_control::StrikeError),
     /// Loading or checking a trained policy.
     #[error("the policy {path}: {source}")]
     Policy {

@@ -25,9 +25,8 @@
 //! ([`g1_model::description`]), the same URDF the simulator is built from.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
-};
+use clarabel::solver::traits::ProblemData;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
 use g1_model::description::Description;
 use g1_model::{JointCommand, RobotState};
 use g1_model::{JOINTS, NUM_JOINTS};
@@ -36,8 +35,8 @@ use nalgebra::{
 };
 use policy_runtime::control::{ControlError, Controller};
 use policy_runtime::obs::TaskCommand;
-use policy_runtime::PolicyError;
 use serde::{Deserialize, Serialize};
+use std::iter::zip;
 
 /// Joints the controller moves (SDK indices): the waist and the right arm.
 pub const ACTIVE: [usize; 10] = [12, 13, 14, 22, 23, 24, 25, 26, 27, 28];
@@ -108,6 +107,173 @@ impl Default for StrikeSettings {
     }
 }
 
+/// A setting out of its range: which field, its value and what it must be.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SettingsError {
+    /// The field's name (as in the settings file).
+    pub field: &'static str,
+    /// The element, for the per-joint arrays (`kp`, `kd`; order of [`ACTIVE`]).
+    pub index: Option<usize>,
+    /// The value given.
+    pub value: f64,
+    /// What the value must be.
+    pub requirement: &'static str,
+}
+
+impl std::fmt::Display for SettingsError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "strike controller setting {}", self.field)?;
+        if let Some(i) = self.index {
+            write!(f, "[{i}]")?;
+        }
+        write!(f, " = {}: must be {}", self.value, self.requirement)
+    }
+}
+
+impl std::error::Error for SettingsError {}
+
+impl StrikeSettings {
+    /// Checks every field: finite everywhere, and in the range the
+    /// controller's arithmetic needs. Gains are per second and multiply the
+    /// period (`q_ref += q̇ dt`), so each is at most `1 / dt`: beyond that the
+    /// feedback overshoots within a step; the return time likewise is at
+    /// least `dt`. The posture weights make the QP strictly convex (the racket
+    /// terms constrain 5 of the 10 rates), so they are positive; `kp` divides
+    /// the velocity lead `kd / kp`, so it is positive.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        let s = self;
+        let check = |field, index, value: f64, ok: bool, requirement| {
+            if ok && value.is_finite() {
+                Ok(())
+            } else {
+                Err(SettingsError {
+                    field,
+                    index,
+                    value,
+                    requirement,
+                })
+            }
+        };
+        check("dt", None, s.dt, s.dt > 0.0, "positive and finite")?;
+        let gain = |field, value: f64| {
+            check(
+                field,
+                None,
+                value,
+                value >= 0.0 && value * s.dt <= 1.0,
+                "at least 0 and at most 1/dt",
+            )
+        };
+        gain("position_gain", s.position_gain)?;
+        gain("normal_gain", s.normal_gain)?;
+        gain("posture_gain", s.posture_gain)?;
+        let at_least_0 = "at least 0 and finite";
+        let positive = "positive and finite";
+        check(
+            "normal_weight",
+            None,
+            s.normal_weight,
+            s.normal_weight >= 0.0,
+            at_least_0,
+        )?;
+        check(
+            "posture_weight",
+            None,
+            s.posture_weight,
+            s.posture_weight > 0.0,
+            positive,
+        )?;
+        check(
+            "ready_posture_weight",
+            None,
+            s.ready_posture_weight,
+            s.ready_posture_weight > 0.0,
+            positive,
+        )?;
+        check(
+            "velocity_fraction",
+            None,
+            s.velocity_fraction,
+            s.velocity_fraction > 0.0 && s.velocity_fraction <= 1.0,
+            "in (0, 1]",
+        )?;
+        let narrowest = ACTIVE
+            .iter()
+            .map(|&j| JOINTS[j].upper - JOINTS[j].lower)
+            .fold(f64::INFINITY, f64::min);
+        check(
+            "limit_margin",
+            None,
+            s.limit_margin,
+            s.limit_margin >= 0.0 && 2.0 * s.limit_margin < narrowest,
+            "at least 0 and under half the narrowest active joint range",
+        )?;
+        check(
+            "follow_through",
+            None,
+            s.follow_through,
+            s.follow_through >= 0.0,
+            at_least_0,
+        )?;
+        check(
+            "return_time",
+            None,
+            s.return_time,
+            s.return_time >= s.dt,
+            "at least dt and finite",
+        )?;
+        check(
+            "inertia_feedforward",
+            None,
+            s.inertia_feedforward,
+            (0.0..=1.0).contains(&s.inertia_feedforward),
+            "in [0, 1]",
+        )?;
+        for (i, &kp) in s.kp.iter().enumerate() {
+            check("kp", Some(i), kp, kp > 0.0, positive)?;
+        }
+        for (i, &kd) in s.kd.iter().enumerate() {
+            check("kd", Some(i), kd, kd >= 0.0, at_least_0)?;
+        }
+        Ok(())
+    }
+}
+
+/// Why a controller could not be built.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StrikeError {
+    /// A setting out of its range.
+    Settings(SettingsError),
+    /// The robot description lacks a joint or link the controller needs.
+    Description(String),
+    /// Clarabel would not set up the IK QP.
+    Solver(String),
+}
+
+impl std::fmt::Display for StrikeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StrikeError::Settings(e) => e.fmt(f),
+            StrikeError::Description(m) | StrikeError::Solver(m) => f.write_str(m),
+        }
+    }
+}
+
+impl std::error::Error for StrikeError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            StrikeError::Settings(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl From<SettingsError> for StrikeError {
+    fn from(e: SettingsError) -> Self {
+        StrikeError::Settings(e)
+    }
+}
+
 /// The comfortable pose: the default stance with the racket raised in front
 /// of the body (SDK order).
 pub fn ready_pose() -> [f64; NUM_JOINTS] {
@@ -143,14 +309,40 @@ pub struct RacketKinematics {
     pub jw: SMatrix<f64, 3, N>,
 }
 
-/// The model-based striking controller.
-pub struct StrikeController {
-    settings: StrikeSettings,
+/// The robot description and what the kinematics derive from it at construction.
+struct Model {
     desc: Description,
     /// SDK joint index -> index into `desc.actuated` (file order).
     to_file: [usize; NUM_JOINTS],
     wrist_link: usize,
     mount: Isometry3<f64>,
+    /// Links below each joint (file-order joint index -> link indices), for gravity.
+    subtree: Vec<Vec<usize>>,
+}
+
+/// Work space of the forward kinematics, sized for one description at
+/// construction so that a control step allocates nothing.
+struct Scratch {
+    /// Angle of each joint (file order; zero for fixed joints).
+    angle: Vec<f64>,
+    /// World pose of each link.
+    poses: Vec<Isometry3<f64>>,
+}
+
+impl Scratch {
+    fn new(desc: &Description) -> Self {
+        Self {
+            angle: vec![0.0; desc.joints.len()],
+            poses: vec![Isometry3::identity(); desc.links.len()],
+        }
+    }
+}
+
+/// The model-based striking controller.
+pub struct StrikeController {
+    settings: StrikeSettings,
+    model: Model,
+    scratch: Scratch,
     q_ref: [f64; NUM_JOINTS],
     dq_ref: [f64; N],
     p_ref: Vector3<f64>,
@@ -161,9 +353,9 @@ pub struct StrikeController {
     ready_normal: Vector3<f64>,
     target_normal: Vector3<f64>,
     started: bool,
-    /// Links below each joint (file-order joint index -> link indices), for gravity.
-    subtree: Vec<Vec<usize>>,
-    /// Last QP status other than solved (for diagnostics).
+    /// The differential-IK QP, set up once.
+    qp: BoxQp,
+    /// QP solves that ended neither solved nor almost solved (for diagnostics).
     pub qp_failures: u64,
 }
 
@@ -201,8 +393,9 @@ fn hermite(
 }
 
 impl StrikeController {
-    /// A controller on the project's G1 description.
-    pub fn new(settings: StrikeSettings) -> Result<Self, PolicyError> {
+    /// A controller on the project's G1 description (fails on settings out
+    /// of range, see [`StrikeSettings::validate`]).
+    pub fn new(settings: StrikeSettings) -> Result<Self, StrikeError> {
         Self::with_description(settings, Description::g1())
     }
 
@@ -210,14 +403,9 @@ impl StrikeController {
     pub fn with_description(
         settings: StrikeSettings,
         desc: Description,
-    ) -> Result<Self, PolicyError> {
-        let bad = PolicyError::Model;
-        if !(settings.dt > 0.0 && settings.dt.is_finite()) {
-            return Err(bad(format!(
-                "strike controller dt must be positive, got {}",
-                settings.dt
-            )));
-        }
+    ) -> Result<Self, StrikeError> {
+        settings.validate()?;
+        let bad = StrikeError::Description;
         let names: Vec<&str> = desc.actuated_names().collect();
         let mut to_file = [0; NUM_JOINTS];
         for (sdk, spec) in JOINTS.iter().enumerate() {
@@ -253,12 +441,17 @@ impl StrikeController {
                 out
             })
             .collect();
+        let scratch = Scratch::new(&desc);
         let mut c = Self {
             settings,
-            desc,
-            to_file,
-            wrist_link,
-            mount,
+            model: Model {
+                desc,
+                to_file,
+                wrist_link,
+                mount,
+                subtree,
+            },
+            scratch,
             q_ref: ready_pose(),
             dq_ref: [0.0; N],
             p_ref: Vector3::zeros(),
@@ -269,7 +462,7 @@ impl StrikeController {
             ready_normal: Vector3::x(),
             target_normal: Vector3::x(),
             started: false,
-            subtree,
+            qp: BoxQp::new().map_err(StrikeError::Solver)?,
             qp_failures: 0,
         };
         let standing = RobotState::standing([0.0; 3]);
@@ -306,34 +499,10 @@ impl StrikeController {
         (self.p_ref, self.v_ref)
     }
 
-    fn file_q(&self, q: &[f64; NUM_JOINTS]) -> Vec<f64> {
-        let mut out = vec![0.0; NUM_JOINTS];
-        for (sdk, &f) in self.to_file.iter().enumerate() {
-            out[f] = q[sdk];
-        }
-        out
-    }
-
     /// Racket frame and Jacobians at joint angles `q` with the state's base pose.
     pub fn racket(&self, state: &RobotState, q: &[f64; NUM_JOINTS]) -> RacketKinematics {
-        let base = pose_of(state);
-        let poses = self
-            .desc
-            .forward_kinematics(&base, &self.file_q(q))
-            .expect("29 joints checked at construction");
-        let frame = poses[self.wrist_link] * self.mount;
-        let p = frame.translation.vector;
-        let mut jp = SMatrix::<f64, 3, N>::zeros();
-        let mut jw = SMatrix::<f64, 3, N>::zeros();
-        for (col, &sdk) in ACTIVE.iter().enumerate() {
-            let joint = &self.desc.joints[self.desc.actuated[self.to_file[sdk]]];
-            let child = &poses[joint.child];
-            let axis = child.rotation * joint.axis.into_inner();
-            let origin = child.translation.vector;
-            jw.set_column(col, &axis);
-            jp.set_column(col, &axis.cross(&(p - origin)));
-        }
-        RacketKinematics { frame, jp, jw }
+        let mut scratch = Scratch::new(&self.model.desc);
+        self.model.racket(state, q, &mut scratch)
     }
 
     /// Diagonal of the joint-space inertia for the active joints at `q`: the
@@ -341,64 +510,14 @@ impl StrikeController {
     /// the rotor armature (a cheap stand-in for the full mass matrix in the
     /// feed-forward `τ = M q̈`).
     pub fn axis_inertia(&self, state: &RobotState, q: &[f64; NUM_JOINTS]) -> [f64; N] {
-        let poses = self
-            .desc
-            .forward_kinematics(&pose_of(state), &self.file_q(q))
-            .expect("29 joints checked at construction");
-        let mut out = [0.0; N];
-        for (i, &sdk) in ACTIVE.iter().enumerate() {
-            let j = self.desc.actuated[self.to_file[sdk]];
-            let joint = &self.desc.joints[j];
-            let child = &poses[joint.child];
-            let axis = child.rotation * joint.axis.into_inner();
-            let origin = child.translation.vector;
-            let mut inertia = g1_model::armature(sdk);
-            for &l in &self.subtree[j] {
-                let link = &self.desc.links[l];
-                let r = poses[l].rotation.to_rotation_matrix();
-                let i_world = r.matrix() * link.inertial.inertia * r.matrix().transpose();
-                let c = (poses[l] * nalgebra::Point3::from(link.inertial.com)).coords - origin;
-                inertia += axis.dot(&(i_world * axis))
-                    + link.inertial.mass * axis.cross(&c).norm_squared();
-            }
-            if self.subtree[j].contains(&self.wrist_link) {
-                let c = (poses[self.wrist_link] * self.mount).translation.vector - origin;
-                inertia += g1_model::RACKET_MASS * axis.cross(&c).norm_squared();
-            }
-            out[i] = inertia;
-        }
-        out
+        let mut scratch = Scratch::new(&self.model.desc);
+        self.model.axis_inertia(state, q, &mut scratch)
     }
 
     /// Gravity torques (SDK order) holding the waist and arms at `q`.
     pub fn gravity_torques(&self, state: &RobotState, q: &[f64; NUM_JOINTS]) -> [f64; NUM_JOINTS] {
-        let base = pose_of(state);
-        let poses = self
-            .desc
-            .forward_kinematics(&base, &self.file_q(q))
-            .expect("29 joints checked at construction");
-        let g = Vector3::new(0.0, 0.0, -9.81);
-        let mut tau = [0.0; NUM_JOINTS];
-        for (sdk, t) in tau.iter_mut().enumerate().skip(12) {
-            let j = self.desc.actuated[self.to_file[sdk]];
-            let joint = &self.desc.joints[j];
-            let child = &poses[joint.child];
-            let axis = child.rotation * joint.axis.into_inner();
-            let origin = child.translation.vector;
-            let mut moment = Vector3::zeros();
-            for &l in &self.subtree[j] {
-                let link = &self.desc.links[l];
-                let com = poses[l] * nalgebra::Point3::from(link.inertial.com);
-                moment += (com.coords - origin).cross(&(g * link.inertial.mass));
-            }
-            if self.subtree[j].contains(&self.wrist_link) {
-                // The racket hangs on the wrist.
-                let c = (poses[self.wrist_link] * self.mount).translation.vector;
-                moment += (c - origin).cross(&(g * g1_model::RACKET_MASS));
-            }
-            *t = -axis.dot(&moment);
-        }
-        tau
+        let mut scratch = Scratch::new(&self.model.desc);
+        self.model.gravity_torques(state, q, &mut scratch)
     }
 
     /// Advances the racket reference by one period.
@@ -447,10 +566,10 @@ impl StrikeController {
         self.ready_offset
     }
 
-    /// One differential-IK QP: joint rates of the active joints.
-    fn solve_rates(&mut self, state: &RobotState) -> [f64; N] {
+    /// The differential-IK QP of this step (joint rates of the active joints).
+    fn ik_problem(&mut self, state: &RobotState) -> BoxProblem {
         let s = self.settings;
-        let k = self.racket(state, &self.q_ref);
+        let k = self.model.racket(state, &self.q_ref, &mut self.scratch);
         let p = k.frame.translation.vector;
         let n = k.frame.rotation * Vector3::z();
         let v_des = self.v_ref + (self.p_ref - p) * s.position_gain;
@@ -488,63 +607,302 @@ impl StrikeController {
                 .min((spec.upper - s.limit_margin - self.q_ref[j]) / s.dt)
                 .max(0.0);
         }
-        match qp_box(&h, &f, &lo, &hi) {
-            Some(x) => x,
-            None => {
-                self.qp_failures += 1;
-                [0.0; N]
-            }
-        }
+        BoxProblem { h, f, lo, hi }
     }
 }
 
-/// min ½ xᵀHx + fᵀx subject to lo <= x <= hi, with clarabel.
-fn qp_box(
-    h: &SMatrix<f64, N, N>,
-    f: &SVector<f64, N>,
-    lo: &[f64; N],
-    hi: &[f64; N],
-) -> Option<[f64; N]> {
-    // Upper triangle of H in compressed columns.
-    let mut colptr = vec![0];
-    let mut rowval = vec![];
-    let mut nzval = vec![];
-    for c in 0..N {
-        for r in 0..=c {
-            rowval.push(r);
-            nzval.push(h[(r, c)]);
+impl Model {
+    /// World pose of every link (file order) at joint angles `q` (SDK order)
+    /// with the state's base pose, computed in `scratch`. The same arithmetic as
+    /// [`Description::forward_kinematics`], without its allocations.
+    fn poses<'s>(
+        &self,
+        state: &RobotState,
+        q: &[f64; NUM_JOINTS],
+        scratch: &'s mut Scratch,
+    ) -> &'s [Isometry3<f64>] {
+        let Scratch { angle, poses } = scratch;
+        angle.fill(0.0);
+        for (sdk, &f) in self.to_file.iter().enumerate() {
+            angle[self.desc.actuated[f]] = q[sdk];
         }
-        colptr.push(rowval.len());
-    }
-    let p = CscMatrix::new(N, N, colptr, rowval, nzval);
-    // [I; -I] x <= [hi; -lo]
-    let mut colptr = vec![0];
-    let mut rowval = vec![];
-    let mut nzval = vec![];
-    for c in 0..N {
-        rowval.extend([c, N + c]);
-        nzval.extend([1.0, -1.0]);
-        colptr.push(rowval.len());
-    }
-    let a = CscMatrix::new(2 * N, N, colptr, rowval, nzval);
-    let mut b = hi.to_vec();
-    b.extend(lo.iter().map(|x| -x));
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(50)
-        .build()
-        .ok()?;
-    let q: Vec<f64> = f.iter().copied().collect();
-    let mut solver =
-        DefaultSolver::new(&p, &q, &a, &b, &[NonnegativeConeT(2 * N)], settings).ok()?;
-    solver.solve();
-    match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {
-            let mut x = [0.0; N];
-            x.copy_from_slice(&solver.solution.x[..N]);
-            Some(x)
+        poses.fill(Isometry3::identity());
+        poses[self.desc.root] = pose_of(state);
+        for &j in &self.desc.topological {
+            let joint = &self.desc.joints[j];
+            let motion = UnitQuaternion::from_axis_angle(&joint.axis, angle[j]);
+            poses[joint.child] = poses[joint.parent] * joint.origin * motion;
         }
-        _ => None,
+        poses
+    }
+
+    /// See [`StrikeController::racket`].
+    fn racket(
+        &self,
+        state: &RobotState,
+        q: &[f64; NUM_JOINTS],
+        scratch: &mut Scratch,
+    ) -> RacketKinematics {
+        let poses = self.poses(state, q, scratch);
+        let frame = poses[self.wrist_link] * self.mount;
+        let p = frame.translation.vector;
+        let mut jp = SMatrix::<f64, 3, N>::zeros();
+        let mut jw = SMatrix::<f64, 3, N>::zeros();
+        for (col, &sdk) in ACTIVE.iter().enumerate() {
+            let joint = &self.desc.joints[self.desc.actuated[self.to_file[sdk]]];
+            let child = &poses[joint.child];
+            let axis = child.rotation * joint.axis.into_inner();
+            let origin = child.translation.vector;
+            jw.set_column(col, &axis);
+            jp.set_column(col, &axis.cross(&(p - origin)));
+        }
+        RacketKinematics { frame, jp, jw }
+    }
+
+    /// See [`StrikeController::axis_inertia`].
+    fn axis_inertia(
+        &self,
+        state: &RobotState,
+        q: &[f64; NUM_JOINTS],
+        scratch: &mut Scratch,
+    ) -> [f64; N] {
+        let poses = self.poses(state, q, scratch);
+        let mut out = [0.0; N];
+        for (i, &sdk) in ACTIVE.iter().enumerate() {
+            let j = self.desc.actuated[self.to_file[sdk]];
+            let joint = &self.desc.joints[j];
+            let child = &poses[joint.child];
+            let axis = child.rotation * joint.axis.into_inner();
+            let origin = child.translation.vector;
+            let mut inertia = g1_model::armature(sdk);
+            for &l in &self.subtree[j] {
+                let link = &self.desc.links[l];
+                let r = poses[l].rotation.to_rotation_matrix();
+                let i_world = r.matrix() * link.inertial.inertia * r.matrix().transpose();
+                let c = (poses[l] * nalgebra::Point3::from(link.inertial.com)).coords - origin;
+                inertia += axis.dot(&(i_world * axis))
+                    + link.inertial.mass * axis.cross(&c).norm_squared();
+            }
+            if self.subtree[j].contains(&self.wrist_link) {
+                let c = (poses[self.wrist_link] * self.mount).translation.vector - origin;
+                inertia += g1_model::RACKET_MASS * axis.cross(&c).norm_squared();
+            }
+            out[i] = inertia;
+        }
+        out
+    }
+
+    /// See [`StrikeController::gravity_torques`].
+    fn gravity_torques(
+        &self,
+        state: &RobotState,
+        q: &[f64; NUM_JOINTS],
+        scratch: &mut Scratch,
+    ) -> [f64; NUM_JOINTS] {
+        let poses = self.poses(state, q, scratch);
+        let g = Vector3::new(0.0, 0.0, -9.81);
+        let mut tau = [0.0; NUM_JOINTS];
+        for (sdk, t) in tau.iter_mut().enumerate().skip(12) {
+            let j = self.desc.actuated[self.to_file[sdk]];
+            let joint = &self.desc.joints[j];
+            let child = &poses[joint.child];
+            let axis = child.rotation * joint.axis.into_inner();
+            let origin = child.translation.vector;
+            let mut moment = Vector3::zeros();
+            for &l in &self.subtree[j] {
+                let link = &self.desc.links[l];
+                let com = poses[l] * nalgebra::Point3::from(link.inertial.com);
+                moment += (com.coords - origin).cross(&(g * link.inertial.mass));
+            }
+            if self.subtree[j].contains(&self.wrist_link) {
+                // The racket hangs on the wrist.
+                let c = (poses[self.wrist_link] * self.mount).translation.vector;
+                moment += (c - origin).cross(&(g * g1_model::RACKET_MASS));
+            }
+            *t = -axis.dot(&moment);
+        }
+        tau
+    }
+}
+
+/// Structural nonzeros of the upper triangle of the (dense) Hessian.
+const P_NNZ: usize = N * (N + 1) / 2;
+
+/// One box-constrained QP: min ½ xᵀHx + fᵀx subject to lo <= x <= hi.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct BoxProblem {
+    h: SMatrix<f64, N, N>,
+    f: SVector<f64, N>,
+    lo: [f64; N],
+    hi: [f64; N],
+}
+
+/// The clarabel solver of [`BoxProblem`]s, set up once and updated in place.
+///
+/// The sparsity pattern is fixed: P is the full upper triangle of H (every
+/// entry structural, even when its value is zero) and A = [I; -I] with
+/// b = [hi; -lo] over one nonnegative cone, so each control step only
+/// overwrites values. Clarabel accepts updates only when set-up kept the
+/// problem's structure: presolve (which drops constraints with infinite
+/// bounds) and zero dropping are off; neither changed these problems before.
+///
+/// Each solve is the solve a new solver would make of the problem, to the bit:
+/// clarabel's interior point starts cold (no warm start), and the one thing a
+/// new solver computes from the data at set-up, the Ruiz equilibration, is
+/// redone here for each problem (clarabel's own updates reapply the set-up
+/// scaling instead, which changes the iterates: a few 1e-4 rad/s in the
+/// rates, more than the 1e-6 rad the targets are held to). After a failed
+/// solve the solver is set up anew: what a failure leaves in clarabel's work
+/// vectors can carry into later solves.
+struct BoxQp {
+    solver: DefaultSolver<f64>,
+    settings: DefaultSettings<f64>,
+    /// Values of P: the upper triangle of H, column by column.
+    p: Vec<f64>,
+    /// Linear cost (f).
+    q: Vec<f64>,
+    /// Values of A = [I; -I], column by column (constant).
+    a: Vec<f64>,
+    /// Constraint right-hand side [hi; -lo].
+    b: Vec<f64>,
+}
+
+impl BoxQp {
+    /// Clarabel settings for every solve.
+    fn settings() -> DefaultSettings<f64> {
+        DefaultSettings {
+            verbose: false,
+            max_iter: 50,
+            presolve_enable: false,
+            input_sparse_dropzeros: false,
+            ..DefaultSettings::default()
+        }
+    }
+
+    /// The fixed sparsity pattern of P (upper triangle, column-major).
+    fn p_matrix(values: Vec<f64>) -> CscMatrix<f64> {
+        let mut colptr = Vec::with_capacity(N + 1);
+        let mut rowval = Vec::with_capacity(P_NNZ);
+        colptr.push(0);
+        for c in 0..N {
+            rowval.extend(0..=c);
+            colptr.push(rowval.len());
+        }
+        CscMatrix::new(N, N, colptr, rowval, values)
+    }
+
+    /// A = [I; -I].
+    fn a_matrix() -> CscMatrix<f64> {
+        let mut colptr = Vec::with_capacity(N + 1);
+        let mut rowval = Vec::with_capacity(2 * N);
+        let mut nzval = Vec::with_capacity(2 * N);
+        colptr.push(0);
+        for c in 0..N {
+            rowval.extend([c, N + c]);
+            nzval.extend([1.0, -1.0]);
+            colptr.push(rowval.len());
+        }
+        CscMatrix::new(2 * N, N, colptr, rowval, nzval)
+    }
+
+    /// Writes a problem's values in the solver's layout.
+    fn fill(problem: &BoxProblem, p: &mut [f64], q: &mut [f64], b: &mut [f64]) {
+        let mut k = 0;
+        for c in 0..N {
+            for r in 0..=c {
+                p[k] = problem.h[(r, c)];
+                k += 1;
+            }
+        }
+        q.copy_from_slice(problem.f.as_slice());
+        b[..N].copy_from_slice(&problem.hi);
+        for (b, lo) in b[N..].iter_mut().zip(&problem.lo) {
+            *b = -lo;
+        }
+    }
+
+    /// The solver, set up on a placeholder problem (H = I, f = 0, |x| <= 1).
+    fn new() -> Result<Self, String> {
+        let placeholder = BoxProblem {
+            h: SMatrix::identity(),
+            f: SVector::zeros(),
+            lo: [-1.0; N],
+            hi: [1.0; N],
+        };
+        let (mut p, mut q, mut b) = (vec![0.0; P_NNZ], vec![0.0; N], vec![0.0; 2 * N]);
+        Self::fill(&placeholder, &mut p, &mut q, &mut b);
+        let a = Self::a_matrix();
+        let settings = Self::settings();
+        let solver = DefaultSolver::new(
+            &Self::p_matrix(p.clone()),
+            &q,
+            &a,
+            &b,
+            &[NonnegativeConeT(2 * N)],
+            settings.clone(),
+        )
+        .map_err(|e| format!("cannot set up the IK QP: {e}"))?;
+        if !solver.is_data_update_allowed() {
+            return Err("the IK QP solver does not accept data updates".into());
+        }
+        Ok(Self {
+            solver,
+            settings,
+            p,
+            q,
+            a: a.nzval,
+            b,
+        })
+    }
+
+    /// Solves `problem` (None when clarabel neither solved nor almost solved it).
+    fn solve(&mut self, problem: &BoxProblem) -> Option<[f64; N]> {
+        Self::fill(problem, &mut self.p, &mut self.q, &mut self.b);
+        // The raw problem into the solver's copy, scaled as a new solver
+        // would scale it: from the identity, Ruiz iterations in place.
+        let data = &mut self.solver.data;
+        data.P.nzval.copy_from_slice(&self.p);
+        data.q.copy_from_slice(&self.q);
+        data.A.nzval.copy_from_slice(&self.a);
+        data.b.copy_from_slice(&self.b);
+        let scaling = &mut data.equilibration;
+        for v in [
+            &mut scaling.d,
+            &mut scaling.dinv,
+            &mut scaling.e,
+            &mut scaling.einv,
+        ] {
+            v.fill(1.0);
+        }
+        scaling.c = 1.0;
+        data.equilibrate(&self.solver.cones, &self.settings);
+        // Empty selective updates: no value changes (the scaled data is in
+        // place already), but P and A go into the KKT system and the cached
+        // norms of q and b are recomputed. They fail only when presolve or
+        // zero dropping changed the structure, which the settings rule out.
+        let none = || zip(&[] as &[usize], &[] as &[f64]);
+        self.solver.update_P(&none()).ok()?;
+        self.solver.update_A(&none()).ok()?;
+        self.solver.update_q(&none()).ok()?;
+        self.solver.update_b(&none()).ok()?;
+        self.solver.solve();
+        match self.solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                let mut x = [0.0; N];
+                x.copy_from_slice(&self.solver.solution.x[..N]);
+                Some(x)
+            }
+            _ => {
+                // A failed solve can leave NaN in clarabel's work vectors, and
+                // its `axpby(a, x, 0)` (y = a x + 0 y) carries them into every
+                // later solve. Start over with a new solver (this allocates,
+                // on failures only).
+                if let Ok(fresh) = Self::new() {
+                    *self = fresh;
+                }
+                None
+            }
+        }
     }
 }
 
@@ -556,7 +914,7 @@ impl Controller for StrikeController {
     fn reset(&mut self, state: &RobotState) {
         self.q_ref = state.q;
         self.dq_ref = [0.0; N];
-        let k = self.racket(state, &self.q_ref);
+        let k = self.model.racket(state, &self.q_ref, &mut self.scratch);
         self.p_ref = k.frame.translation.vector;
         self.v_ref = Vector3::zeros();
         self.phase = Phase::Ready;
@@ -569,11 +927,30 @@ impl Controller for StrikeController {
         task: &TaskCommand,
         out: &mut JointCommand,
     ) -> Result<(), ControlError> {
+        self.step_with(state, task, out, BoxQp::solve);
+        Ok(())
+    }
+}
+
+impl StrikeController {
+    /// One control step, solving the IK QP with `solve` (the in-place solver
+    /// in [`Controller::step`]; the tests also pass a freshly built one).
+    fn step_with(
+        &mut self,
+        state: &RobotState,
+        task: &TaskCommand,
+        out: &mut JointCommand,
+        solve: impl FnOnce(&mut BoxQp, &BoxProblem) -> Option<[f64; N]>,
+    ) {
         if !self.started {
             self.reset(state);
         }
         self.advance_reference(state, task);
-        let rates = self.solve_rates(state);
+        let problem = self.ik_problem(state);
+        let rates = solve(&mut self.qp, &problem).unwrap_or_else(|| {
+            self.qp_failures += 1;
+            [0.0; N]
+        });
         let dt = self.settings.dt;
         let mut accel = [0.0; N];
         for (i, &j) in ACTIVE.iter().enumerate() {
@@ -582,8 +959,12 @@ impl Controller for StrikeController {
             self.dq_ref[i] = rates[i];
         }
         let ready = ready_pose();
-        let gravity = self.gravity_torques(state, &state.q);
-        let inertia = self.axis_inertia(state, &self.q_ref);
+        let gravity = self
+            .model
+            .gravity_torques(state, &state.q, &mut self.scratch);
+        let inertia = self
+            .model
+            .axis_inertia(state, &self.q_ref, &mut self.scratch);
         for j in 0..NUM_JOINTS {
             out.q[j] = ready[j];
             out.kp[j] = g1_model::STANDBY_KP[j];
@@ -597,13 +978,266 @@ impl Controller for StrikeController {
             out.kd[j] = kd;
             out.tau_ff[j] += self.settings.inertia_feedforward * inertia[i] * accel[i];
         }
-        Ok(())
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use clarabel::solver::DefaultSettingsBuilder;
+
+    /// The QP as it was solved before the in-place solver: new matrices and a
+    /// new clarabel solver (default equilibration and presolve) for each problem.
+    fn fresh_qp(_: &mut BoxQp, problem: &BoxProblem) -> Option<[f64; N]> {
+        let BoxProblem { h, f, lo, hi } = problem;
+        // Upper triangle of H in compressed columns.
+        let mut colptr = vec![0];
+        let mut rowval = vec![];
+        let mut nzval = vec![];
+        for c in 0..N {
+            for r in 0..=c {
+                rowval.push(r);
+                nzval.push(h[(r, c)]);
+            }
+            colptr.push(rowval.len());
+        }
+        let p = CscMatrix::new(N, N, colptr, rowval, nzval);
+        // [I; -I] x <= [hi; -lo]
+        let mut colptr = vec![0];
+        let mut rowval = vec![];
+        let mut nzval = vec![];
+        for c in 0..N {
+            rowval.extend([c, N + c]);
+            nzval.extend([1.0, -1.0]);
+            colptr.push(rowval.len());
+        }
+        let a = CscMatrix::new(2 * N, N, colptr, rowval, nzval);
+        let mut b = hi.to_vec();
+        b.extend(lo.iter().map(|x| -x));
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(50)
+            .build()
+            .ok()?;
+        let q: Vec<f64> = f.iter().copied().collect();
+        let mut solver =
+            DefaultSolver::new(&p, &q, &a, &b, &[NonnegativeConeT(2 * N)], settings).ok()?;
+        solver.solve();
+        match solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                let mut x = [0.0; N];
+                x.copy_from_slice(&solver.solution.x[..N]);
+                Some(x)
+            }
+            _ => None,
+        }
+    }
+
+    /// A scripted rally for the controller: the robot's state (base walking
+    /// sideways and turning, joints lagging the reference) and the planner's
+    /// task at each tick: ready, a strike whose target moves as the prediction
+    /// updates, follow-through and return, then a fast strike far out that
+    /// drives joints to their velocity limits.
+    fn script(tick: usize, dt: f64, last: &JointCommand) -> (RobotState, TaskCommand) {
+        let t = tick as f64 * dt;
+        let mut state = RobotState::standing([-1.8, 0.3 * (0.8 * t).sin(), 0.76]);
+        let yaw = 0.2 * (0.5 * t).sin();
+        state.base_quat_wxyz = [(yaw / 2.0).cos(), 0.0, 0.0, (yaw / 2.0).sin()];
+        if tick > 0 {
+            for j in ACTIVE {
+                state.q[j] = last.q[j] - 0.01 * (3.0 * t + j as f64).sin();
+            }
+        }
+        let none = TaskCommand {
+            base_target_xy: [-1.8, 0.0],
+            racket_pos: [0.0; 3],
+            racket_vel: [0.0; 3],
+            time_to_strike: 0.0,
+        };
+        let strike = |t_strike: f64, pos: [f64; 3], vel: [f64; 3]| TaskCommand {
+            racket_pos: pos,
+            racket_vel: vel,
+            time_to_strike: t_strike - t,
+            ..none
+        };
+        let task = match tick {
+            0..25 => none,
+            25..150 => {
+                // The prediction drifts by a few centimetres during the swing.
+                let drift = 0.04 * ((tick - 25) as f64 / 125.0);
+                strike(0.6, [-1.45, -0.35 + drift, 0.95 + drift], [2.0, 0.3, 0.8])
+            }
+            150..300 => none,
+            _ => strike(1.45, [-1.3, -0.75, 1.25], [5.0, -1.5, 2.5]),
+        };
+        (state, task)
+    }
+
+    #[test]
+    fn the_in_place_qp_recovers_after_a_failed_solve() {
+        let mut c = StrikeController::new(StrikeSettings::default()).unwrap();
+        let state = RobotState::standing([-1.8, 0.0, 0.76]);
+        c.reset(&state);
+        let good = c.ik_problem(&state);
+        let mut qp = BoxQp::new().unwrap();
+        // An infinite Hessian entry left NaN in clarabel's work vectors, and
+        // every later solve failed.
+        let mut infinite = good;
+        infinite.h[(4, 4)] = f64::INFINITY;
+        let mut nan = good;
+        nan.f[2] = f64::NAN;
+        nan.lo[3] = f64::NAN;
+        for bad in [infinite, nan] {
+            assert_eq!(qp.solve(&bad), None);
+            assert_eq!(fresh_qp(&mut qp, &bad), None);
+            for _ in 0..2 {
+                let x = qp.solve(&good).expect("solved after the failure");
+                assert_eq!(Some(x), fresh_qp(&mut qp, &good));
+            }
+        }
+    }
+
+    #[test]
+    fn the_in_place_qp_matches_a_fresh_solver_on_every_step() {
+        let settings = StrikeSettings::default();
+        let mut in_place = StrikeController::new(settings).unwrap();
+        let mut fresh = StrikeController::new(settings).unwrap();
+        let (mut a, mut b) = (JointCommand::default(), JointCommand::default());
+        let (mut worst, mut worst_rate) = (0.0f64, 0.0f64);
+        let mut at_bound = 0;
+        let mut phases = [0; 3];
+        for tick in 0..400 {
+            let (state, task) = script(tick, settings.dt, &a);
+            in_place.step(&state, &task, &mut a).unwrap();
+            fresh.step_with(&state, &task, &mut b, fresh_qp);
+            let rates = in_place.dq_ref;
+            for (i, &j) in ACTIVE.iter().enumerate() {
+                worst = worst.max((a.q[j] - b.q[j]).abs());
+                worst_rate = worst_rate.max((rates[i] - fresh.dq_ref[i]).abs());
+                assert_eq!(a.kp[j], b.kp[j]);
+                assert_eq!(a.kd[j], b.kd[j]);
+                assert!((a.tau_ff[j] - b.tau_ff[j]).abs() < 1e-6, "tick {tick}");
+            }
+            if ACTIVE.iter().enumerate().any(|(i, &j)| {
+                let vmax = JOINTS[j].velocity * settings.velocity_fraction;
+                (rates[i].abs() - vmax).abs() < 1e-6
+            }) {
+                at_bound += 1;
+            }
+            assert_eq!(in_place.phase, fresh.phase, "tick {tick}");
+            phases[in_place.phase as usize] += 1;
+        }
+        assert!(phases.iter().all(|&n| n > 0), "ticks per phase {phases:?}");
+        assert_eq!(in_place.qp_failures, 0);
+        assert_eq!(fresh.qp_failures, 0);
+        println!(
+            "worst joint target difference {worst:e} rad, rate {worst_rate:e} rad/s, \
+             {at_bound} ticks at a velocity bound"
+        );
+        assert!(worst < 1e-6, "joint targets differ by {worst:e} rad");
+        assert!(at_bound > 0, "the script never reaches a velocity limit");
+    }
+
+    #[test]
+    fn the_default_settings_are_valid() {
+        assert_eq!(StrikeSettings::default().validate(), Ok(()));
+    }
+
+    #[test]
+    fn kp_zero_negative_or_nan_is_rejected_naming_the_field() {
+        // kp divides the velocity lead: kp = 0 gave NaN targets.
+        for bad in [0.0, -400.0, f64::NAN, f64::INFINITY] {
+            for i in [0, 3, N - 1] {
+                let mut s = StrikeSettings::default();
+                s.kp[i] = bad;
+                let e = s.validate().unwrap_err();
+                assert_eq!((e.field, e.index), ("kp", Some(i)));
+                assert!(e.value.total_cmp(&bad).is_eq(), "{} for {bad}", e.value);
+                let err = StrikeController::new(s).err().expect("kp {bad} accepted");
+                assert!(matches!(err, StrikeError::Settings(_)));
+                let message = err.to_string();
+                assert!(message.contains(&format!("kp[{i}] = {bad}")), "{message}");
+                assert!(message.contains("must be positive"), "{message}");
+            }
+        }
+    }
+
+    #[test]
+    fn every_field_out_of_range_is_rejected_naming_the_field() {
+        type Set = fn(&mut StrikeSettings, f64);
+        let scalars: [(&str, Set, &[f64]); 12] = [
+            ("dt", |s, v| s.dt = v, &[0.0]),
+            ("position_gain", |s, v| s.position_gain = v, &[300.0]),
+            ("normal_gain", |s, v| s.normal_gain = v, &[300.0]),
+            ("normal_weight", |s, v| s.normal_weight = v, &[]),
+            ("posture_weight", |s, v| s.posture_weight = v, &[0.0]),
+            (
+                "ready_posture_weight",
+                |s, v| s.ready_posture_weight = v,
+                &[0.0],
+            ),
+            ("posture_gain", |s, v| s.posture_gain = v, &[300.0]),
+            (
+                "velocity_fraction",
+                |s, v| s.velocity_fraction = v,
+                &[0.0, 1.5],
+            ),
+            ("limit_margin", |s, v| s.limit_margin = v, &[1.0]),
+            ("follow_through", |s, v| s.follow_through = v, &[]),
+            ("return_time", |s, v| s.return_time = v, &[0.0, 0.001]),
+            (
+                "inertia_feedforward",
+                |s, v| s.inertia_feedforward = v,
+                &[1.5],
+            ),
+        ];
+        let always = [-1.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+        for (field, set, extra) in scalars {
+            for &bad in always.iter().chain(extra) {
+                let mut s = StrikeSettings::default();
+                set(&mut s, bad);
+                let e = s.validate().unwrap_err();
+                assert_eq!((e.field, e.index), (field, None), "{field} = {bad}");
+                assert!(e.value.total_cmp(&bad).is_eq());
+                assert!(e.to_string().contains(&format!("{field} = {bad}")));
+                let e = StrikeController::with_description(s, Description::g1())
+                    .err()
+                    .expect("rejected");
+                assert!(matches!(e, StrikeError::Settings(x) if x.field == field));
+            }
+        }
+        for bad in always {
+            let mut s = StrikeSettings::default();
+            s.kd[4] = bad;
+            let e = s.validate().unwrap_err();
+            assert_eq!((e.field, e.index), ("kd", Some(4)), "kd = {bad}");
+        }
+    }
+
+    #[test]
+    fn the_edges_of_the_ranges_are_accepted_and_give_finite_commands() {
+        let s = StrikeSettings {
+            position_gain: 0.0,
+            normal_gain: 0.0,
+            normal_weight: 0.0,
+            posture_gain: 1.0 / 0.004,
+            velocity_fraction: 1.0,
+            limit_margin: 0.0,
+            follow_through: 0.0,
+            return_time: 0.004,
+            inertia_feedforward: 0.0,
+            kd: [0.0; N],
+            ..StrikeSettings::default()
+        };
+        let mut c = StrikeController::new(s).unwrap();
+        let mut out = JointCommand::default();
+        for tick in 0..400 {
+            let (state, task) = script(tick, s.dt, &out);
+            c.step(&state, &task, &mut out).unwrap();
+            let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+            assert!(finite(&out.q) && finite(&out.tau_ff), "tick {tick}");
+        }
+    }
 
     #[test]
     fn hermite_meets_both_ends() {
@@ -634,11 +1268,38 @@ mod tests {
         }
     }
 
+    /// Joint angles in the description's order.
+    fn file_q(c: &Model, q: &[f64; NUM_JOINTS]) -> Vec<f64> {
+        let mut out = vec![0.0; NUM_JOINTS];
+        for (sdk, &f) in c.to_file.iter().enumerate() {
+            out[f] = q[sdk];
+        }
+        out
+    }
+
+    #[test]
+    fn scratch_kinematics_match_the_description() {
+        let c = StrikeController::new(StrikeSettings::default()).unwrap();
+        let mut state = RobotState::standing([0.3, -0.2, 0.78]);
+        state.base_quat_wxyz = [0.9, 0.1, -0.2, 0.3];
+        let mut scratch = Scratch::new(&c.model.desc);
+        for k in 0..5 {
+            let q = std::array::from_fn(|j| 0.3 * ((j * 7 + k) as f64).sin());
+            let expected = c
+                .model
+                .desc
+                .forward_kinematics(&pose_of(&state), &file_q(&c.model, &q))
+                .unwrap();
+            assert_eq!(c.model.poses(&state, &q, &mut scratch), &expected[..]);
+        }
+    }
+
     /// Potential energy of the links below the waist yaw, and the racket.
     fn potential(c: &StrikeController, state: &RobotState, q: &[f64; NUM_JOINTS]) -> f64 {
+        let c = &c.model;
         let poses = c
             .desc
-            .forward_kinematics(&pose_of(state), &c.file_q(q))
+            .forward_kinematics(&pose_of(state), &file_q(c, q))
             .unwrap();
         let waist = c.desc.actuated[c.to_file[12]];
         let mut v = 0.0;
