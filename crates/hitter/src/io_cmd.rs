@@ -48,8 +48,12 @@ pub struct MocapNodeArgs {
 #[derive(Args)]
 pub struct PlannerNodeArgs {
     /// Planner configuration (TOML, see `hitter plan --config`).
-    #[arg(long, value_name = "C.toml")]
+    #[arg(long, value_name = "C.toml", conflicts_with = "settings")]
     config: Option<PathBuf>,
+    /// Take the planner configuration from rehearsal settings (JSON, written
+    /// by `hitter run sim`).
+    #[arg(long, value_name = "FILE")]
+    settings: Option<PathBuf>,
     /// Answer each frame at once with an empty strike command, without planning
     /// (for measuring the transport alone, `hitter bench ipc`).
     #[arg(long)]
@@ -70,8 +74,12 @@ pub struct RecorderNodeArgs {
     gap_ms: u64,
     /// The planner's configuration (TOML), stored in the log as a
     /// `planner_config` note so `hitter replay` plans as the planner did.
-    #[arg(long, value_name = "C.toml")]
+    #[arg(long, value_name = "C.toml", conflicts_with = "settings")]
     planner_config: Option<PathBuf>,
+    /// Take the planner configuration for that note from rehearsal settings
+    /// (JSON, written by `hitter run sim`).
+    #[arg(long, value_name = "FILE")]
+    settings: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -222,8 +230,12 @@ pub fn run_node(cmd: NodeCommand) -> Result<()> {
             eprintln!("mocap: sent {sent} frames from {}", a.from.display());
         }
         NodeCommand::Planner(a) => {
+            let config = match &a.settings {
+                Some(p) => read_rehearsal(p)?.protocol.planner,
+                None => planner_config(&a.config)?,
+            };
             let settings = runtime::PlannerProcessSettings {
-                config: planner_config(&a.config)?,
+                config,
                 echo: a.echo,
                 poll: a.poll,
             };
@@ -234,11 +246,11 @@ pub fn run_node(cmd: NodeCommand) -> Result<()> {
             let settings = runtime::RecorderSettings {
                 output: a.output.clone(),
                 gap: Duration::from_millis(a.gap_ms),
-                planner_config: a
-                    .planner_config
-                    .as_ref()
-                    .map(|p| PlannerConfig::from_toml_file(p))
-                    .transpose()?,
+                planner_config: match (&a.settings, &a.planner_config) {
+                    (Some(p), _) => Some(read_rehearsal(p)?.protocol.planner),
+                    (None, Some(p)) => Some(PlannerConfig::from_toml_file(p)?),
+                    (None, None) => None,
+                },
             };
             let counts = runtime::run_recorder(&settings, &bus)?;
             let total: u64 = counts.values().sum();
@@ -411,10 +423,7 @@ fn run_sim(a: &RunSimArgs) -> Result<()> {
     let mut processes = Supervisor::new(a.ipc_root.as_deref())?;
     // One file holds everything the children need; none rebuilds a flag list.
     let settings = processes.write_settings("rehearsal.json", &rehearsal)?;
-    let config = processes.root().join("planner.toml");
-    std::fs::write(&config, rehearsal.protocol.planner.to_toml_string())
-        .with_context(|| format!("cannot write {}", config.display()))?;
-    let (settings, config) = (settings.display().to_string(), config.display().to_string());
+    let settings = settings.display().to_string();
     let readers = if a.output.is_some() { "2" } else { "1" };
     let mut sim = vec![
         "--settings",
@@ -431,13 +440,11 @@ fn run_sim(a: &RunSimArgs) -> Result<()> {
     }
     if let Some(out) = &a.output {
         let out = out.display().to_string();
-        let recorder = node("recorder", &["--output", &out, "--planner-config", &config])?;
+        let recorder = node("recorder", &["--output", &out, "--settings", &settings])?;
         processes.spawn("hitter node recorder", recorder)?;
     }
-    processes.spawn(
-        "hitter node planner",
-        node("planner", &["--config", &config])?,
-    )?;
+    let planner = node("planner", &["--settings", &settings])?;
+    processes.spawn("hitter node planner", planner)?;
     let controller = node("controller", &["--settings", &settings])?;
     processes.spawn("hitter node controller", controller)?;
     processes.spawn("hitter node sim", node("sim", &sim)?)?;
