@@ -115,7 +115,22 @@ fn err(msg: impl Into<String>) -> PolicyError {
     PolicyError::Model(msg.into())
 }
 
+/// A float tensor's values; a NaN or infinite value is refused (a NaN
+/// weight would come out of Relu/Elu as 0 here where onnxruntime gives NaN:
+/// finite but wrong actions, the dangerous kind of wrong for a controller).
 fn tensor_f32(t: &TensorProto) -> Result<Vec<f32>, PolicyError> {
+    let values = tensor_f32_values(t)?;
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        let name = t.name.as_deref().unwrap_or("?");
+        return Err(err(format!(
+            "tensor `{name}`: value {i} is {}, weights must be finite",
+            values[i]
+        )));
+    }
+    Ok(values)
+}
+
+fn tensor_f32_values(t: &TensorProto) -> Result<Vec<f32>, PolicyError> {
     let name = t.name.as_deref().unwrap_or("?");
     if t.data_location == Some(1) {
         return Err(err(format!("tensor `{name}` uses external data, which is not supported: save the model with all tensors inside")));
@@ -394,8 +409,16 @@ fn dense_weights(
             t.dims
         )));
     };
-    let (a, b) = (*a as usize, *b as usize);
-    if data.len() != a * b {
+    // Declared dims are untrusted: negative, or a product past usize, is refused
+    // before it sizes anything.
+    let dim = |d: i64| usize::try_from(d).ok().filter(|&d| d > 0);
+    let (Some(a), Some(b)) = (dim(*a), dim(*b)) else {
+        return Err(err(format!(
+            "`{label}`: weight tensor dims {:?} must be positive",
+            t.dims
+        )));
+    };
+    if a.checked_mul(b) != Some(data.len()) {
         return Err(err(format!(
             "`{label}`: weight tensor has {} values for dims [{a}, {b}]",
             data.len()

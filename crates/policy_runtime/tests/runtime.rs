@@ -290,3 +290,44 @@ fn sidecar_metadata_replaces_the_props() {
     assert_eq!(p.to_sdk(), ISAAC_TO_SDK);
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// Issue 23: dims whose product passes 2^64 (or that are negative) made
+/// `a * b` wrap in dense_weights and panicked or aborted every command that
+/// loads a policy. They are refused before they size anything.
+#[test]
+fn issue_23_weight_dims_past_usize_are_refused_not_a_panic() {
+    for (dims, trans_b) in [
+        (vec![2, i64::MIN], 0),
+        (vec![i64::MIN, 2], 1),
+        (vec![1 << 32, 1 << 32], 1),
+        (vec![-16, -104], 1),
+        (vec![0, 104], 1),
+    ] {
+        let text = load_err(small_policy(|m| {
+            let g = m.graph.as_mut().unwrap();
+            g.initializer[0] = tensor("w0", &dims, vec![0.5; 16 * 104]);
+            g.node[0].attribute[0].i = Some(trans_b);
+        }));
+        assert!(
+            text.contains("must be positive") || text.contains("values for dims"),
+            "{dims:?}: {text}"
+        );
+    }
+}
+
+/// Issue 23: a NaN weight passed validation and came out of Elu/Relu as 0, so
+/// `policy run` printed finite actions where onnxruntime gives NaN.
+#[test]
+fn issue_23_nan_or_infinite_weights_are_refused() {
+    for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+        let text = load_err(small_policy(|m| {
+            let mut w = vec![0.01; 16 * 104];
+            w[77] = bad;
+            m.graph.as_mut().unwrap().initializer[0] = tensor("w0", &[16, 104], w);
+        }));
+        assert!(
+            text.contains("`w0`") && text.contains("value 77") && text.contains("finite"),
+            "{text}"
+        );
+    }
+}
