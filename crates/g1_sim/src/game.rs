@@ -32,6 +32,10 @@ pub enum AimError {
     Config(String),
 }
 
+/// The most serves one protocol session plays (about 3 hours simulated; a
+/// count from the command line is refused above it, not allocated).
+pub const MAX_SERVES: usize = 10_000;
+
 /// The ball a launcher aims: the laws that fly it and, for the spin model,
 /// its spin.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -299,6 +303,11 @@ pub fn protocol(
     n: usize,
     seed: u64,
 ) -> Result<Vec<Serve>, AimError> {
+    if n == 0 || n > MAX_SERVES {
+        return Err(AimError::Config(format!(
+            "{n} serves: a session serves 1 to {MAX_SERVES} balls"
+        )));
+    }
     config.check_spin(model)?;
     let mut rng = StdRng::seed_from_u64(seed ^ 0x6c61_756e_6368);
     let cols = ((config.y_range[1] - config.y_range[0]) / config.block)

@@ -40,6 +40,19 @@ pub fn write_output(
         .with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))
 }
 
+/// Checks up front that `path` can be written (its folder exists and takes a
+/// new file), so a long run does not end by losing its results to a bad path.
+pub fn check_writable(path: &Path) -> Result<()> {
+    let name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("output");
+    let probe = path.with_file_name(format!(".{name}.{}.probe", std::process::id()));
+    std::fs::File::create(&probe).with_context(|| format!("cannot write {}", path.display()))?;
+    let _ = std::fs::remove_file(&probe); // created just now; gone or not, nothing depends on it
+    Ok(())
+}
+
 /// A ball state `x,y,z,vx,vy,vz` (m, m/s) at t = 0, every number finite.
 pub fn parse_ball_state(flag: &str, text: &str) -> Result<ball_model::BallState> {
     let values: Vec<f64> = text

@@ -317,6 +317,7 @@ pub fn play_and_report(
 ) -> Result<()> {
     if let Some(p) = &a.plot {
         figures::Format::of(p).context("--plot")?;
+        crate::output::check_writable(p).context("--plot")?;
     }
     let bar = indicatif::ProgressBar::new(protocol.balls as u64);
     bar.set_style(

@@ -30,6 +30,9 @@ pub enum RehearsalError {
         #[source]
         source: mocap_io::LogError,
     },
+    /// A setting out of its range.
+    #[error("{0}")]
+    Settings(String),
     /// A peer process did not answer or a signal stopped the wait.
     #[error("{0}")]
     Peer(String),

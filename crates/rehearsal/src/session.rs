@@ -765,6 +765,11 @@ pub fn run_rally(
     log: Option<&Path>,
     progress: impl FnMut(usize),
 ) -> Result<RallyReport> {
+    if max_shots == 0 {
+        return Err(RehearsalError::Settings(
+            "a rally needs a shot limit of at least 1".into(),
+        ));
+    }
     let started = std::time::Instant::now();
     let protocol = Protocol {
         seed,

@@ -1,0 +1,151 @@
+//! Issue 23's hostile inputs, one regression test per symptom: each gives a
+//! clear error (exit 1) or is survived; none panics (101), aborts (134) or
+//! destroys an input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn hitter(dir: &Path, args: &[&str]) -> Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_hitter"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    eprintln!(
+        "$ hitter {}\nstatus: {}\nstdout:\n{}\nstderr:\n{}",
+        args.join(" "),
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Exit 1 (a bad input, not a crash) with every needle in stderr.
+fn refused(out: &Output, needles: &[&str]) {
+    assert_eq!(out.status.code(), Some(1), "exit 1 expected");
+    let err = String::from_utf8_lossy(&out.stderr);
+    for n in needles {
+        assert!(err.contains(n), "stderr lacks {n:?}: {err}");
+    }
+}
+
+/// A short `t,x,y,z` recording of one incoming ball.
+fn recording(dir: &Path) -> PathBuf {
+    let rows: String = (0..60)
+        .map(|k| {
+            let t = k as f64 / 360.0;
+            format!(
+                "{t},{},{},{}\n",
+                1.2 - 5.5 * t,
+                0.1 - 0.2 * t,
+                0.3 + t - 4.9 * t * t
+            )
+        })
+        .collect();
+    let path = dir.join("in.csv");
+    std::fs::write(&path, format!("t,x,y,z\n{rows}")).unwrap();
+    path
+}
+
+#[test]
+fn issue_23_an_absurd_ball_count_is_refused_not_allocated() {
+    let dir = tempfile::tempdir().unwrap();
+    for balls in ["18446744073709551615", "1000000000", "0"] {
+        let out = hitter(dir.path(), &["sim", "--balls", balls]);
+        refused(&out, &["serves", "1 to 10000"]);
+    }
+}
+
+#[test]
+fn issue_23_a_rally_of_zero_shots_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = hitter(dir.path(), &["sim", "rally", "--max-shots", "0"]);
+    refused(&out, &["shot limit of at least 1"]);
+}
+
+#[test]
+fn issue_23_an_unwritable_plot_path_fails_before_the_session() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = hitter(
+        dir.path(),
+        &["sim", "--balls", "2", "--plot", "no/such/dir/fig.svg"],
+    );
+    refused(&out, &["--plot", "no/such/dir/fig.svg"]);
+    assert!(
+        !String::from_utf8_lossy(&out.stdout).contains("ball  1"),
+        "no ball is played before the path is checked"
+    );
+}
+
+#[test]
+fn issue_23_an_output_that_is_the_input_is_refused_and_the_input_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = recording(dir.path());
+    let before = std::fs::read(&input).unwrap();
+    let same = input.to_str().unwrap();
+    let also_same = "./in.csv"; // the same file by another path
+    let cases: [&[&str]; 4] = [
+        &[
+            "ball",
+            "predict",
+            "--input",
+            same,
+            "--plane-x",
+            "-1.37",
+            "--output",
+            also_same,
+        ],
+        &["ball", "spin", "--input", same, "--output", same],
+        &["plan", "--input", same, "--output", also_same],
+        &["log", "from-csv", same, also_same],
+    ];
+    for args in cases {
+        refused(&hitter(dir.path(), args), &["is the input"]);
+        assert_eq!(
+            std::fs::read(&input).unwrap(),
+            before,
+            "{args:?} changed the input"
+        );
+    }
+    let log = dir.path().join("run.mcap");
+    assert!(hitter(
+        dir.path(),
+        &["log", "from-csv", same, log.to_str().unwrap()]
+    )
+    .status
+    .success());
+    let logged = std::fs::read(&log).unwrap();
+    let out = hitter(
+        dir.path(),
+        &["replay", "run.mcap", "--output", "./run.mcap"],
+    );
+    refused(&out, &["is the log being replayed"]);
+    assert_eq!(std::fs::read(&log).unwrap(), logged);
+}
+
+#[test]
+fn issue_23_a_failed_output_leaves_no_half_written_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = recording(dir.path());
+    // The output's folder does not exist: nothing is created, no temporary file is left.
+    let out = hitter(
+        dir.path(),
+        &[
+            "ball",
+            "predict",
+            "--input",
+            input.to_str().unwrap(),
+            "--plane-x",
+            "-1.37",
+            "--output",
+            "missing/out.csv",
+        ],
+    );
+    refused(&out, &["missing/out.csv"]);
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    assert_eq!(left, vec!["in.csv".to_string()], "{left:?}");
+}
