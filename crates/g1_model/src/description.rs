@@ -239,6 +239,37 @@ fn inertial(link: &urdf_rs::Link) -> Result<Inertial, DescriptionError> {
     })
 }
 
+/// The largest URDF file read (the G1's is 40 kB).
+pub const MAX_URDF_BYTES: u64 = 16 << 20;
+
+/// How deep a URDF's elements may nest before it is refused unparsed.
+pub const MAX_XML_DEPTH: usize = 64;
+
+/// The deepest element nesting of an XML text, counted from its tags
+/// (comments, declarations and self-closing tags do not nest). A cheap
+/// guard, not a validator: the parser still judges the document.
+fn xml_depth(text: &str) -> usize {
+    let (mut depth, mut deepest) = (0usize, 0usize);
+    let mut rest = text;
+    while let Some(open) = rest.find('<') {
+        rest = &rest[open..];
+        if rest.starts_with("<!--") {
+            rest = rest.find("-->").map_or("", |end| &rest[end + 3..]);
+            continue;
+        }
+        let Some(close) = rest.find('>') else { break };
+        let tag = &rest[..=close];
+        if tag.starts_with("</") {
+            depth = depth.saturating_sub(1);
+        } else if !(tag.starts_with("<?") || tag.starts_with("<!") || tag.ends_with("/>")) {
+            depth += 1;
+            deepest = deepest.max(depth);
+        }
+        rest = &rest[close + 1..];
+    }
+    deepest
+}
+
 impl Description {
     /// The project's own G1 29-DoF description (primitive collisions).
     pub fn g1() -> Self {
@@ -248,15 +279,36 @@ impl Description {
 
     /// Reads a URDF file.
     pub fn from_urdf_file(path: &Path) -> Result<Self, DescriptionError> {
-        let text = std::fs::read_to_string(path).map_err(|e| DescriptionError::Urdf {
-            origin: path.display().to_string(),
+        let origin = path.display().to_string();
+        let io = |e: std::io::Error| DescriptionError::Urdf {
+            origin: origin.clone(),
             source: urdf_rs::UrdfError::from(e),
-        })?;
+        };
+        // Only a regular file of a sane size: a path naming a device reads for ever.
+        let meta = std::fs::metadata(path).map_err(io)?;
+        if !meta.is_file() || meta.len() > MAX_URDF_BYTES {
+            return Err(DescriptionError::Invalid {
+                what: origin.clone(),
+                detail: format!("not a regular file of at most {MAX_URDF_BYTES} bytes"),
+            });
+        }
+        let text = std::fs::read_to_string(path).map_err(io)?;
         Self::from_urdf_str(&text, &path.display().to_string())
     }
 
     /// Parses URDF text; `origin` names it in errors.
     pub fn from_urdf_str(text: &str, origin: &str) -> Result<Self, DescriptionError> {
+        // The XML parser recurses per element: 100,000 nested elements
+        // overflowed the stack. A URDF is a few levels deep.
+        let depth = xml_depth(text);
+        if depth > MAX_XML_DEPTH {
+            return Err(DescriptionError::Invalid {
+                what: origin.to_string(),
+                detail: format!(
+                    "elements nested {depth} deep (a URDF needs at most {MAX_XML_DEPTH})"
+                ),
+            });
+        }
         let robot = urdf_rs::read_from_string(text).map_err(|source| DescriptionError::Urdf {
             origin: origin.to_string(),
             source,
@@ -336,6 +388,16 @@ impl Description {
                     what: format!("joint `{}` limits", j.name),
                     detail: format!("lower {} > upper {}", limits.lower, limits.upper),
                 });
+            }
+            // Effort and velocity limits bound torques (`clamp(-e, e)` panics on
+            // NaN or a negative e): finite and non-negative, or refused here.
+            for (what, v) in [("effort", limits.effort), ("velocity", limits.velocity)] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(DescriptionError::Invalid {
+                        what: format!("joint `{}` {what} limit", j.name),
+                        detail: format!("{v} (must be finite and >= 0)"),
+                    });
+                }
             }
             joints.push(Joint {
                 name: j.name.clone(),
@@ -517,5 +579,53 @@ mod tests {
         assert!(g1
             .forward_kinematics(&Isometry3::identity(), &[0.0; 3])
             .is_err());
+    }
+
+    /// Issue 23: `effort="nan"` or a negative effort reached `f64::clamp` in
+    /// the simulator's PD and panicked.
+    #[test]
+    fn issue_23_nan_or_negative_effort_and_velocity_limits_are_refused() {
+        for (effort, velocity) in [
+            ("nan", "1"),
+            ("-5", "1"),
+            ("inf", "1"),
+            ("1", "nan"),
+            ("1", "-2"),
+        ] {
+            let urdf = format!(
+                r#"<robot name="r"><link name="a"/><link name="b"/>
+                <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
+                <limit lower="0" upper="1" effort="{effort}" velocity="{velocity}"/></joint></robot>"#
+            );
+            let err = Description::from_urdf_str(&urdf, "t")
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains("joint `j`") && err.contains("must be finite"),
+                "{err}"
+            );
+        }
+    }
+
+    /// Issue 23: a URDF of 100,000 nested elements overflowed the stack.
+    #[test]
+    fn issue_23_deeply_nested_xml_is_refused_before_parsing() {
+        let deep = format!("{}{}", "<a>".repeat(100_000), "</a>".repeat(100_000));
+        let err = Description::from_urdf_str(&deep, "deep.urdf")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("deep.urdf") && err.contains("100000 deep"),
+            "{err}"
+        );
+        assert_eq!(
+            xml_depth("<?xml version=\"1.0\"?><!-- <x><y> --><r><l/><j><p/></j></r>"),
+            2
+        );
+        assert!(xml_depth(g1_model_urdf()) <= 4);
+    }
+
+    fn g1_model_urdf() -> &'static str {
+        include_str!("../models/g1_29dof_hitter.urdf")
     }
 }

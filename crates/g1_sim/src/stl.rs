@@ -3,14 +3,29 @@
 use nalgebra::Vector3;
 use std::path::Path;
 
+/// The largest mesh file read (the G1's biggest is under 2 MB).
+pub const MAX_STL_BYTES: u64 = 64 << 20;
+
 /// Reads every triangle vertex of a binary STL file, in metres as stored.
+/// Only a regular file of at most [`MAX_STL_BYTES`] is read (a mesh path
+/// naming `/dev/zero` read for ever).
 pub fn read_vertices(path: &Path) -> Result<Vec<Vector3<f64>>, String> {
+    let meta = std::fs::metadata(path).map_err(|e| e.to_string())?;
+    if !meta.is_file() {
+        return Err("not a regular file".into());
+    }
+    if meta.len() > MAX_STL_BYTES {
+        return Err(format!(
+            "{} bytes, more than the {MAX_STL_BYTES} a mesh may have",
+            meta.len()
+        ));
+    }
     let data = std::fs::read(path).map_err(|e| e.to_string())?;
     if data.len() < 84 {
         return Err("shorter than an STL header".into());
     }
     let count = u32::from_le_bytes([data[80], data[81], data[82], data[83]]) as usize;
-    if data.len() != 84 + 50 * count {
+    if Some(data.len()) != count.checked_mul(50).and_then(|n| n.checked_add(84)) {
         return Err(format!(
             "not a binary STL ({} bytes for {count} triangles; ASCII STL is not supported)",
             data.len()

@@ -149,3 +149,13 @@ fn issue_23_a_failed_output_leaves_no_half_written_file() {
         .collect();
     assert_eq!(left, vec!["in.csv".to_string()], "{left:?}");
 }
+
+#[test]
+fn issue_23_a_urdf_that_is_a_device_is_refused_not_read_for_ever() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = hitter(
+        dir.path(),
+        &["sim", "stand", "--seconds", "0.1", "--urdf", "/dev/zero"],
+    );
+    refused(&out, &["/dev/zero", "not a regular file"]);
+}
