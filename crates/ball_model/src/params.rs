@@ -288,19 +288,27 @@ impl Table {
 
     /// Checks the geometry is finite and positive.
     pub fn validate(&self) -> Result<(), ParamsError> {
-        for (name, value) in [
-            ("length", self.length),
-            ("width", self.width),
-            ("height", self.height),
-            ("net_height", self.net_height),
+        // Physical ranges, generous around the ITTF table (2.74 x 1.525 m,
+        // 0.76 m high, net 0.1525 m): 1e-300 lengths and 1e300 heights passed.
+        for (name, value, low, high, reason) in [
+            ("length", self.length, 0.5, 10.0, "must be in (0.5, 10] m"),
+            ("width", self.width, 0.3, 5.0, "must be in (0.3, 5] m"),
+            ("height", self.height, 0.1, 3.0, "must be in (0.1, 3] m"),
+            (
+                "net_height",
+                self.net_height,
+                0.0,
+                1.0,
+                "must be in (0, 1] m",
+            ),
         ] {
-            check(name, value, value > 0.0, "must be positive")?;
+            check(name, value, value > low && value <= high, reason)?;
         }
         check(
             "net_overhang",
             self.net_overhang,
-            self.net_overhang >= 0.0,
-            "must be >= 0",
+            (0.0..=1.0).contains(&self.net_overhang),
+            "must be in [0, 1] m",
         )
     }
 }

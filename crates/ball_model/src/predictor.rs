@@ -238,6 +238,11 @@ impl Flight {
     };
 }
 
+/// The finest integration step a predictor takes, s.
+pub const MIN_DT: f64 = 1e-5;
+/// The longest prediction, s (a table-tennis ball flies well under 3 s).
+pub const MAX_HORIZON: f64 = 10.0;
+
 /// Largest residual (m) accepted as "on the event surface".
 const EVENT_TOLERANCE_M: f64 = 1e-12;
 /// Bracket width (s) at which event location stops.
@@ -259,11 +264,17 @@ impl Predictor {
                 reason,
             })
         };
-        if !(settings.dt.is_finite() && settings.dt > 0.0 && settings.dt <= 0.1) {
-            return bad("dt", settings.dt, "must be in (0, 0.1] s");
+        // A prediction costs horizon / dt steps: both bounded, so a
+        // configuration cannot make one take for ever (dt = 1e-12 hung the
+        // planner; so did horizon = 1e12 with a ball below the floor).
+        if !(settings.dt.is_finite() && (MIN_DT..=0.1).contains(&settings.dt)) {
+            return bad("dt", settings.dt, "must be in [1e-5, 0.1] s");
         }
-        if !(settings.horizon.is_finite() && settings.horizon > 0.0) {
-            return bad("horizon", settings.horizon, "must be positive");
+        if !(settings.horizon.is_finite()
+            && settings.horizon > 0.0
+            && settings.horizon <= MAX_HORIZON)
+        {
+            return bad("horizon", settings.horizon, "must be in (0, 10] s");
         }
         if !(settings.residual_accel_gain.is_finite()
             && (0.0..=2.0).contains(&settings.residual_accel_gain))
@@ -742,5 +753,46 @@ mod tests {
             ..Default::default()
         };
         assert!(Predictor::new(BallParams::default(), Table::default(), settings).is_err());
+    }
+
+    /// Issue 23: `[predictor] dt = 1e-12` was accepted and `plan`, `sim` and
+    /// `replay` never finished (cost linear in 1/dt); `horizon = 1e12` with a
+    /// ball below the floor hung too; 1e-300 table lengths and 1e300 heights passed.
+    #[test]
+    fn issue_23_costly_or_unphysical_settings_are_refused() {
+        for (dt, horizon) in [(1e-12, 3.0), (5e-6, 3.0), (0.025, 1e12), (0.025, 11.0)] {
+            let settings = PredictorSettings {
+                dt,
+                horizon,
+                ..Default::default()
+            };
+            let err = Predictor::new(BallParams::default(), Table::default(), settings)
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains("dt") || err.contains("horizon"), "{err}");
+        }
+        let fine = PredictorSettings {
+            dt: MIN_DT,
+            horizon: MAX_HORIZON,
+            ..Default::default()
+        };
+        assert!(Predictor::new(BallParams::default(), Table::default(), fine).is_ok());
+        for table in [
+            Table {
+                length: 1e-300,
+                ..Table::default()
+            },
+            Table {
+                height: 1e300,
+                ..Table::default()
+            },
+            Table {
+                net_overhang: f64::NAN,
+                ..Table::default()
+            },
+        ] {
+            assert!(table.validate().is_err(), "{table:?}");
+        }
+        assert!(Table::default().validate().is_ok() && Table::without_net().validate().is_ok());
     }
 }
