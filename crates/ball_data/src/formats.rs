@@ -132,10 +132,18 @@ pub(crate) fn parse_tcsv(text: &str, path: &Path) -> Result<Trajectory, DataErro
     for rec in records(&mut rdr, path, 4) {
         let (line, r) = rec?;
         let v = |i: usize, c: &str| number(&r[i], path, line, c);
-        traj.samples.push(Sample::new(
-            v(0, "t")?,
-            [v(1, "x")?, v(2, "y")?, v(3, "z")?],
-        ));
+        let t = v(0, "t")?;
+        // A position may be missing (NaN: the ball was not seen); a time may
+        // not: it orders the samples and every consumer divides by it.
+        if !t.is_finite() {
+            return Err(DataError::Parse {
+                path: path.to_path_buf(),
+                line,
+                message: format!("column `t`: {t} is not a time (every row needs a finite t)"),
+            });
+        }
+        traj.samples
+            .push(Sample::new(t, [v(1, "x")?, v(2, "y")?, v(3, "z")?]));
     }
     Ok(traj)
 }
@@ -380,6 +388,22 @@ mod tests {
         let msg = err.to_string();
         assert!(msg.starts_with("in.csv:3:"), "{msg}");
         assert!(msg.contains("abc"), "{msg}");
+    }
+
+    /// Issue 23: `log from-csv` wrote `"t": null` for a NaN or inf time and
+    /// reported success; the log then could not be replayed.
+    #[test]
+    fn issue_23_a_non_finite_time_names_file_and_line() {
+        for t in ["nan", "inf", "-inf", ""] {
+            let text = format!("t,x,y,z\n0,1,2,3\n{t},1,2,3\n");
+            let msg = parse_tcsv(&text, &PathBuf::from("in.csv"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                msg.starts_with("in.csv:3:") && msg.contains("finite t"),
+                "{msg}"
+            );
+        }
     }
 
     #[test]
