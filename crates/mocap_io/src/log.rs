@@ -232,6 +232,65 @@ pub struct Log {
     pub warning: Option<String>,
 }
 
+/// Every message of an MCAP file in file order, chunks unpacked, through
+/// mcap's sans-io reader with a record length limit: the ready-made message
+/// stream sets none, so a chunk's claimed size or a garbage record length
+/// inside a chunk was allocated unchecked (8 garbage bytes: a 2.3e17-byte
+/// allocation, an abort). Returns the messages read and the error that
+/// stopped the reading, if any.
+fn read_messages(bytes: &[u8], complete: bool) -> (Vec<RawMessage>, Option<mcap::McapError>) {
+    use mcap::records::Record;
+    use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let limit = Log::record_length_limit(bytes.len());
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_skip_end_magic(!complete)
+            .with_validate_chunk_crcs(true)
+            .with_record_length_limit(limit),
+    );
+    let mut rest = bytes;
+    let mut schemas: HashMap<u16, String> = HashMap::new();
+    let mut channels: HashMap<u16, (String, u16)> = HashMap::new();
+    let mut messages = Vec::new();
+    while let Some(event) = reader.next_event() {
+        let record = match event {
+            Ok(LinearReadEvent::ReadRequest(need)) => {
+                let n = need.min(rest.len());
+                reader.insert(n).copy_from_slice(&rest[..n]);
+                reader.notify_read(n);
+                rest = &rest[n..];
+                continue;
+            }
+            Ok(LinearReadEvent::Record { data, opcode }) => mcap::parse_record(opcode, data),
+            Err(e) => return (messages, Some(e)),
+        };
+        match record {
+            Ok(Record::Schema { header, .. }) => {
+                schemas.insert(header.id, header.name);
+            }
+            Ok(Record::Channel(c)) => {
+                channels.insert(c.id, (c.topic, c.schema_id));
+            }
+            Ok(Record::Message { header, data }) => {
+                let Some((topic, schema_id)) = channels.get(&header.channel_id) else {
+                    let e = mcap::McapError::UnknownChannel(header.sequence, header.channel_id);
+                    return (messages, Some(e));
+                };
+                messages.push(RawMessage {
+                    topic: topic.clone(),
+                    schema: schemas.get(schema_id).cloned().unwrap_or_default(),
+                    log_time: header.log_time,
+                    sequence: header.sequence,
+                    data: data.into_owned(),
+                });
+            }
+            Ok(_) => {}
+            Err(e) => return (messages, Some(e)),
+        }
+    }
+    (messages, None)
+}
+
 impl Log {
     /// Reads `path`; a log cut by a crash is read up to its last complete
     /// chunk and `warning` says so.
@@ -241,6 +300,14 @@ impl Log {
             source,
         })?;
         Self::from_bytes(&bytes, path)
+    }
+
+    /// The longest record (or unpacked chunk) read from a file of `file_len`
+    /// bytes: zstd on this project's JSON reaches about 10:1, so 1000 times
+    /// the file (at least 1 MiB, at most 4 GiB) is far beyond any real record
+    /// and far below the 2.3e17 bytes eight garbage bytes once claimed.
+    pub fn record_length_limit(file_len: usize) -> usize {
+        file_len.saturating_mul(1000).clamp(1 << 20, 4 << 30)
     }
 
     /// Reads a log from memory.
@@ -253,51 +320,23 @@ impl Log {
             });
         }
         let complete = bytes.len() >= 2 * MAGIC.len() && bytes.ends_with(MAGIC);
-        let options = if complete {
-            mcap::read::Options::ValidateChunkCrcs.into()
-        } else {
-            mcap::read::Options::IgnoreEndMagic | mcap::read::Options::ValidateChunkCrcs
-        };
-        let stream = mcap::MessageStream::new_with_options(bytes, options).map_err(|source| {
-            LogError::Mcap {
-                path: path.to_path_buf(),
-                source,
-            }
-        })?;
-        let mut messages = Vec::new();
+        let (messages, error) = read_messages(bytes, complete);
         let mut warning = None;
-        for m in stream {
-            match m {
-                Ok(m) => {
-                    let schema = m
-                        .channel
-                        .schema
-                        .as_ref()
-                        .map(|s| s.name.clone())
-                        .unwrap_or_default();
-                    messages.push(RawMessage {
-                        topic: m.channel.topic.clone(),
-                        schema,
-                        log_time: m.log_time,
-                        sequence: m.sequence,
-                        data: m.data.into_owned(),
-                    });
-                }
-                Err(e) if !complete => {
-                    warning = Some(format!(
-                        "{}: the log was cut (no summary section; {e}): read {} messages up to the last complete chunk",
-                        path.display(),
-                        messages.len()
-                    ));
-                    break;
-                }
-                Err(source) => {
-                    return Err(LogError::Mcap {
-                        path: path.to_path_buf(),
-                        source,
-                    })
-                }
+        match error {
+            Some(e) if !complete => {
+                warning = Some(format!(
+                    "{}: the log was cut (no summary section; {e}): read {} messages up to the last complete chunk",
+                    path.display(),
+                    messages.len()
+                ));
             }
+            Some(source) => {
+                return Err(LogError::Mcap {
+                    path: path.to_path_buf(),
+                    source,
+                })
+            }
+            None => {}
         }
         if !complete && warning.is_none() {
             warning = Some(format!(

@@ -94,3 +94,78 @@ fn wrong_schemas_and_bad_json_are_typed_errors() {
     std::fs::write(&not, "t,x,y,z\n").unwrap();
     assert!(matches!(Log::open(&not), Err(LogError::NotMcap { .. })));
 }
+
+/// A log of `n` frames as bytes (several chunks).
+fn log_bytes(n: u64) -> Vec<u8> {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("a.mcap");
+    let mut rec = Recorder::create(&path).unwrap();
+    for f in &frames(n) {
+        rec.write(f).unwrap();
+    }
+    rec.finish().unwrap();
+    std::fs::read(&path).unwrap()
+}
+
+/// Byte offsets of every chunk record's body (records: opcode, u64 length, body).
+fn chunk_bodies(bytes: &[u8]) -> Vec<usize> {
+    let (mut at, mut out) = (8, vec![]);
+    while at + 9 <= bytes.len() {
+        let op = bytes[at];
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        if op == 0x06 {
+            out.push(at + 9);
+        }
+        if op == 0x02 {
+            break; // the footer
+        }
+        at += 9 + len;
+    }
+    out
+}
+
+/// Issue 23: eight garbage bytes in a chunk header made `log info` and
+/// `replay` abort on a 2.3e17-byte allocation: the reader allocated the
+/// chunk's claimed size before checking it.
+#[test]
+fn issue_23_a_chunk_claiming_a_huge_size_is_refused_not_allocated() {
+    let mut bytes = log_bytes(3000);
+    let chunks = chunk_bodies(&bytes);
+    assert!(chunks.len() > 1, "{} chunks", chunks.len());
+    // Chunk body: message_start_time u64, message_end_time u64, uncompressed_size u64, ...
+    let size_at = chunks[1] + 16;
+    bytes[size_at..size_at + 8].copy_from_slice(&230_000_000_000_000_000u64.to_le_bytes());
+    let err = Log::from_bytes(&bytes, std::path::Path::new("bad.mcap")).unwrap_err();
+    assert!(matches!(err, LogError::Mcap { .. }), "{err}");
+    assert!(err.to_string().contains("bad.mcap"), "{err}");
+}
+
+/// Issue 23: 20 of 150 random byte mutations of a log aborted the reader.
+/// Every one of 1000 seeded mutations is read or refused, never a crash.
+#[test]
+fn issue_23_random_byte_mutations_are_read_or_refused() {
+    let clean = log_bytes(3000);
+    let mut state = 0x9e37_79b9_7f4a_7c15u64; // xorshift, fixed seed
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    let (mut read, mut refused) = (0, 0);
+    for _ in 0..1000 {
+        let mut bytes = clean.clone();
+        for _ in 0..1 + next() % 8 {
+            let i = (next() % bytes.len() as u64) as usize;
+            bytes[i] = next() as u8;
+        }
+        match Log::from_bytes(&bytes, std::path::Path::new("m.mcap")) {
+            Ok(log) => {
+                read += 1;
+                let _ = log.read::<MocapFrame>(); // decoding may fail; it must not crash
+            }
+            Err(_) => refused += 1,
+        }
+    }
+    assert_eq!(read + refused, 1000);
+}
