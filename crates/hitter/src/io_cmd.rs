@@ -201,6 +201,11 @@ pub struct ControllerNodeArgs {
     /// the robot state's clock; 0 never damps.
     #[arg(long, default_value_t = 250.0)]
     deadline_ms: f64,
+    /// Free-run at this rate (Hz) on the latest robot state, as on a robot,
+    /// instead of answering each robot state as it arrives (the lock-step
+    /// simulator).
+    #[arg(long, value_name = "HZ")]
+    rate_hz: Option<f64>,
 }
 
 fn planner_config(path: &Option<PathBuf>) -> Result<PlannerConfig> {
@@ -271,11 +276,15 @@ pub fn run_node(cmd: NodeCommand) -> Result<()> {
             }
             let deadline = (a.deadline_ms > 0.0).then_some(a.deadline_ms / 1e3);
             let name = spec.name();
-            let settings = runtime::ControllerProcessSettings { spec, deadline };
+            let settings = runtime::ControllerProcessSettings {
+                spec,
+                deadline,
+                rate_hz: a.rate_hz,
+            };
             let summary = runtime::run_controller(&settings, &bus)?;
             eprintln!(
-                "controller: {name} answered {} control ticks ({} damped)",
-                summary.controlled, summary.damped
+                "controller: {name} answered {} control ticks ({} damped, {} overruns)",
+                summary.controlled, summary.damped, summary.overruns
             );
         }
     }

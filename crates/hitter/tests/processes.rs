@@ -418,3 +418,88 @@ fn a_simulator_without_peers_or_with_a_dead_controller_fails_with_a_clear_error(
     assert_eq!(bad.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("missing.onnx"));
 }
+
+/// The free-running controller (`--rate-hz`, as on a robot) against a stand-in
+/// robot and planner in this process: it answers on its own clock with the
+/// controller while strike commands flow, damps (kp 0) once they are older
+/// than its deadline, controls again when they resume, and ends with the
+/// robot's end. Every wait is on a received command, with a deadline.
+#[test]
+fn the_free_running_controller_damps_when_strike_commands_stop() {
+    use messages::{BeatState, Heartbeat, JointCommandMsg, RobotStateMsg, Role, StrikeMsg};
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("ipc");
+    let settings = mocap_io::BusSettings {
+        root: Some(root.clone()),
+        buffer: None,
+    };
+    let bus = mocap_io::Bus::open("hitter-test-robot", &settings).unwrap();
+    let states = bus.publisher::<RobotStateMsg>().unwrap();
+    let strikes = bus.publisher::<StrikeMsg>().unwrap();
+    let beats = bus.publisher::<Heartbeat>().unwrap();
+    let commands = bus.subscriber::<JointCommandMsg>().unwrap();
+    let mut controller = Reaped(spawn(
+        &[
+            "node",
+            "controller",
+            "--rate-hz",
+            "200",
+            "--deadline-ms",
+            "50",
+        ],
+        &root,
+    ));
+    let standing =
+        nodes::convert::state_message(0.0, &g1_model::RobotState::standing([-1.8, 0.0, 0.76]));
+    // The robot's clock advances 5 ms per state; strikes come while `planner` says so.
+    let mut t = 0.0;
+    let mut step = |planner: bool| {
+        t += 0.005;
+        let mut state = standing;
+        state.t = t; // (a struct update here crashed rustc 1.95: an ICE on the array lengths)
+        states.publish(&state).unwrap();
+        if planner {
+            strikes
+                .publish(&StrikeMsg {
+                    t,
+                    ..Default::default()
+                })
+                .unwrap();
+        }
+        bus.wait(Duration::from_millis(5));
+        let mut last = None;
+        while let Some(c) = commands.receive().unwrap() {
+            last = Some(c);
+        }
+        last
+    };
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut wait_for = |planner: bool, want: &dyn Fn(&JointCommandMsg) -> bool, what: &str| loop {
+        assert!(
+            Instant::now() < deadline,
+            "no command that is {what} within 30 s"
+        );
+        if let Some(c) = step(planner) {
+            if want(&c) {
+                return;
+            }
+        }
+    };
+    let controlled = |c: &JointCommandMsg| c.kp.iter().any(|&k| k > 0.0);
+    let damped =
+        |c: &JointCommandMsg| c.kp.iter().all(|&k| k == 0.0) && c.kd.iter().all(|&k| k > 0.0);
+    wait_for(true, &controlled, "controlled");
+    wait_for(false, &damped, "damping (no strike command for 50 ms)");
+    wait_for(true, &controlled, "controlled again");
+    let end = Heartbeat::new(Role::Sim, BeatState::Finished, t, 1);
+    let start = Instant::now();
+    while controller.0.try_wait().unwrap().is_none() {
+        beats.publish(&end).unwrap();
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "the controller did not end"
+        );
+        bus.wait(Duration::from_millis(20));
+    }
+    assert!(controller.0.wait().unwrap().success());
+}

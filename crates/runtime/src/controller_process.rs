@@ -6,7 +6,8 @@
 //! input as in the in-process session. The first robot state starts the
 //! controller; its answer is only an acknowledgement.
 
-use crate::error::Result;
+use crate::clock::{BusClock, Periodic};
+use crate::error::{Result, RuntimeError};
 use crate::heartbeat::{node_name, Beats, HEARTBEAT_PERIOD};
 use g1_model::JointCommand;
 use messages::{BeatState, Heartbeat, JointCommandMsg, RobotStateMsg, Role, StrikeMsg};
@@ -23,6 +24,10 @@ pub struct ControllerProcessSettings {
     /// Damp when the newest strike command is this much older than a robot
     /// state, s (`None`: never; see [`ControllerNode::new`]).
     pub deadline: Option<f64>,
+    /// Free-running at this rate, Hz, on the latest robot state (a robot);
+    /// `None` answers each robot state as it arrives (the lock-step
+    /// simulator).
+    pub rate_hz: Option<f64>,
 }
 
 /// What the controller role did.
@@ -32,6 +37,8 @@ pub struct ControllerSummary {
     pub controlled: u64,
     /// Ticks answered by damping (stale strike commands).
     pub damped: u64,
+    /// Free-running ticks skipped because an earlier one overran.
+    pub overruns: u64,
 }
 
 struct Ports {
@@ -57,6 +64,11 @@ pub fn run_controller(
         commands: bus.publisher()?,
     };
     beats.beat(BeatState::Running, 0.0)?;
+    if let Some(rate) = s.rate_hz {
+        let summary = free_running(&mut node, &ports, &mut beats, &bus, rate)?;
+        beats.announce_end(&bus, 0.0, || ports.commands.subscribers())?;
+        return Ok(summary);
+    }
     let mut command = JointCommand::default();
     let mut summary = ControllerSummary::default();
     let mut t = 0.0;
@@ -75,11 +87,8 @@ pub fn run_controller(
             ports.commands.publish(&command_message(m.t, &command))?;
             t = m.t;
         }
-        let mut source_done = false;
         ports.beats_in.clear_wakeups();
-        while let Some(hb) = ports.beats_in.receive()? {
-            source_done |= hb.sender() == Role::Sim && hb.beat_state() == BeatState::Finished;
-        }
+        let source_done = source_ended(&ports)?;
         beats.beat_if_due(t)?;
         Ok(source_done)
     };
@@ -101,5 +110,59 @@ pub fn run_controller(
         return Err(e);
     }
     beats.announce_end(&bus, t, || ports.commands.subscribers())?;
+    Ok(summary)
+}
+
+/// The simulator's (or the robot bridge's) end, among the waiting heartbeats.
+fn source_ended(ports: &Ports) -> Result<bool> {
+    let mut ended = false;
+    while let Some(hb) = ports.beats_in.receive()? {
+        ended |= hb.sender() == Role::Sim && hb.beat_state() == BeatState::Finished;
+    }
+    Ok(ended)
+}
+
+/// Ticks the node at `rate` Hz on the latest robot state until the source
+/// ends or a signal: the loop a robot needs, where states stream in at their
+/// own rate and a command must go out every period whatever arrived.
+fn free_running(
+    node: &mut ControllerNode,
+    ports: &Ports,
+    beats: &mut Beats,
+    bus: &Bus,
+    rate: f64,
+) -> Result<ControllerSummary> {
+    let mut periodic = Periodic::new(rate).ok_or_else(|| {
+        RuntimeError::Settings(format!(
+            "the control rate must be in (0, 1e5] Hz, got {rate}"
+        ))
+    })?;
+    let mut clock = BusClock::new(bus);
+    let mut latest: Option<RobotStateMsg> = None;
+    let mut command = JointCommand::default();
+    let mut summary = ControllerSummary::default();
+    while periodic.wait(&mut clock).is_some() {
+        while let Some(m) = ports.states.receive()? {
+            latest = Some(m);
+        }
+        while let Some(strike) = ports.strikes.receive()? {
+            node.observe(&strike);
+        }
+        if source_ended(ports)? {
+            break;
+        }
+        let Some(m) = latest else {
+            beats.beat_if_due(0.0)?;
+            continue;
+        };
+        match node.process(m.t, &state_from_message(&m), &mut command)? {
+            Tick::Started => {}
+            Tick::Controlled => summary.controlled += 1,
+            Tick::Damping => summary.damped += 1,
+        }
+        ports.commands.publish(&command_message(m.t, &command))?;
+        beats.beat_if_due(m.t)?;
+    }
+    summary.overruns = periodic.overruns();
     Ok(summary)
 }

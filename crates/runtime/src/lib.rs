@@ -12,6 +12,7 @@
 //! the command-line program only builds those.
 
 pub mod bench;
+pub mod clock;
 mod controller_process;
 mod error;
 pub mod heartbeat;
@@ -23,6 +24,7 @@ pub mod replay;
 mod scene;
 mod supervisor;
 
+pub use clock::{BusClock, Clock, Periodic, TickInfo};
 pub use controller_process::{run_controller, ControllerProcessSettings, ControllerSummary};
 pub use error::{Result, RuntimeError};
 pub use heartbeat::{node_name, Beats, HEARTBEAT_PERIOD};
