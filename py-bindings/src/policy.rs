@@ -19,14 +19,7 @@ fn builder(joint_order: &str, config: Option<&str>) -> PyResult<ObservationBuild
     };
     match joint_order {
         "isaac" => Ok(ObservationBuilder::isaac_g1(c)),
-        "sdk" => {
-            let to_sdk: [usize; 29] = std::array::from_fn(|i| i);
-            Ok(ObservationBuilder::new(
-                c,
-                to_sdk,
-                g1_model::JOINTS.map(|j| j.default_q),
-            ))
-        }
+        "sdk" => Ok(ObservationBuilder::g1(c, g1_model::JointOrder::sdk_order())),
         other => Err(PyValueError::new_err(format!(
             "joint_order must be 'isaac' or 'sdk', got {other:?}"
         ))),

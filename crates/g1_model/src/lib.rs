@@ -20,8 +20,10 @@
 #![allow(clippy::approx_constant)]
 
 pub mod description;
+mod order;
 mod state;
 
+pub use order::{JointOrder, JointOrderError, SdkJoint};
 pub use state::{JointCommand, RobotState};
 
 /// One actuated joint.

@@ -99,13 +99,13 @@ fn info(a: &InfoArgs) -> Result<()> {
         Some(p) => PolicyMetadata::from_toml_file(p)?,
         None => PolicyMetadata::from_props(&graph.metadata, &source)?,
     };
-    let to_sdk = meta
+    let order = meta
         .validate(graph.output_dim)
         .context("validation against the G1 model failed")?;
-    let identity = to_sdk.iter().enumerate().all(|(i, &k)| i == k);
+    let identity = order.is_sdk_order();
     println!(
         "validation: ok ({} joints, {}; observation names: {})",
-        to_sdk.len(),
+        g1_model::NUM_JOINTS,
         if identity {
             "already in SDK order"
         } else {

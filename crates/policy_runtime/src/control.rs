@@ -2,7 +2,7 @@
 
 use crate::obs::{ObservationBuilder, RobotState, TaskCommand, ACTOR_DIM};
 use crate::{Policy, PolicyError};
-use g1_model::{JOINTS, NUM_JOINTS};
+use g1_model::{JointOrder, JOINTS, NUM_JOINTS};
 
 pub use g1_model::JointCommand;
 
@@ -10,20 +10,16 @@ pub use g1_model::JointCommand;
 /// order to the SDK order and clamped to the joint limits.
 #[derive(Debug, Clone)]
 pub struct ActionMap {
-    to_sdk: [usize; NUM_JOINTS],
+    order: JointOrder,
     default_q: [f64; NUM_JOINTS],
     scale: [f64; NUM_JOINTS],
 }
 
 impl ActionMap {
-    /// `default_q` and `scale` in policy order; `to_sdk[i]` is policy joint i's motor.
-    pub fn new(
-        to_sdk: [usize; NUM_JOINTS],
-        default_q: [f64; NUM_JOINTS],
-        scale: [f64; NUM_JOINTS],
-    ) -> Self {
+    /// `default_q` and `scale` in the policy's joint order `order`.
+    pub fn new(order: JointOrder, default_q: [f64; NUM_JOINTS], scale: [f64; NUM_JOINTS]) -> Self {
         Self {
-            to_sdk,
+            order,
             default_q,
             scale,
         }
@@ -42,7 +38,7 @@ impl ActionMap {
             if !a.is_finite() {
                 return Err(PolicyError::NonFinite("policy action"));
             }
-            let k = self.to_sdk[i];
+            let k = self.order.sdk_index(i);
             let j = &JOINTS[k];
             q[k] = (self.default_q[i] + self.scale[i] * a as f64).clamp(j.lower, j.upper);
         }
@@ -162,9 +158,9 @@ impl MlpPolicy {
             });
         }
         let m = policy.metadata();
-        let to_sdk = policy.to_sdk();
+        let order = *policy.joint_order();
         let default_q: [f64; NUM_JOINTS] = std::array::from_fn(|i| m.default_joint_pos[i]);
-        let builder = ObservationBuilder::new(config, to_sdk, default_q);
+        let builder = ObservationBuilder::new(config, order, default_q);
         if let Some(names) = &m.observation_names {
             let ours = builder.actor_terms();
             if names.iter().map(String::as_str).ne(ours.iter().copied()) {
@@ -178,11 +174,11 @@ impl MlpPolicy {
         let mut kp = [0.0; NUM_JOINTS];
         let mut kd = [0.0; NUM_JOINTS];
         for i in 0..NUM_JOINTS {
-            kp[to_sdk[i]] = m.joint_stiffness[i];
-            kd[to_sdk[i]] = m.joint_damping[i];
+            kp[order.sdk_index(i)] = m.joint_stiffness[i];
+            kd[order.sdk_index(i)] = m.joint_damping[i];
         }
         Ok(Self {
-            map: ActionMap::new(to_sdk, default_q, scale),
+            map: ActionMap::new(order, default_q, scale),
             builder,
             kp,
             kd,

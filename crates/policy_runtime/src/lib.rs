@@ -28,7 +28,7 @@ pub use mlp::{Kernel, Mlp, WeightPrecision};
 pub use obs::{CriticExtras, ObsConfig, ObservationBuilder, RobotState, TaskCommand, ACTOR_DIM};
 pub use onnx::PolicyGraph;
 
-use g1_model::NUM_JOINTS;
+use g1_model::JointOrder;
 use std::path::Path;
 
 /// Errors of the policy runtime.
@@ -62,7 +62,7 @@ pub enum PolicyError {
 pub struct Policy {
     graph: PolicyGraph,
     metadata: PolicyMetadata,
-    to_sdk: [usize; NUM_JOINTS],
+    order: JointOrder,
     mlp: Mlp,
 }
 
@@ -97,12 +97,12 @@ impl Policy {
             Some(m) => m,
             None => PolicyMetadata::from_props(&graph.metadata, source)?,
         };
-        let to_sdk = metadata.validate(graph.output_dim)?;
+        let order = metadata.validate(graph.output_dim)?;
         let mlp = Mlp::new(&graph, precision, Kernel::detect())?;
         Ok(Self {
             graph,
             metadata,
-            to_sdk,
+            order,
             mlp,
         })
     }
@@ -113,9 +113,9 @@ impl Policy {
     pub fn metadata(&self) -> &PolicyMetadata {
         &self.metadata
     }
-    /// Policy joint i drives SDK motor `to_sdk()[i]`.
-    pub fn to_sdk(&self) -> [usize; NUM_JOINTS] {
-        self.to_sdk
+    /// The policy's joint order: its joint `i` is `joint_order().sdk(i)`.
+    pub fn joint_order(&self) -> &JointOrder {
+        &self.order
     }
     pub fn mlp(&self) -> &Mlp {
         &self.mlp

@@ -2,7 +2,7 @@
 //! its validation against the robot model.
 
 use crate::PolicyError;
-use g1_model::{JointSpec, JOINTS, NUM_JOINTS};
+use g1_model::{JointOrder, JointSpec, JOINTS, NUM_JOINTS};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -135,8 +135,8 @@ impl PolicyMetadata {
     }
 
     /// Checks the metadata against the G1 model and `action_dim`, and returns
-    /// the map policy index → SDK motor index.
-    pub fn validate(&self, action_dim: usize) -> Result<[usize; NUM_JOINTS], PolicyError> {
+    /// the policy's joint order (policy index → SDK joint).
+    pub fn validate(&self, action_dim: usize) -> Result<JointOrder, PolicyError> {
         let bad = |message: String| {
             Err(PolicyError::Metadata {
                 origin: self.source.clone(),
@@ -162,18 +162,12 @@ impl PolicyMetadata {
                 return bad(format!("`{key}` has {len} values for {n} joints"));
             }
         }
-        let mut to_sdk = [0usize; NUM_JOINTS];
-        let mut seen = [false; NUM_JOINTS];
+        let order = match JointOrder::from_names(&self.joint_names) {
+            Ok(order) => order,
+            Err(e) => return bad(e.to_string()),
+        };
         for (i, name) in self.joint_names.iter().enumerate() {
-            let Some(k) = g1_model::index_of(name) else {
-                return bad(format!("joint `{name}` is not a G1 joint"));
-            };
-            if seen[k] {
-                return bad(format!("joint `{name}` appears twice"));
-            }
-            seen[k] = true;
-            to_sdk[i] = k;
-            let spec: &JointSpec = &JOINTS[k];
+            let spec: &JointSpec = &JOINTS[order.sdk_index(i)];
             let (kp, kd, q0, s) = (
                 self.joint_stiffness[i],
                 self.joint_damping[i],
@@ -202,6 +196,6 @@ impl PolicyMetadata {
                 return bad(format!("`{name}`: action scale {s} is not in (0, 10)"));
             }
         }
-        Ok(to_sdk)
+        Ok(order)
     }
 }

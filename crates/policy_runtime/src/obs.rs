@@ -15,7 +15,7 @@
 //! [`ObservationBuilder::actor_names`]).
 
 use crate::PolicyError;
-use g1_model::NUM_JOINTS;
+use g1_model::{JointOrder, NUM_JOINTS};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -138,8 +138,8 @@ pub struct CriticExtras<'a> {
 #[derive(Debug, Clone)]
 pub struct ObservationBuilder {
     config: ObsConfig,
-    /// Policy joint i is SDK motor `to_sdk[i]`.
-    to_sdk: [usize; NUM_JOINTS],
+    /// The policy's joint order.
+    order: JointOrder,
     /// Default joint positions in policy order.
     default_q: [f64; NUM_JOINTS],
     joint_names: [String; NUM_JOINTS],
@@ -162,30 +162,27 @@ impl Writer<'_> {
 }
 
 impl ObservationBuilder {
-    /// A builder for a policy whose joint `i` is SDK motor `to_sdk[i]`, with
-    /// its default pose (policy order).
-    pub fn new(
-        config: ObsConfig,
-        to_sdk: [usize; NUM_JOINTS],
-        default_q: [f64; NUM_JOINTS],
-    ) -> Self {
-        let joint_names = std::array::from_fn(|i| g1_model::JOINTS[to_sdk[i]].name.to_string());
+    /// A builder for a policy with joint order `order` and its default pose
+    /// (in that order).
+    pub fn new(config: ObsConfig, order: JointOrder, default_q: [f64; NUM_JOINTS]) -> Self {
+        let joint_names = order.names().map(str::to_string);
         Self {
             config,
-            to_sdk,
+            order,
             default_q,
             joint_names,
         }
     }
 
+    /// A joint order with the G1's default pose.
+    pub fn g1(config: ObsConfig, order: JointOrder) -> Self {
+        let default_q = order.from_sdk(&g1_model::JOINTS.map(|j| j.default_q));
+        Self::new(config, order, default_q)
+    }
+
     /// The Isaac Lab joint order with the G1 defaults.
     pub fn isaac_g1(config: ObsConfig) -> Self {
-        let to_sdk = g1_model::ISAAC_TO_SDK;
-        Self::new(
-            config,
-            to_sdk,
-            to_sdk.map(|k| g1_model::JOINTS[k].default_q),
-        )
+        Self::g1(config, JointOrder::isaac())
     }
 
     pub fn config(&self) -> &ObsConfig {
@@ -280,9 +277,9 @@ impl ObservationBuilder {
             } else {
                 0.0
             };
-            wr.put(&c.joint_pos, state.q[self.to_sdk[i]] - offset);
+            wr.put(&c.joint_pos, state.q[self.order.sdk_index(i)] - offset);
         }
-        (0..NUM_JOINTS).for_each(|i| wr.put(&c.joint_vel, state.dq[self.to_sdk[i]]));
+        (0..NUM_JOINTS).for_each(|i| wr.put(&c.joint_vel, state.dq[self.order.sdk_index(i)]));
         prev_action
             .iter()
             .for_each(|a| wr.put(&c.actions, *a as f64));
@@ -318,8 +315,10 @@ impl ObservationBuilder {
             .flatten()
             .for_each(|v| wr.put(&c.body_poses, *v));
         wr.put(&c.time_left, extras.time_left);
-        (0..NUM_JOINTS).for_each(|i| wr.put(&c.ref_joint_pos, extras.ref_q[self.to_sdk[i]]));
-        (0..NUM_JOINTS).for_each(|i| wr.put(&c.ref_joint_vel, extras.ref_dq[self.to_sdk[i]]));
+        (0..NUM_JOINTS)
+            .for_each(|i| wr.put(&c.ref_joint_pos, extras.ref_q[self.order.sdk_index(i)]));
+        (0..NUM_JOINTS)
+            .for_each(|i| wr.put(&c.ref_joint_vel, extras.ref_dq[self.order.sdk_index(i)]));
         if out.iter().any(|v| !v.is_finite()) {
             return Err(PolicyError::NonFinite("critic inputs"));
         }

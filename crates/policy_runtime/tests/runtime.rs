@@ -117,7 +117,7 @@ fn bad_state_is_an_error_not_a_nan() {
 fn actions_are_remapped_scaled_and_clamped() {
     let to_sdk = ISAAC_TO_SDK;
     let map = ActionMap::new(
-        to_sdk,
+        g1_model::JointOrder::isaac(),
         to_sdk.map(|k| JOINTS[k].default_q),
         to_sdk.map(|k| JOINTS[k].action_scale),
     );
@@ -177,7 +177,7 @@ fn damping_holds_position_with_zero_stiffness() {
 fn the_mlp_policy_drives_sdk_joints_with_remapped_gains() {
     let policy =
         Policy::from_bytes(&small_policy(|_| {}), None, WeightPrecision::F32, "small").unwrap();
-    assert_eq!(policy.to_sdk(), ISAAC_TO_SDK);
+    assert_eq!(policy.joint_order().sdk_indices(), &ISAAC_TO_SDK);
     let mut c = MlpPolicy::new(policy, ObsConfig::default()).unwrap();
     let mut out = JointCommand::default();
     c.reset(&state());
@@ -287,7 +287,7 @@ fn sidecar_metadata_replaces_the_props() {
     assert_eq!(meta.action_scale, vec![0.25; 29]);
     let bytes = small_policy(|m| m.metadata_props.clear());
     let p = Policy::from_bytes(&bytes, Some(meta), WeightPrecision::F32, "x").unwrap();
-    assert_eq!(p.to_sdk(), ISAAC_TO_SDK);
+    assert_eq!(p.joint_order().sdk_indices(), &ISAAC_TO_SDK);
     std::fs::remove_dir_all(dir).ok();
 }
 
