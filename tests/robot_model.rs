@@ -76,3 +76,27 @@ fn the_official_urdf_stands_in_the_simulator_with_mesh_hulls() {
     assert!(r.pelvis_z_start - r.pelvis_z_min < 0.02, "{r:?}");
     assert!(r.max_limit_violation_rad < 1e-3, "{r:?}");
 }
+
+/// Issue 23: mesh load failures were collected and never shown. The official
+/// URDF copied away from its meshes builds without those collision shapes and
+/// says, per mesh, which one it could not read.
+#[test]
+fn issue_23_missing_meshes_are_reported_not_dropped() {
+    let Some((_, path)) = official() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("g1.urdf");
+    std::fs::copy(&path, &copy).unwrap();
+    let config = SimConfig::default();
+    let r = stand(config, &ModelSource::Urdf(copy), Gains::Standby, 0.1, false).unwrap();
+    assert!(r.warnings.len() >= 20, "{:?}", r.warnings);
+    assert!(
+        r.warnings
+            .iter()
+            .all(|w| w.contains(".STL") || w.contains(".stl")),
+        "{:?}",
+        r.warnings
+    );
+    assert!(r.to_string().contains("warning: "), "{r}");
+}

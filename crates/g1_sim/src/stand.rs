@@ -70,6 +70,9 @@ pub struct StandReport {
     pub wall_s: f64,
     /// Steps per wall-clock second.
     pub steps_per_s: f64,
+    /// What the robot was built without (a mesh that could not be read, a
+    /// degenerate hull), one line each.
+    pub warnings: Vec<String>,
 }
 
 /// Holds the default pose for `seconds` with the default PD gains (optionally
@@ -124,7 +127,9 @@ pub fn stand(
         sim.drain_mocap();
     }
     let wall_s = started.elapsed().as_secs_f64();
+    let warnings = sim.robot().warnings.clone();
     Ok(StandReport {
+        warnings,
         base: config.robot.base.as_str(),
         gains: gains.as_str(),
         pelvis_z_min: z_min,
@@ -211,6 +216,10 @@ impl std::fmt::Display for StandReport {
             self.worst_joint,
             self.max_limit_violation_rad,
             self.finite
-        )
+        )?;
+        for w in &self.warnings {
+            writeln!(f, "warning: {w}")?;
+        }
+        Ok(())
     }
 }

@@ -366,6 +366,12 @@ pub fn replay(a: &ReplayArgs) -> Result<ExitCode> {
     if let Some(w) = &report.warning {
         eprintln!("warning: {w}");
     }
+    if report.config_source == "defaults" {
+        eprintln!(
+            "warning: {} has no planner_config note; replaying with the default planner configuration (--config names another)",
+            a.log.display()
+        );
+    }
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
