@@ -518,6 +518,7 @@ impl PyEstimator {
             ("gap_resets", s.gap_resets),
             ("outlier_resets", s.outlier_resets),
             ("bounces", s.bounces),
+            ("time_jump_resets", s.time_jump_resets),
         ] {
             d.set_item(k, v)?;
         }

@@ -214,7 +214,14 @@ pub enum SampleEvent {
     OutlierReset,
     /// A table bounce: the buffer was cleared and restarted with this sample.
     Bounce,
+    /// The latest time had jumped ahead (a glitch): after a run of
+    /// [`TIME_JUMP_RUN`] samples behind it, the fit restarted with this one.
+    TimeJumpReset,
 }
+
+/// Samples in a row behind the latest time that make the estimator take the
+/// latest time for a glitch and restart (see [`SampleEvent::TimeJumpReset`]).
+pub const TIME_JUMP_RUN: u32 = 3;
 
 /// Where an estimate comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -288,6 +295,7 @@ pub struct EstimatorStats {
     pub gap_resets: u64,
     pub outlier_resets: u64,
     pub bounces: u64,
+    pub time_jump_resets: u64,
 }
 
 /// Fixed-capacity ring of samples, oldest first.
@@ -357,6 +365,9 @@ pub struct Estimator {
     pending: [Sample; PENDING_CAP],
     pending_len: usize,
     last_time: Option<f64>,
+    /// The run of samples older than `last_time` (latest time, count): a
+    /// stream that stays behind means the time that jumped ahead was the glitch.
+    behind: Option<(f64, u32)>,
     fit: Option<Fit>,
     held: Option<BallEstimate>,
     /// Spin carried through the last bounce (see the module docs), rad/s;
@@ -423,6 +434,7 @@ impl Estimator {
             }; PENDING_CAP],
             pending_len: 0,
             last_time: None,
+            behind: None,
             fit: None,
             held: None,
             spin_prior: None,
@@ -450,6 +462,7 @@ impl Estimator {
         self.ring.clear();
         self.pending_len = 0;
         self.last_time = None;
+        self.behind = None;
         self.fit = None;
         self.held = None;
         self.spin_prior = None;
@@ -468,6 +481,7 @@ impl Estimator {
             SampleEvent::GapReset => self.stats.gap_resets += 1,
             SampleEvent::OutlierReset => self.stats.outlier_resets += 1,
             SampleEvent::Bounce => self.stats.bounces += 1,
+            SampleEvent::TimeJumpReset => self.stats.time_jump_resets += 1,
         }
         Update {
             event,
@@ -560,12 +574,15 @@ impl Estimator {
             return SampleEvent::Invalid;
         }
         let sample = Sample { t, p };
+        if self.last_time.is_some_and(|last| t > last) {
+            self.behind = None;
+        }
         if let Some(last) = self.last_time {
             if t == last {
                 return SampleEvent::Duplicate;
             }
             if t < last {
-                return SampleEvent::OutOfOrder;
+                return self.behind_the_clock(sample);
             }
             if t - last > self.settings.max_gap {
                 self.reset();
@@ -583,6 +600,26 @@ impl Estimator {
         self.pending_len = 0;
         self.accept(sample);
         SampleEvent::Accepted
+    }
+
+    /// A sample older than the latest: a single one is a reordered sample and
+    /// ignored; [`TIME_JUMP_RUN`] in a row, each later than the one before, are
+    /// a stream whose latest time jumped ahead by a glitch, and the fit
+    /// restarts from them instead of ignoring every sample until the stream's
+    /// clock catches up with the glitch (one sample 1 s late blinded the
+    /// estimator for the rest of a recording).
+    fn behind_the_clock(&mut self, sample: Sample) -> SampleEvent {
+        let run = match self.behind {
+            Some((prev, n)) if sample.t > prev => n + 1,
+            _ => 1,
+        };
+        if run < TIME_JUMP_RUN {
+            self.behind = Some((sample.t, run));
+            return SampleEvent::OutOfOrder;
+        }
+        self.reset();
+        self.accept(sample);
+        SampleEvent::TimeJumpReset
     }
 
     /// A sample well above the fit's extrapolation while the extrapolated ball

@@ -367,3 +367,45 @@ fn bad_settings_are_rejected() {
         );
     }
 }
+
+/// Issue 23: one forward timestamp glitch (a sample 1 s late) made every
+/// later sample "out of order" until the stream's clock caught up, which
+/// blinded the predictor for the rest of the file (256 -> 43 valid rows).
+/// A run of samples behind the glitch restarts the fit; one reordered sample
+/// is still ignored.
+#[test]
+fn issue_23_a_forward_time_glitch_is_recovered_from() {
+    let params = BallParams::default();
+    let predictor = ball_model::Predictor::with_params(params).unwrap();
+    let start = BallState::new(0.0, [1.2, 0.1, 0.3], [-5.5, -0.2, 1.0]);
+    let mut est = Estimator::with_params(params).unwrap();
+    let (mut usable_after_glitch, mut resets) = (0, 0);
+    for k in 0..250u64 {
+        let t = k as f64 / 360.0;
+        let p = predictor.predict_until(&start, t).unwrap().state.p;
+        // Sample 40 is stamped a second late; sample 100 arrives reordered.
+        let stamped = match k {
+            40 => t + 1.0,
+            100 => t - 2.5 / 360.0,
+            _ => t,
+        };
+        let u = est.push(stamped, p.into());
+        resets += (u.event == SampleEvent::TimeJumpReset) as usize;
+        if k == 100 {
+            assert_eq!(
+                u.event,
+                SampleEvent::OutOfOrder,
+                "one reordered sample is ignored"
+            );
+        }
+        if k > 60 && u.estimate.is_some_and(|e| e.is_usable()) {
+            usable_after_glitch += 1;
+        }
+    }
+    assert_eq!(resets, 1);
+    assert_eq!(est.stats().time_jump_resets, 1);
+    assert!(
+        usable_after_glitch > 150,
+        "{usable_after_glitch} usable estimates after the glitch"
+    );
+}
