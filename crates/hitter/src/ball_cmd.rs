@@ -89,7 +89,7 @@ pub struct ModelArgs {
     integrator: IntegratorArg,
     /// Fraction of the estimate's unexplained (spin) acceleration carried into
     /// the prediction until the first bounce; 0 is HITTER's plain model.
-    #[arg(long, value_name = "G", default_value_t = PredictorSettings::default().residual_accel_gain)]
+    #[arg(long, value_name = "G", default_value_t = PredictorSettings::default().residual_accel_gain, value_parser = crate::finite_f64)]
     residual_accel_gain: f64,
     /// HITTER's plain method for comparison: forward Euler at 1 ms, plain
     /// quadratic fits, no held pre-bounce estimate, no spin term.
@@ -151,7 +151,7 @@ pub struct PredictArgs {
     #[arg(long, value_name = "IN.csv")]
     input: PathBuf,
     /// The hit plane x = X (m, table frame).
-    #[arg(long, value_name = "X", allow_hyphen_values = true)]
+    #[arg(long, value_name = "X", allow_hyphen_values = true, value_parser = crate::finite_f64)]
     plane_x: f64,
     /// Output predictions, one row per input row.
     #[arg(long, value_name = "OUT.csv")]
@@ -221,7 +221,7 @@ pub struct EvalArgs {
     data: DataArgs,
     /// A fixed hit plane x = X for every trajectory. Default: 3 cm short of each
     /// trajectory's last recorded x, never beyond -1.37.
-    #[arg(long, value_name = "X", allow_hyphen_values = true)]
+    #[arg(long, value_name = "X", allow_hyphen_values = true, value_parser = crate::finite_f64)]
     plane_x: Option<f64>,
     #[command(flatten)]
     model: ModelArgs,

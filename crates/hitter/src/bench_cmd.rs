@@ -26,7 +26,7 @@ pub struct IpcBench {
     #[arg(long, default_value_t = 20_000)]
     frames: usize,
     /// Frames per second to send (360: the mocap rate; 0: back to back).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = crate::finite_f64)]
     rate: f64,
     /// Print JSON.
     #[arg(long)]
@@ -36,7 +36,7 @@ pub struct IpcBench {
 #[derive(Args)]
 pub struct SimBench {
     /// Simulated seconds per configuration.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = crate::finite_f64)]
     seconds: f64,
     /// Also time rapier's multibody joints (≈10x slower).
     #[arg(long)]

@@ -38,7 +38,7 @@ pub struct MocapNodeArgs {
     #[arg(long, value_name = "FILE")]
     from: PathBuf,
     /// Replay speed: 1 real time, 10 ten times faster, 0 as fast as the readers take it.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = crate::finite_f64)]
     speed: f64,
     /// Wait (up to 10 s) until this many subscribers listen before sending.
     #[arg(long, default_value_t = 0)]
@@ -127,7 +127,7 @@ pub struct RunReplayArgs {
     #[arg(long, value_name = "OUT.mcap", required = true)]
     output: Option<PathBuf>,
     /// Replay speed (0: as fast as possible).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = crate::finite_f64)]
     speed: f64,
     /// Planner configuration.
     #[arg(long, value_name = "C.toml")]
@@ -182,10 +182,10 @@ pub struct SimNodeArgs {
     #[arg(long, default_value_t = 1)]
     wait_subscribers: usize,
     /// Longest wait for the planner's or the controller's answer, s.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = crate::finite_f64)]
     reply_timeout: f64,
     /// Longest wait for the planner and the controller to connect, s.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = crate::finite_f64)]
     connect_timeout: f64,
 }
 
@@ -199,12 +199,12 @@ pub struct ControllerNodeArgs {
     settings: Option<PathBuf>,
     /// Damp (kp 0) when the newest strike command is older than this, ms of
     /// the robot state's clock; 0 never damps.
-    #[arg(long, default_value_t = 250.0)]
+    #[arg(long, default_value_t = 250.0, value_parser = crate::finite_f64)]
     deadline_ms: f64,
     /// Free-run at this rate (Hz) on the latest robot state, as on a robot,
     /// instead of answering each robot state as it arrives (the lock-step
     /// simulator).
-    #[arg(long, value_name = "HZ")]
+    #[arg(long, value_name = "HZ", value_parser = crate::finite_f64)]
     rate_hz: Option<f64>,
 }
 

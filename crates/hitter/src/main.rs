@@ -1,8 +1,9 @@
 //! `hitter`: the command-line program of hitter-rs.
 //!
 //! Exit codes: 0 success; 1 an error (bad input file, bad parameters, I/O);
-//! 2 a usage error (unknown flag, missing argument), as printed by clap, and
-//! `hitter plan --state` when no strike is possible.
+//! 2 a usage error (unknown flag, missing argument, a number that is not a
+//! finite number), as printed by clap; 3 `hitter plan --state` when no strike
+//! is possible (the answer, not an error).
 
 mod ball_cmd;
 mod bench_cmd;
@@ -11,6 +12,19 @@ mod output;
 mod plan_cmd;
 mod policy_cmd;
 mod sim_cmd;
+
+/// `hitter plan --state`'s exit code when no strike is possible.
+pub const EXIT_NO_STRIKE: u8 = 3;
+
+/// A clap value parser for a number that must be finite (`nan`, `inf` and
+/// `1e999` are usage errors, like `abc`).
+pub fn finite_f64(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err(format!("{text:?} is not a finite number")),
+        Err(e) => Err(format!("{text:?}: {e}")),
+    }
+}
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

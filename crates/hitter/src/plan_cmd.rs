@@ -85,7 +85,7 @@ fn plan_state(text: &str, config: PlannerConfig) -> Result<ExitCode> {
         }
         Err(reason) => {
             println!("{}", json!({ "error": reason.to_string() }));
-            Ok(ExitCode::from(2))
+            Ok(ExitCode::from(crate::EXIT_NO_STRIKE))
         }
     }
 }

@@ -211,7 +211,7 @@ pub enum GainsArg {
 #[derive(Args)]
 pub struct StandArgs {
     /// Simulated time, s.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, value_parser = crate::finite_f64)]
     seconds: f64,
     /// How the pelvis moves.
     #[arg(long, value_enum, default_value = "floating")]
@@ -233,7 +233,7 @@ pub struct BallArgs {
     #[arg(long, value_name = "x,y,z,vx,vy,vz", allow_hyphen_values = true)]
     state: String,
     /// Simulated time, s.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = crate::finite_f64)]
     seconds: f64,
     /// Ball parameters (the TOML of `hitter ball predict`).
     #[arg(long, value_name = "P.toml")]

@@ -299,10 +299,10 @@ fn plan_state_prints_one_json_object() {
 }
 
 #[test]
-fn plan_state_without_a_strike_exits_2_with_an_error_object() {
+fn plan_state_without_a_strike_exits_3_with_an_error_object() {
     let d = setup();
     let out = d.hitter(&["plan", "--state", "1.4,0.1,0.3,5.5,-0.2,1.2", "--json"]);
-    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(out.status.code(), Some(3));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v["error"].as_str().unwrap().contains("not coming"), "{v}");
     let out = d.hitter(&["plan", "--state", "1,2,3", "--json"]);

@@ -159,3 +159,49 @@ fn issue_23_a_urdf_that_is_a_device_is_refused_not_read_for_ever() {
     );
     refused(&out, &["/dev/zero", "not a regular file"]);
 }
+
+/// Issue 23: `--plane-x nan` exited 1 while `--plane-x abc` exited 2; every
+/// number a flag takes must be finite, a usage error (2) otherwise; and "no
+/// strike possible" has its own code (3), not the usage error's.
+#[test]
+fn issue_23_non_finite_numbers_are_usage_errors_and_no_strike_has_its_own_code() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = recording(dir.path());
+    let input = input.to_str().unwrap();
+    for bad in ["nan", "inf", "-inf", "1e999", "abc"] {
+        let out = hitter(
+            dir.path(),
+            &[
+                "ball",
+                "predict",
+                "--input",
+                input,
+                "--plane-x",
+                bad,
+                "--output",
+                "o.csv",
+            ],
+        );
+        assert_eq!(out.status.code(), Some(2), "--plane-x {bad}");
+        let out = hitter(
+            dir.path(),
+            &[
+                "sim",
+                "ball",
+                "--state",
+                "1,0,0.3,-5,0,1",
+                "--seconds",
+                bad,
+                "--output",
+                "o.csv",
+            ],
+        );
+        assert_eq!(out.status.code(), Some(2), "--seconds {bad}");
+    }
+    // A ball flying away from us: no strike is possible.
+    let out = hitter(
+        dir.path(),
+        &["plan", "--state", "0.5,0,0.3,5,0,1", "--json"],
+    );
+    assert_eq!(out.status.code(), Some(3));
+}
