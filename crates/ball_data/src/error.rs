@@ -45,6 +45,19 @@ pub(crate) fn number(field: &str, path: &Path, line: u64, column: &str) -> Resul
     f.parse::<f64>().map_err(|_| DataError::Parse {
         path: path.to_path_buf(),
         line,
-        message: format!("column `{column}`: cannot parse {f:?} as a number"),
+        message: format!(
+            "column `{column}`: cannot parse {:?} as a number",
+            shorten(f)
+        ),
     })
+}
+
+/// At most 60 characters of a value quoted in an error, so a 3 MB header line
+/// or a 301-digit number does not flood the terminal.
+pub(crate) fn shorten(text: &str) -> String {
+    const KEEP: usize = 60;
+    match text.char_indices().nth(KEEP) {
+        Some((cut, _)) => format!("{}... ({} bytes)", &text[..cut], text.len()),
+        None => text.to_string(),
+    }
 }

@@ -1,4 +1,4 @@
-use crate::error::{number, DataError};
+use crate::error::{number, shorten, DataError};
 use ball_model::{Estimator, EstimatorSettings, Sample, SampleEvent, Trajectory};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
@@ -112,7 +112,7 @@ fn check_header(text: &str, path: &Path, expected: &'static str) -> Result<(), D
     } else {
         Err(DataError::Header {
             path: path.to_path_buf(),
-            found: first.to_string(),
+            found: shorten(first),
             expected,
         })
     }
@@ -288,7 +288,7 @@ pub(crate) fn parse_vicon(text: &str, path: &Path) -> Result<Trajectory, DataErr
     };
     let missing = |what: &'static str| DataError::Header {
         path: path.to_path_buf(),
-        found: headers.iter().collect::<Vec<_>>().join(","),
+        found: shorten(&headers.iter().collect::<Vec<_>>().join(",")),
         expected: what,
     };
     let time_col = col(&["vicon_time_s"]);
@@ -404,6 +404,22 @@ mod tests {
                 "{msg}"
             );
         }
+    }
+
+    /// Issue 23: 301-digit numbers and 3 MB header lines were echoed whole.
+    #[test]
+    fn issue_23_long_values_are_cut_in_errors() {
+        let long = "9".repeat(301);
+        let text = format!("t,x,y,z\n0,{long}x,2,3\n");
+        let msg = parse_tcsv(&text, &PathBuf::from("in.csv"))
+            .unwrap_err()
+            .to_string();
+        assert!(msg.len() < 200 && msg.contains("(302 bytes)"), "{msg}");
+        let header = "h".repeat(3 << 20);
+        let msg = parse_tcsv(&format!("{header}\n"), &PathBuf::from("in.csv"))
+            .unwrap_err()
+            .to_string();
+        assert!(msg.len() < 200, "{} bytes", msg.len());
     }
 
     #[test]

@@ -33,8 +33,12 @@ pub fn parse_observations(
             .split(',')
             .map(|f| {
                 let f = f.trim();
-                f.parse::<f32>()
-                    .map_err(|_| bad(i + 1, format!("cannot parse {f:?} as a number")))
+                f.parse::<f32>().map_err(|_| {
+                    // At most 60 characters of the value: a field can be megabytes long.
+                    let shown: String = f.chars().take(60).collect();
+                    let more = if shown.len() < f.len() { "..." } else { "" };
+                    bad(i + 1, format!("cannot parse {shown:?}{more} as a number"))
+                })
             })
             .collect::<Result<_, _>>()?;
         if row.len() != dim {
