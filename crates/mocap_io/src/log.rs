@@ -47,14 +47,17 @@ pub enum LogError {
         found: String,
     },
     /// A message that is not valid JSON of its type.
-    #[error("{path}: topic `{topic}` message {sequence}: {source}")]
+    #[error("{path}: topic `{topic}` message {index} (log time {log_time_s} s): {source}")]
     BadMessage {
         /// The file.
         path: PathBuf,
         /// Topic.
         topic: String,
-        /// Sequence number in the file.
-        sequence: u32,
+        /// Which message of the topic, counted from 1 (the MCAP sequence
+        /// number counts every topic's messages).
+        index: usize,
+        /// Its log time, s.
+        log_time_s: f64,
         /// serde_json's error.
         source: serde_json::Error,
     },
@@ -355,7 +358,12 @@ impl Log {
     /// Every message of `T`'s topic, decoded, in file order.
     pub fn read<T: Message>(&self) -> Result<Vec<T>, LogError> {
         let mut out = Vec::new();
-        for m in self.messages.iter().filter(|m| m.topic == T::TOPIC) {
+        for (i, m) in self
+            .messages
+            .iter()
+            .filter(|m| m.topic == T::TOPIC)
+            .enumerate()
+        {
             if m.schema != T::SCHEMA {
                 return Err(LogError::WrongSchema {
                     path: self.path.clone(),
@@ -367,7 +375,8 @@ impl Log {
             let value = serde_json::from_slice(&m.data).map_err(|source| LogError::BadMessage {
                 path: self.path.clone(),
                 topic: m.topic.clone(),
-                sequence: m.sequence,
+                index: i + 1,
+                log_time_s: m.log_time as f64 * 1e-9,
                 source,
             })?;
             out.push(value);

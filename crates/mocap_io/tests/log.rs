@@ -89,7 +89,16 @@ fn wrong_schemas_and_bad_json_are_typed_errors() {
     assert!(matches!(err, LogError::WrongSchema { .. }), "{err}");
     assert!(err.to_string().contains("other.Type"), "{err}");
     let err = log.read::<StrikeMsg>().unwrap_err();
-    assert!(matches!(err, LogError::BadMessage { .. }), "{err}");
+    // Issue 23: "message 54" counted every topic; it is the topic's own count.
+    assert!(
+        matches!(err, LogError::BadMessage { index: 1, .. }),
+        "{err}"
+    );
+    assert!(
+        err.to_string()
+            .contains("`hitter/strike` message 1 (log time 0 s)"),
+        "{err}"
+    );
     let not = dir.path().join("not.mcap");
     std::fs::write(&not, "t,x,y,z\n").unwrap();
     assert!(matches!(Log::open(&not), Err(LogError::NotMcap { .. })));
