@@ -191,7 +191,20 @@ pub enum PredictError {
         v: [f64; 3],
         plane_x: f64,
     },
+    /// A start state no ball can have: faster than [`MAX_BALL_SPEED`] (the
+    /// drag integration goes unstable far above it) or well below the floor.
+    #[error("cannot predict from t={t}: speed {speed:.1} m/s, height {z:.2} m (at most {MAX_BALL_SPEED} m/s, at least 0.1 m below the floor at {floor_z} m)")]
+    Unphysical {
+        t: f64,
+        speed: f64,
+        z: f64,
+        floor_z: f64,
+    },
 }
+
+/// The fastest ball a predictor accepts, m/s (a smash reaches about 30; the
+/// explicit drag integration went unstable near 4,000 and returned nonsense).
+pub const MAX_BALL_SPEED: f64 = 100.0;
 
 /// Errors building a predictor.
 #[derive(Debug, thiserror::Error)]
@@ -470,16 +483,24 @@ impl Predictor {
     }
 
     fn check_finite(&self, s: &BallState, x: f64) -> Result<(), PredictError> {
-        if s.is_finite() && x.is_finite() {
-            Ok(())
-        } else {
-            Err(PredictError::NonFinite {
+        if !(s.is_finite() && x.is_finite()) {
+            return Err(PredictError::NonFinite {
                 t: s.t,
                 p: s.p.into(),
                 v: s.v.into(),
                 plane_x: x,
-            })
+            });
         }
+        let (speed, floor_z) = (s.v.norm(), self.table.floor_z());
+        if speed > MAX_BALL_SPEED || s.p.z < floor_z - 0.1 {
+            return Err(PredictError::Unphysical {
+                t: s.t,
+                speed,
+                z: s.p.z,
+                floor_z,
+            });
+        }
+        Ok(())
     }
 
     /// One step of `dt` from `s`; returns the new state and its flight terms.
@@ -794,5 +815,22 @@ mod tests {
             assert!(table.validate().is_err(), "{table:?}");
         }
         assert!(Table::default().validate().is_ok() && Table::without_net().validate().is_ok());
+    }
+
+    /// Issue 23: the drag integrator went unstable above ~4,000 m/s and
+    /// returned nonsense with exit code 0; a ball may not start under the floor.
+    #[test]
+    fn issue_23_unphysical_start_states_are_refused() {
+        let pred = Predictor::with_params(BallParams::default()).unwrap();
+        for s in [
+            BallState::new(0.0, [1.0, 0.0, 0.3], [-4000.0, 0.0, 0.0]),
+            BallState::new(0.0, [1.0, 0.0, 0.3], [-101.0, 0.0, 0.0]),
+            BallState::new(0.0, [1.0, 0.0, -5.0], [-5.0, 0.0, 0.0]),
+        ] {
+            let err = pred.predict_to_plane(&s, -1.37).unwrap_err();
+            assert!(matches!(err, PredictError::Unphysical { .. }), "{err}");
+        }
+        let fast_smash = BallState::new(0.0, [1.0, 0.0, 0.3], [-30.0, 0.0, -2.0]);
+        assert!(pred.predict_to_plane(&fast_smash, -1.37).is_ok());
     }
 }

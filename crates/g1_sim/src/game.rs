@@ -32,6 +32,9 @@ pub enum AimError {
     Config(String),
 }
 
+/// The largest serve spin a launcher draws, rad/s (about 160 rev/s).
+pub const MAX_SPIN: f64 = 1000.0;
+
 /// The most serves one protocol session plays (about 3 hours simulated; a
 /// count from the command line is refused above it, not allocated).
 pub const MAX_SERVES: usize = 10_000;
@@ -244,6 +247,13 @@ impl LauncherConfig {
             if !(r[0].is_finite() && r[1].is_finite() && r[0] <= r[1]) {
                 return Err(AimError::Config(format!(
                     "{name} range {r:?} is not [low, high]"
+                )));
+            }
+            // Beyond any serve (the fastest spin ~150 rev/s): --topspin
+            // 1e308,1e308 searched 23 s before "closest miss inf m".
+            if r[0].abs().max(r[1].abs()) > MAX_SPIN {
+                return Err(AimError::Config(format!(
+                    "{name} range {r:?} rad/s: at most {MAX_SPIN} rad/s either way"
                 )));
             }
         }

@@ -409,7 +409,21 @@ fn ball_cmd(a: &BallArgs) -> Result<()> {
         None => BallParams::default(),
     };
     params.validate()?;
-    let mut ball = SimBall::new(start, params, Table::default());
+    let table = Table::default();
+    // The same start-state checks a prediction makes (speed, floor), and not
+    // inside the table top.
+    ball_model::Predictor::new(params, table, Default::default())?.predict_until(&start, 0.0)?;
+    let inside_table = start.p.x.abs() < 0.5 * table.length
+        && start.p.y.abs() < 0.5 * table.width
+        && start.p.z < params.radius
+        && start.p.z > -0.05;
+    if inside_table {
+        bail!(
+            "--state: the ball would start inside the table top (z {} m)",
+            start.p.z
+        );
+    }
+    let mut ball = SimBall::new(start, params, table);
     let rate = 360.0;
     let rows = (a.seconds * rate).round();
     if rows > 1e7 {

@@ -205,3 +205,40 @@ fn issue_23_non_finite_numbers_are_usage_errors_and_no_strike_has_its_own_code()
     );
     assert_eq!(out.status.code(), Some(3));
 }
+
+/// Issue 23: `--topspin 1e308,1e308` searched 23 s for a serve before
+/// "closest miss inf m".
+#[test]
+fn issue_23_an_absurd_spin_range_is_refused_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = hitter(
+        dir.path(),
+        &["sim", "--balls", "1", "--topspin", "1e308,1e308"],
+    );
+    refused(&out, &["topspin", "at most 1000 rad/s"]);
+}
+
+/// Issue 23: the drag integrator went unstable above ~4,000 m/s with exit
+/// code 0; balls could start under the table or the floor.
+#[test]
+fn issue_23_a_ball_that_cannot_exist_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    for (state, needle) in [
+        ("1,0,0.3,-4000,0,0", "speed 4000.0 m/s"),
+        ("1,0,-3,-5,0,1", "below the floor"),
+        ("0.5,0,0.0,-5,0,1", "inside the table top"),
+    ] {
+        let out = hitter(
+            dir.path(),
+            &["sim", "ball", "--state", state, "--output", "o.csv"],
+        );
+        refused(&out, &[needle]);
+    }
+    let out = hitter(
+        dir.path(),
+        &["plan", "--state", "1,0,0.3,-4000,0,0", "--json"],
+    );
+    // The planner answers that such a ball is not in flight (no strike, exit 3).
+    assert_eq!(out.status.code(), Some(3));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("not in flight"));
+}
