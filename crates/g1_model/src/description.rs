@@ -82,11 +82,14 @@ pub enum Shape {
         /// Radius, m.
         radius: f64,
     },
-    /// A mesh file (the simulator does not read meshes; it replaces each by a
-    /// small box at the link origin and says so through [`Description::mesh_collisions`]).
+    /// A mesh file (the simulator collides with the convex hull of a binary
+    /// STL's vertices, scaled; see [`Description::mesh_collisions`]).
     Mesh {
         /// The file named in the URDF.
         filename: PathBuf,
+        /// The URDF's `scale` per axis (1 when absent; a millimetre STL
+        /// carries 0.001).
+        scale: Vector3<f64>,
     },
 }
 
@@ -189,6 +192,55 @@ fn isometry(pose: &urdf_rs::Pose) -> Isometry3<f64> {
     )
 }
 
+/// A pose with every number finite (a NaN origin was accepted and spread NaN
+/// through the kinematics).
+fn finite_isometry(
+    pose: &urdf_rs::Pose,
+    what: impl Fn() -> String,
+) -> Result<Isometry3<f64>, DescriptionError> {
+    if pose
+        .xyz
+        .iter()
+        .chain(pose.rpy.iter())
+        .all(|v| v.is_finite())
+    {
+        Ok(isometry(pose))
+    } else {
+        Err(DescriptionError::Invalid {
+            what: what(),
+            detail: format!(
+                "origin xyz {:?} rpy {:?} is not finite",
+                *pose.xyz, *pose.rpy
+            ),
+        })
+    }
+}
+
+/// A collision shape whose sizes are finite and positive (and a mesh scale
+/// that is finite, positive and applied).
+fn checked_shape(
+    geometry: &urdf_rs::Geometry,
+    what: impl Fn() -> String,
+) -> Result<Shape, DescriptionError> {
+    let sizes: Vec<f64> = match geometry {
+        urdf_rs::Geometry::Box { size } => size.to_vec(),
+        urdf_rs::Geometry::Capsule { radius, length }
+        | urdf_rs::Geometry::Cylinder { radius, length } => {
+            vec![*radius, length + f64::MIN_POSITIVE]
+        }
+        urdf_rs::Geometry::Sphere { radius } => vec![*radius],
+        urdf_rs::Geometry::Mesh { scale, .. } => scale.map_or(vec![1.0], |s| s.to_vec()),
+    };
+    if sizes.iter().all(|v| v.is_finite() && *v > 0.0) {
+        Ok(shape(geometry))
+    } else {
+        Err(DescriptionError::Invalid {
+            what: what(),
+            detail: format!("sizes {sizes:?} must be finite and positive"),
+        })
+    }
+}
+
 fn shape(geometry: &urdf_rs::Geometry) -> Shape {
     match geometry {
         urdf_rs::Geometry::Box { size } => Shape::Box {
@@ -203,15 +255,16 @@ fn shape(geometry: &urdf_rs::Geometry) -> Shape {
             half_length: 0.5 * length,
         },
         urdf_rs::Geometry::Sphere { radius } => Shape::Sphere { radius: *radius },
-        urdf_rs::Geometry::Mesh { filename, .. } => Shape::Mesh {
+        urdf_rs::Geometry::Mesh { filename, scale } => Shape::Mesh {
             filename: PathBuf::from(filename),
+            scale: scale.map_or(Vector3::repeat(1.0), |s| Vector3::new(s[0], s[1], s[2])),
         },
     }
 }
 
 fn inertial(link: &urdf_rs::Link) -> Result<Inertial, DescriptionError> {
     let i = &link.inertial;
-    let frame = isometry(&i.origin);
+    let frame = finite_isometry(&i.origin, || format!("link `{}` inertial", link.name))?;
     let local = Matrix3::new(
         i.inertia.ixx,
         i.inertia.ixy,
@@ -226,7 +279,11 @@ fn inertial(link: &urdf_rs::Link) -> Result<Inertial, DescriptionError> {
     let r = frame.rotation.to_rotation_matrix();
     let inertia = r.matrix() * local * r.matrix().transpose();
     let mass = i.mass.value;
-    if !(mass.is_finite() && mass >= 0.0 && inertia.iter().all(|x| x.is_finite())) {
+    // A physical inertia tensor is positive semi-definite: negative principal
+    // moments were accepted before.
+    let physical = inertia.iter().all(|x| x.is_finite())
+        && local.symmetric_eigenvalues().iter().all(|&m| m >= -1e-12);
+    if !(mass.is_finite() && mass >= 0.0 && physical) {
         return Err(DescriptionError::Invalid {
             what: format!("link `{}` inertial", link.name),
             detail: format!("mass {mass} or inertia not finite and non-negative"),
@@ -328,11 +385,14 @@ impl Description {
                     collisions: l
                         .collision
                         .iter()
-                        .map(|c| Collision {
-                            origin: isometry(&c.origin),
-                            shape: shape(&c.geometry),
+                        .map(|c| {
+                            let what = || format!("link `{}` collision", l.name);
+                            Ok(Collision {
+                                origin: finite_isometry(&c.origin, what)?,
+                                shape: checked_shape(&c.geometry, what)?,
+                            })
                         })
-                        .collect(),
+                        .collect::<Result<_, DescriptionError>>()?,
                 })
             })
             .collect::<Result<Vec<_>, DescriptionError>>()?;
@@ -404,7 +464,7 @@ impl Description {
                 kind,
                 parent: index(&j.name, &j.parent.link)?,
                 child: index(&j.name, &j.child.link)?,
-                origin: isometry(&j.origin),
+                origin: finite_isometry(&j.origin, || format!("joint `{}`", j.name))?,
                 axis,
                 limits,
             });
@@ -627,5 +687,35 @@ mod tests {
 
     fn g1_model_urdf() -> &'static str {
         include_str!("../models/g1_29dof_hitter.urdf")
+    }
+
+    fn one_link(link_body: &str) -> Result<Description, DescriptionError> {
+        let urdf = format!(r#"<robot name="r"><link name="a">{link_body}</link></robot>"#);
+        Description::from_urdf_str(&urdf, "t")
+    }
+
+    /// Issue 23: the mesh `scale` was ignored (a millimetre STL became a 100 m
+    /// hull), and negative or NaN geometry and inertia and NaN origins passed.
+    #[test]
+    fn issue_23_geometry_inertia_and_origins_are_checked_and_mesh_scale_kept() {
+        let mesh = one_link(
+            r#"<collision><geometry><mesh filename="m.stl" scale="0.001 0.001 0.002"/></geometry></collision>"#,
+        )
+        .unwrap();
+        match &mesh.links[0].collisions[0].shape {
+            Shape::Mesh { scale, .. } => assert_eq!(*scale, Vector3::new(0.001, 0.001, 0.002)),
+            other => panic!("{other:?}"),
+        }
+        for bad in [
+            r#"<collision><geometry><mesh filename="m.stl" scale="-1 1 1"/></geometry></collision>"#,
+            r#"<collision><geometry><box size="-1 1 1"/></geometry></collision>"#,
+            r#"<collision><geometry><sphere radius="nan"/></geometry></collision>"#,
+            r#"<collision><origin xyz="nan 0 0"/><geometry><sphere radius="0.1"/></geometry></collision>"#,
+            r#"<inertial><mass value="1"/><inertia ixx="-1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial>"#,
+            r#"<inertial><origin xyz="0 inf 0"/><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial>"#,
+        ] {
+            let err = one_link(bad).unwrap_err().to_string();
+            assert!(err.contains("link `a`"), "{bad}: {err}");
+        }
     }
 }

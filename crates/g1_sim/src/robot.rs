@@ -329,7 +329,7 @@ fn collider_for(
             half_length,
         } => ColliderBuilder::cylinder(*half_length as f32, *radius as f32),
         Shape::Sphere { radius } => ColliderBuilder::ball(*radius as f32),
-        Shape::Mesh { filename } => {
+        Shape::Mesh { filename, scale } => {
             let path = match base_dir {
                 Some(dir) => dir.join(filename),
                 None => filename.clone(),
@@ -340,7 +340,12 @@ fn collider_for(
                     path.display()
                 )
             })?;
-            let pts: Vec<Vector> = points.iter().map(vec).collect();
+            // The URDF's scale (a millimetre STL carries 0.001): ignoring it
+            // made a 100 m hull and the robot collapsed.
+            let pts: Vec<Vector> = points
+                .iter()
+                .map(|p| vec(&p.component_mul(scale)))
+                .collect();
             match ColliderBuilder::convex_hull(&pts) {
                 Some(b) => b,
                 None => return Ok(None),
