@@ -262,6 +262,7 @@ fn predict(a: PredictArgs) -> Result<()> {
     let predictor = a.model.predictor(params)?;
     let traj = ball_data::read_tcsv(&a.input)?;
     let mut est = Estimator::new(a.model.estimator_settings(), params, a.model.table())?;
+    let mut valid = 0usize;
     crate::output::write_output(&a.output, &[&a.input], |out| {
         writeln!(out, "t,valid,t_hit,y_hit,z_hit,vx_hit,vy_hit,vz_hit")?;
         for s in &traj.samples {
@@ -276,12 +277,25 @@ fn predict(a: PredictArgs) -> Result<()> {
                     let (p, v) = (h.state.p, h.state.v);
                     let row = [h.state.t, p.y, p.z, v.x, v.y, v.z].map(fmt_f).join(",");
                     writeln!(out, "{},1,{row}", fmt_f(s.t))?;
+                    valid += 1;
                 }
                 None => writeln!(out, "{},0,0,0,0,0,0,0", fmt_f(s.t))?,
             }
         }
         Ok(())
-    })
+    })?;
+    warn_if_none_valid(valid, traj.samples.len(), "prediction", est.stats());
+    Ok(())
+}
+
+/// A file of nothing but invalid rows gets a word on stderr, not a silent exit 0.
+fn warn_if_none_valid(valid: usize, rows: usize, what: &str, stats: &ball_model::EstimatorStats) {
+    if valid == 0 {
+        eprintln!(
+            "warning: no valid {what} in {rows} rows (estimator: {} accepted, {} invalid, {} out of order, {} outliers, {} duplicates)",
+            stats.accepted, stats.invalid, stats.out_of_order, stats.outliers, stats.duplicate
+        );
+    }
 }
 
 fn spin(a: SpinArgs) -> Result<()> {
@@ -295,19 +309,23 @@ fn spin(a: SpinArgs) -> Result<()> {
     }
     let traj = ball_data::read_tcsv(&a.input)?;
     let mut est = Estimator::new(EstimatorSettings::spin(), params, Table::default())?;
+    let mut valid = 0usize;
     crate::output::write_output(&a.output, &[&a.input], |out| {
         writeln!(out, "t,valid,wx,wy,wz")?;
         for s in &traj.samples {
             match est.push(s.t, s.p.into()).estimate.filter(|e| e.is_usable()) {
                 Some(e) => {
                     let w = e.spin.as_slice().iter().map(|&x| fmt_f(x));
-                    writeln!(out, "{},1,{}", fmt_f(s.t), w.collect::<Vec<_>>().join(","))?
+                    writeln!(out, "{},1,{}", fmt_f(s.t), w.collect::<Vec<_>>().join(","))?;
+                    valid += 1;
                 }
                 None => writeln!(out, "{},0,0,0,0", fmt_f(s.t))?,
             }
         }
         Ok(())
-    })
+    })?;
+    warn_if_none_valid(valid, traj.samples.len(), "spin estimate", est.stats());
+    Ok(())
 }
 
 fn fit(a: FitArgs) -> Result<()> {

@@ -1,6 +1,7 @@
 //! Output files: never one of the command's inputs, written to a temporary
 //! file beside the target and renamed into place, so a failed or interrupted
-//! command leaves the old file (or none) rather than half a new one.
+//! command leaves the old file (or none) rather than half a new one. A device
+//! or a pipe is written in place.
 
 use anyhow::{bail, Context, Result};
 use std::io::{BufWriter, Write};
@@ -18,6 +19,18 @@ pub fn write_output(
             path.display(),
             input.display()
         );
+    }
+    // A device or a pipe (`/dev/null`, `/dev/stdout`, a FIFO) is written in
+    // place: renaming a temporary file over it would replace the device node.
+    if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .with_context(|| format!("cannot open {}", path.display()))?;
+        let mut out = BufWriter::new(file);
+        return write(&mut out)
+            .and_then(|()| Ok(out.flush()?))
+            .with_context(|| format!("cannot write {}", path.display()));
     }
     let name = path
         .file_name()

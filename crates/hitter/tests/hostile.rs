@@ -242,3 +242,79 @@ fn issue_23_a_ball_that_cannot_exist_is_refused() {
     assert_eq!(out.status.code(), Some(3));
     assert!(String::from_utf8_lossy(&out.stdout).contains("not in flight"));
 }
+
+/// Issue 23: a recording whose every sample is rejected exited 0 with no word.
+#[test]
+fn issue_23_a_file_with_no_valid_row_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows: String = (0..50)
+        .map(|k| format!("{},nan,nan,nan\n", k as f64 / 360.0))
+        .collect();
+    std::fs::write(dir.path().join("blind.csv"), format!("t,x,y,z\n{rows}")).unwrap();
+    let out = hitter(
+        dir.path(),
+        &[
+            "ball",
+            "predict",
+            "--input",
+            "blind.csv",
+            "--plane-x",
+            "-1.37",
+            "--output",
+            "o.csv",
+        ],
+    );
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no valid prediction in 50 rows") && err.contains("50 invalid"),
+        "{err}"
+    );
+}
+
+/// Writing to a pipe or a device writes in place: renaming a temporary file
+/// over `/dev/null` replaced the device node with a regular file (seen here,
+/// as root). Tested on a FIFO of the test's own, so a regression harms nothing.
+#[test]
+fn outputs_to_pipes_and_devices_are_written_in_place() {
+    use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
+    let dir = tempfile::tempdir().unwrap();
+    let input = recording(dir.path());
+    let fifo = dir.path().join("pipe");
+    assert!(Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    let reader = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || std::fs::read_to_string(fifo).unwrap())
+    };
+    let out = hitter(
+        dir.path(),
+        &[
+            "ball",
+            "predict",
+            "--input",
+            input.to_str().unwrap(),
+            "--plane-x",
+            "-1.37",
+            "--output",
+            "pipe",
+        ],
+    );
+    // Should the program have failed before opening the pipe, a writer that
+    // opens it without blocking releases the reader (no reader left: ENXIO).
+    let _ = std::fs::OpenOptions::new()
+        .write(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(&fifo);
+    assert!(out.status.success());
+    let text = reader.join().unwrap();
+    assert!(text.starts_with("t,valid,t_hit"), "{text}");
+    assert_eq!(text.lines().count(), 61);
+    assert!(
+        std::fs::metadata(&fifo).unwrap().file_type().is_fifo(),
+        "the FIFO was replaced"
+    );
+}
