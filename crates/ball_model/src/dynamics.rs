@@ -30,6 +30,35 @@ impl BallState {
         }
     }
 
+    /// A state at t = 0 from `x,y,z,vx,vy,vz` (m, m/s), every number
+    /// finite; the error says what is wrong with the text.
+    pub fn parse_xyz_vxyz(text: &str) -> Result<Self, String> {
+        let mut values = [0.0; 6];
+        let mut n = 0;
+        for field in text.split(',') {
+            let f = field.trim();
+            let v: f64 = f.parse().map_err(|_| {
+                format!(
+                    "cannot parse {:?} as a number",
+                    f.chars().take(60).collect::<String>()
+                )
+            })?;
+            if n < 6 {
+                values[n] = v;
+            }
+            n += 1;
+        }
+        if n != 6 {
+            return Err(format!("expected six numbers x,y,z,vx,vy,vz, got {n}"));
+        }
+        let [x, y, z, vx, vy, vz] = values;
+        let s = Self::new(0.0, [x, y, z], [vx, vy, vz]);
+        if !s.is_finite() {
+            return Err("every number must be finite".into());
+        }
+        Ok(s)
+    }
+
     /// True when every component is finite.
     pub fn is_finite(&self) -> bool {
         self.t.is_finite()

@@ -263,7 +263,7 @@ fn predict(a: PredictArgs) -> Result<()> {
     let traj = ball_data::read_tcsv(&a.input)?;
     let mut est = Estimator::new(a.model.estimator_settings(), params, a.model.table())?;
     let mut valid = 0usize;
-    crate::output::write_output(&a.output, &[&a.input], |out| {
+    runtime::files::write_output::<anyhow::Error>(&a.output, &[&a.input], |out| {
         writeln!(out, "t,valid,t_hit,y_hit,z_hit,vx_hit,vy_hit,vz_hit")?;
         for s in &traj.samples {
             let update = est.push(s.t, s.p.into());
@@ -310,7 +310,7 @@ fn spin(a: SpinArgs) -> Result<()> {
     let traj = ball_data::read_tcsv(&a.input)?;
     let mut est = Estimator::new(EstimatorSettings::spin(), params, Table::default())?;
     let mut valid = 0usize;
-    crate::output::write_output(&a.output, &[&a.input], |out| {
+    runtime::files::write_output::<anyhow::Error>(&a.output, &[&a.input], |out| {
         writeln!(out, "t,valid,wx,wy,wz")?;
         for s in &traj.samples {
             match est.push(s.t, s.p.into()).estimate.filter(|e| e.is_usable()) {
@@ -345,7 +345,7 @@ fn fit(a: FitArgs) -> Result<()> {
         ModelArg::Nospin => None,
     };
     let inputs: Vec<&Path> = a.data.files.iter().map(PathBuf::as_path).collect();
-    crate::output::write_output(&a.output, &inputs, |out| {
+    runtime::files::write_output::<anyhow::Error>(&a.output, &inputs, |out| {
         Ok(out.write_all(report.params.to_toml_string().as_bytes())?)
     })?;
     if a.json {

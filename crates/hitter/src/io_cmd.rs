@@ -8,7 +8,7 @@ use clap::{Args, Subcommand};
 use mocap_io::{BusSettings, Log, Recorder};
 use planner::PlannerConfig;
 use rehearsal::{Rehearsal, RemoteSettings};
-use runtime::replay::same_file;
+use runtime::files::same_file;
 use runtime::{ReplayConfig, SceneWriter, Supervisor};
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};

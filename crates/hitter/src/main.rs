@@ -8,13 +8,17 @@
 mod ball_cmd;
 mod bench_cmd;
 mod io_cmd;
-mod output;
 mod plan_cmd;
 mod policy_cmd;
 mod sim_cmd;
 
 /// `hitter plan --state`'s exit code when no strike is possible.
 pub const EXIT_NO_STRIKE: u8 = 3;
+
+/// A `--state x,y,z,vx,vy,vz` ball state (m, m/s) at t = 0.
+pub fn parse_state(text: &str) -> anyhow::Result<ball_model::BallState> {
+    ball_model::BallState::parse_xyz_vxyz(text).map_err(|e| anyhow::anyhow!("--state: {e}"))
+}
 
 /// A clap value parser for a number that must be finite (`nan`, `inf` and
 /// `1e999` are usage errors, like `abc`).

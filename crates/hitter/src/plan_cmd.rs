@@ -76,7 +76,7 @@ pub fn command_json(c: &StrikeCommand, t0: f64) -> serde_json::Value {
 }
 
 fn plan_state(text: &str, config: PlannerConfig) -> Result<ExitCode> {
-    let state = crate::output::parse_ball_state("--state", text)?;
+    let state = crate::parse_state(text)?;
     let planner = StrikePlanner::new(config)?;
     match planner.plan_state(&state) {
         Ok(cmd) => {
@@ -101,7 +101,7 @@ fn plan_recording(
     let traj = ball_data::read_tcsv(input)?;
     let estimator = EstimatorSettings::for_model(config.predictor.model);
     let mut rally = Rally::new(config, estimator)?;
-    crate::output::write_output(output, &[input], |out| {
+    runtime::files::write_output::<anyhow::Error>(output, &[input], |out| {
         writeln!(out, "{HEADER}")?;
         for s in &traj.samples {
             let ball = s.is_valid().then(|| s.p.into());

@@ -123,7 +123,7 @@ fn run_policy(a: &RunArgs) -> Result<()> {
     let (n_in, n_out) = (policy.mlp().input_dim(), policy.mlp().output_dim());
     let rows = policy_runtime::obs_csv::read_observations(&a.obs, n_in)?;
     let mut act = vec![0.0f32; n_out];
-    crate::output::write_output(&a.output, &[&a.model, &a.obs], |out| {
+    runtime::files::write_output::<anyhow::Error>(&a.output, &[&a.model, &a.obs], |out| {
         for row in &rows {
             policy.mlp_mut().step(row, &mut act)?;
             let line: Vec<String> = act.iter().map(|v| v.to_string()).collect();

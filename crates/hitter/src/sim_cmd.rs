@@ -317,7 +317,7 @@ pub fn play_and_report(
 ) -> Result<()> {
     if let Some(p) = &a.plot {
         figures::Format::of(p).context("--plot")?;
-        crate::output::check_writable(p).context("--plot")?;
+        runtime::files::check_writable(p).context("--plot")?;
     }
     let bar = indicatif::ProgressBar::new(protocol.balls as u64);
     bar.set_style(
@@ -400,7 +400,7 @@ fn stand_cmd(a: &StandArgs) -> Result<()> {
 }
 
 fn ball_cmd(a: &BallArgs) -> Result<()> {
-    let start = crate::output::parse_ball_state("--state", &a.state)?;
+    let start = crate::parse_state(&a.state)?;
     if !(a.seconds.is_finite() && a.seconds > 0.0) {
         bail!("--seconds must be positive, got {}", a.seconds);
     }
@@ -432,7 +432,7 @@ fn ball_cmd(a: &BallArgs) -> Result<()> {
             a.seconds
         );
     }
-    crate::output::write_output(&a.output, &[], |out| {
+    runtime::files::write_output::<anyhow::Error>(&a.output, &[], |out| {
         writeln!(out, "t,x,y,z,vx,vy,vz")?;
         for k in 0..=rows as u64 {
             if k > 0 {

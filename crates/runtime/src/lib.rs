@@ -15,6 +15,7 @@ pub mod bench;
 pub mod clock;
 mod controller_process;
 mod error;
+pub mod files;
 pub mod heartbeat;
 mod mocap_source;
 pub mod notes;

@@ -3,6 +3,7 @@
 //! configuration the log carries.
 
 use crate::error::{Result, RuntimeError};
+use crate::files::same_file;
 use crate::notes::PLANNER_CONFIG_NOTE;
 use crate::scene::SceneWriter;
 use ball_model::evaluation::{evaluate_set, EvalSummary, PlaneRule};
@@ -198,14 +199,6 @@ pub fn replay(
         eval,
         scene_rollout_errors: scene.map_or(0, |s| s.rollout_errors),
     })
-}
-
-/// Two paths naming one file (also through links or `..`).
-pub fn same_file(a: &Path, b: &Path) -> bool {
-    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => false,
-    }
 }
 
 fn json<T: Message>(m: &T) -> serde_json::Value {
