@@ -113,6 +113,10 @@ fn error_text(err: &anyhow::Error) -> String {
 fn main() -> ExitCode {
     restore_sigpipe();
     let cli = Cli::parse();
+    if matches!(cli.command, Command::Node(_) | Command::Run(_)) {
+        // Before any input is read: a signal must end a role cleanly from the start.
+        mocap_io::transport::catch_termination_signals();
+    }
     match run(cli) {
         Ok(code) => code,
         Err(err) => {

@@ -318,3 +318,45 @@ fn outputs_to_pipes_and_devices_are_written_in_place() {
         "the FIFO was replaced"
     );
 }
+
+/// Issue 23: `hitter run --from` a CSV with `t = inf`, or `--speed 1e-300`,
+/// panicked in `Duration::from_secs_f64`.
+#[test]
+fn issue_23_times_too_far_to_wait_for_are_errors_not_panics() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = recording(dir.path());
+    let input = input.to_str().unwrap();
+    let out = hitter(
+        dir.path(),
+        &[
+            "run",
+            "--from",
+            input,
+            "--output",
+            "slow.mcap",
+            "--speed",
+            "1e-300",
+            "--ipc-root",
+            "ipc",
+        ],
+    );
+    refused(&out, &["too far to wait for", "hitter node mocap failed"]);
+    std::fs::write(
+        dir.path().join("inf.csv"),
+        "t,x,y,z\n0,1,0,0.3\ninf,1,0,0.3\n",
+    )
+    .unwrap();
+    let out = hitter(
+        dir.path(),
+        &[
+            "run",
+            "--from",
+            "inf.csv",
+            "--output",
+            "inf.mcap",
+            "--ipc-root",
+            "ipc",
+        ],
+    );
+    refused(&out, &["inf.csv:3", "finite t"]);
+}

@@ -423,3 +423,13 @@ pub fn event_loop(
         }
     }
 }
+
+/// Installs the handler through which iceoryx2 sees SIGINT and SIGTERM
+/// ([`Bus::wait`] then returns false), now rather than when the first node is
+/// created: a role signalled while it was still reading its input died with
+/// the default action, and a recorder left its log missing or without its end.
+/// Call it first thing in a process that runs a role.
+pub fn catch_termination_signals() {
+    // The first use installs the handler; the answer (no signal yet) is not needed.
+    let _ = iceoryx2_bb_posix::signal::SignalHandler::termination_requested();
+}

@@ -77,7 +77,7 @@ pub fn run_mocap_source(s: &MocapSourceSettings, bus: &BusSettings) -> Result<us
             // is a bad input, not a reason to wait for ever or to panic.
             let Ok(offset) = Duration::try_from_secs_f64(offset) else {
                 return Err(RuntimeError::Input(format!(
-                    "frame {} at t = {} s is {offset} s after the first at speed {}: too far to wait for",
+                    "frame {} at t = {:.6e} s is {offset:.3e} s after the first at speed {:.3e}: too far to wait for",
                     f.frame, f.t, s.speed
                 )));
             };
