@@ -3,10 +3,13 @@
 //! | file | covers |
 //! |---|---|
 //! | `robot_model.rs` | the project's G1 description against Unitree's official URDF (forward kinematics to 1e-6 m, masses, limits); the official URDF with mesh collisions standing in the simulator |
+//! | `fuzz_corpus.rs` | every input of the fuzz corpora (`fuzz/corpus/<target>/`) through its fuzz target's body ([`fuzz_bodies`]), and a bounded run of seeded random mutations of them: no panic, abort or hang |
 //! | `real_data.rs` | every recording in `../shared/data/ball`: readers and frame conversion, estimator never NaN, per-data-set prediction accuracy (HITTER Fig. 3 at 0.3 s), identification |
 //!
 //! Tests that need `../shared` skip with a message when it is absent, unless
 //! `HITTER_REQUIRE_SHARED=1` (set by `.ci/run`), which turns the skip into a failure.
+
+pub mod fuzz_bodies;
 
 use std::path::PathBuf;
 

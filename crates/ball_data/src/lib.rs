@@ -22,4 +22,4 @@ mod read;
 
 pub use error::DataError;
 pub use formats::Format;
-pub use read::{read_path, read_paths, read_tcsv};
+pub use read::{parse_text, read_path, read_paths, read_tcsv};

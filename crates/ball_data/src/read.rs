@@ -64,18 +64,28 @@ pub fn read_paths(paths: &[PathBuf], format: Option<Format>) -> Result<Vec<Traje
 
 fn read_file(path: &Path, format: Option<Format>) -> Result<Vec<Trajectory>, DataError> {
     let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    parse_text(&text, path, format)
+}
+
+/// Parses a recording's text; `path` names it in errors and trajectory names.
+/// `format: None` detects it from the header.
+pub fn parse_text(
+    text: &str,
+    path: &Path,
+    format: Option<Format>,
+) -> Result<Vec<Trajectory>, DataError> {
     let format = match format {
         Some(f) => f,
-        None => Format::detect(&text).ok_or_else(|| DataError::UnknownFormat {
+        None => Format::detect(text).ok_or_else(|| DataError::UnknownFormat {
             path: path.to_path_buf(),
         })?,
     };
     let trajs = match format {
-        Format::Csv => vec![formats::parse_tcsv(&text, path)?],
-        Format::Tt3d => vec![formats::parse_tt3d(&text, path)?],
-        Format::Spindoe => vec![formats::parse_spindoe(&text, path)?],
-        Format::Mpi => formats::parse_mpi(&text, path)?,
-        Format::Vicon => vec![formats::parse_vicon(&text, path)?],
+        Format::Csv => vec![formats::parse_tcsv(text, path)?],
+        Format::Tt3d => vec![formats::parse_tt3d(text, path)?],
+        Format::Spindoe => vec![formats::parse_spindoe(text, path)?],
+        Format::Mpi => formats::parse_mpi(text, path)?,
+        Format::Vicon => vec![formats::parse_vicon(text, path)?],
     };
     if trajs.iter().all(|t| t.samples.is_empty()) {
         return Err(DataError::Empty {
