@@ -42,3 +42,15 @@ pub fn read_vertices(path: &Path) -> Result<Vec<Vector3<f64>>, String> {
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 23: a URDF mesh at `/dev/zero` read for ever.
+    #[test]
+    fn issue_23_a_mesh_that_is_a_device_is_refused() {
+        let err = read_vertices(Path::new("/dev/zero")).unwrap_err();
+        assert!(err.contains("not a regular file"), "{err}");
+    }
+}

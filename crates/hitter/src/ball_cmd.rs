@@ -329,6 +329,8 @@ fn spin(a: SpinArgs) -> Result<()> {
 }
 
 fn fit(a: FitArgs) -> Result<()> {
+    let inputs: Vec<&Path> = a.data.files.iter().map(PathBuf::as_path).collect();
+    runtime::files::refuse_input_as_output(&a.output, &inputs)?;
     let settings = IdentifySettings::default();
     let trajs = a.data.load(&settings.base)?;
     let mut report = identify(&trajs, &settings)?;
@@ -344,7 +346,6 @@ fn fit(a: FitArgs) -> Result<()> {
         }
         ModelArg::Nospin => None,
     };
-    let inputs: Vec<&Path> = a.data.files.iter().map(PathBuf::as_path).collect();
     runtime::files::write_output::<anyhow::Error>(&a.output, &inputs, |out| {
         Ok(out.write_all(report.params.to_toml_string().as_bytes())?)
     })?;

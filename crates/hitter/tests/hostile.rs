@@ -360,3 +360,81 @@ fn issue_23_times_too_far_to_wait_for_are_errors_not_panics() {
     );
     refused(&out, &["inf.csv:3", "finite t"]);
 }
+
+/// Issue 23: `sim ball --seconds 1e9` wrote until the disk was full; `policy
+/// run --output m.onnx` overwrote the model and `ball fit X --output X` the data.
+#[test]
+fn issue_23_absurd_durations_and_more_same_path_outputs_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = hitter(
+        dir.path(),
+        &[
+            "sim",
+            "ball",
+            "--state",
+            "1,0,0.3,-5,0,1",
+            "--seconds",
+            "1e9",
+            "--output",
+            "o.csv",
+        ],
+    );
+    refused(&out, &["10^7 rows"]);
+    assert!(!dir.path().join("o.csv").exists());
+    let input = recording(dir.path());
+    let before = std::fs::read(&input).unwrap();
+    let out = hitter(
+        dir.path(),
+        &["ball", "fit", "in.csv", "--output", "./in.csv"],
+    );
+    refused(&out, &["is the input"]);
+    assert_eq!(std::fs::read(&input).unwrap(), before);
+    let model = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fuzz/corpus/onnx/small.onnx");
+    let copy = dir.path().join("m.onnx");
+    std::fs::copy(&model, &copy).unwrap();
+    let obs: String = (0..2)
+        .map(|_| format!("{}\n", vec!["0.1"; 104].join(",")))
+        .collect();
+    std::fs::write(dir.path().join("obs.csv"), obs).unwrap();
+    let out = hitter(
+        dir.path(),
+        &[
+            "policy", "run", "--model", "m.onnx", "--obs", "obs.csv", "--output", "m.onnx",
+        ],
+    );
+    refused(&out, &["is the input"]);
+    assert_eq!(
+        std::fs::read(&copy).unwrap(),
+        std::fs::read(&model).unwrap()
+    );
+}
+
+/// Issue 23: a child signalled before its signal handler was in place left the
+/// output MCAP missing or without its end magic. Every early SIGTERM leaves
+/// either no log (killed before the program ran) or a complete one.
+#[test]
+fn issue_23_an_early_sigterm_never_leaves_half_a_log() {
+    let dir = tempfile::tempdir().unwrap();
+    for k in 0..8 {
+        let log = dir.path().join(format!("r{k}.mcap"));
+        let mut child = Command::new(env!("CARGO_BIN_EXE_hitter"))
+            .args(["node", "recorder", "--output", log.to_str().unwrap()])
+            .env("HITTER_IPC_ROOT", dir.path().join("ipc"))
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        // A few milliseconds in: loading, parsing options, opening the bus.
+        std::thread::sleep(std::time::Duration::from_millis(2 * k as u64)); // the signal's moment, not a wait for a condition
+                                                                            // SAFETY: kill(2) on our own child, not yet reaped, with SIGTERM.
+        unsafe {
+            libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
+        }
+        let status = child.wait().unwrap();
+        if let Ok(bytes) = std::fs::read(&log) {
+            assert!(
+                bytes.ends_with(b"\x89MCAP0\r\n"),
+                "run {k} ({status}): a log without its end"
+            );
+        }
+    }
+}

@@ -38,6 +38,18 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
+/// An error if `output` names one of `inputs` (checked before long work, so
+/// it is refused at once, not after the work).
+pub fn refuse_input_as_output(output: &Path, inputs: &[&Path]) -> Result<(), OutputError> {
+    match inputs.iter().find(|i| same_file(i, output)) {
+        Some(input) => Err(OutputError::IsAnInput {
+            output: output.to_path_buf(),
+            input: input.to_path_buf(),
+        }),
+        None => Ok(()),
+    }
+}
+
 /// Writes `path` through `write`, refusing a path that names one of `inputs`.
 /// `write`'s own error passes through; the helper's are [`OutputError`]s.
 pub fn write_output<E: From<OutputError>>(
@@ -45,13 +57,7 @@ pub fn write_output<E: From<OutputError>>(
     inputs: &[&Path],
     write: impl FnOnce(&mut BufWriter<std::fs::File>) -> Result<(), E>,
 ) -> Result<(), E> {
-    if let Some(input) = inputs.iter().find(|i| same_file(i, path)) {
-        return Err(OutputError::IsAnInput {
-            output: path.to_path_buf(),
-            input: input.to_path_buf(),
-        }
-        .into());
-    }
+    refuse_input_as_output(path, inputs)?;
     // A device or a pipe (`/dev/null`, a FIFO) is written in place: renaming
     // a temporary file over it would replace the device node.
     if std::fs::metadata(path).is_ok_and(|m| !m.is_file()) {

@@ -127,3 +127,31 @@ fn terminate(child: &Child) {
         libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 23: `hitter run` sent SIGTERM once and never escalated. A child
+    /// that fails stops the others; one that ignores SIGTERM is killed after
+    /// the grace period, and the failure is reported.
+    #[test]
+    fn a_failed_child_stops_the_rest_and_sigterm_escalates_to_sigkill() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut s = Supervisor::new(Some(&dir.path().join("ipc"))).unwrap();
+        let mut stubborn = Command::new("sh");
+        stubborn.args(["-c", "trap '' TERM; while :; do sleep 1; done"]);
+        s.spawn("stubborn", stubborn).unwrap();
+        let mut failing = Command::new("sh");
+        failing.args(["-c", "sleep 0.2; exit 3"]);
+        s.spawn("failing", failing).unwrap();
+        // Without the escalation the stubborn child would run for ever.
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || tx.send(s.supervise().map_err(|e| e.to_string())));
+        let result = rx
+            .recv_timeout(TERM_GRACE + Duration::from_secs(60))
+            .expect("the supervisor did not kill a child that ignores SIGTERM");
+        let err = result.unwrap_err();
+        assert!(err.contains("failing failed"), "{err}");
+    }
+}
