@@ -1,15 +1,53 @@
 //! The fuzz targets' short, deterministic run, part of `./scripts/test`:
 //! every committed corpus input (`fuzz/corpus/<target>/`) through its
-//! target's body, then seeded random mutations of each (bytes changed,
+//! target's body, then seeded random mutations of each (4000 per target) (bytes changed,
 //! inserted, removed, the file cut). A body must return: a panic fails the
 //! test, an abort or a hang ends it. Deep, coverage-guided runs are
 //! `scripts/fuzz` (cargo fuzz, libFuzzer).
 
 use hitter_tests::fuzz_bodies::TARGETS;
+use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::PathBuf;
 
-/// Mutations per corpus input: a few seconds for all targets in a debug build.
-const MUTATIONS: usize = 500;
+/// The largest allocation any body may make from these small inputs. Above
+/// it the allocation fails and the test binary aborts ("memory allocation of
+/// N bytes failed"), as libFuzzer's -rss_limit_mb does in `scripts/fuzz`: a
+/// decoder that reserves what a header claims is caught here too (the
+/// corpus's `regression-oom-declared-string` asked mcap for 3 GB).
+const ALLOCATION_CAP: usize = 256 << 20;
+
+struct Capped;
+
+// SAFETY: every call is forwarded unchanged to the system allocator, except
+// that an allocation above the cap returns null, which the GlobalAlloc
+// contract allows (allocation failure).
+unsafe impl GlobalAlloc for Capped {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if layout.size() > ALLOCATION_CAP {
+            return std::ptr::null_mut();
+        }
+        // SAFETY: the caller's layout is passed on unchanged.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: ptr came from System.alloc with this layout.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if new_size > ALLOCATION_CAP {
+            return std::ptr::null_mut();
+        }
+        // SAFETY: forwarded unchanged.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Capped = Capped;
+
+/// Mutations per target, spread over its corpus inputs (at least 20 each):
+/// a few seconds for all targets in a debug build.
+const MUTATIONS_PER_TARGET: usize = 4000;
 
 fn corpus(target: &str) -> Vec<(PathBuf, Vec<u8>)> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -76,13 +114,14 @@ fn every_corpus_input_and_its_mutations_are_survived() {
     for (target, body) in TARGETS {
         let inputs = corpus(target);
         assert!(!inputs.is_empty(), "fuzz/corpus/{target} is empty");
-        for (path, bytes) in &inputs {
+        let each = (MUTATIONS_PER_TARGET / inputs.len()).max(20);
+        for (_, bytes) in &inputs {
             body(bytes);
-            for _ in 0..MUTATIONS {
+            for _ in 0..each {
                 let m = mutate(&mut rng, bytes);
                 body(&m);
             }
-            eprintln!("{target}: {} and {MUTATIONS} mutations", path.display());
         }
+        eprintln!("{target}: {} inputs, {each} mutations each", inputs.len());
     }
 }

@@ -235,6 +235,60 @@ pub struct Log {
     pub warning: Option<String>,
 }
 
+/// The MCAP opcodes [`read_messages`] parses.
+mod op {
+    pub const SCHEMA: u8 = 0x03;
+    pub const CHANNEL: u8 = 0x04;
+    pub const MESSAGE: u8 = 0x05;
+}
+
+/// Checks that every length a schema or channel record declares for its
+/// strings and maps fits in the record, before mcap's parser reserves it (it
+/// reserved a declared 3 GB string: found by `scripts/fuzz mcap`).
+fn check_declared_lengths(opcode: u8, body: &[u8]) -> Result<(), mcap::McapError> {
+    struct Cursor<'a>(&'a [u8]);
+    impl Cursor<'_> {
+        fn skip(&mut self, n: usize) -> Option<()> {
+            self.0 = self.0.get(n..)?;
+            Some(())
+        }
+        fn u32(&mut self) -> Option<usize> {
+            let v = u32::from_le_bytes(self.0.get(..4)?.try_into().ok()?);
+            self.skip(4)?;
+            Some(v as usize)
+        }
+        /// A u32-length-prefixed string or byte run.
+        fn prefixed(&mut self) -> Option<()> {
+            let n = self.u32()?;
+            self.skip(n)
+        }
+    }
+    let mut c = Cursor(body);
+    let fits = match opcode {
+        // id u16, name, encoding, data (u32 length; mcap checks that one).
+        op::SCHEMA => c
+            .skip(2)
+            .and_then(|_| c.prefixed())
+            .and_then(|_| c.prefixed()),
+        // id u16, schema id u16, topic, message encoding, metadata map.
+        op::CHANNEL => c
+            .skip(4)
+            .and_then(|_| c.prefixed())
+            .and_then(|_| c.prefixed())
+            .and_then(|_| {
+                let map_len = c.u32()?;
+                let mut map = Cursor(c.0.get(..map_len)?);
+                while !map.0.is_empty() {
+                    map.prefixed()?;
+                    map.prefixed()?;
+                }
+                Some(())
+            }),
+        _ => Some(()),
+    };
+    fits.ok_or(mcap::McapError::UnexpectedEoc)
+}
+
 /// Every message of an MCAP file in file order, chunks unpacked, through
 /// mcap's sans-io reader with a record length limit: the ready-made message
 /// stream sets none, so a chunk's claimed size or a garbage record length
@@ -243,6 +297,7 @@ pub struct Log {
 /// stopped the reading, if any.
 fn read_messages(bytes: &[u8], complete: bool) -> (Vec<RawMessage>, Option<mcap::McapError>) {
     use mcap::records::Record;
+    // (Records other than schemas, channels and messages are skipped unparsed.)
     use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
     let limit = Log::record_length_limit(bytes.len());
     let mut reader = LinearReader::new_with_options(
@@ -264,7 +319,17 @@ fn read_messages(bytes: &[u8], complete: bool) -> (Vec<RawMessage>, Option<mcap:
                 rest = &rest[n..];
                 continue;
             }
-            Ok(LinearReadEvent::Record { data, opcode }) => mcap::parse_record(opcode, data),
+            Ok(LinearReadEvent::Record { data, opcode }) => match opcode {
+                // Only these carry what a log's reader needs; the others (header,
+                // indexes, statistics, attachments...) are not parsed at all.
+                op::SCHEMA | op::CHANNEL | op::MESSAGE => {
+                    if let Err(e) = check_declared_lengths(opcode, data) {
+                        return (messages, Some(e));
+                    }
+                    mcap::parse_record(opcode, data)
+                }
+                _ => continue,
+            },
             Err(e) => return (messages, Some(e)),
         };
         match record {
