@@ -61,6 +61,12 @@ pub enum LogError {
         /// serde_json's error.
         source: serde_json::Error,
     },
+    /// The MCAP reader failed on corrupt input it does not check.
+    #[error("{path}: the MCAP reader failed on this file (it is corrupt)")]
+    ReaderFailed {
+        /// The file.
+        path: PathBuf,
+    },
     /// Not an MCAP file at all.
     #[error("{path}: not an MCAP file ({detail})")]
     NotMcap {
@@ -289,6 +295,65 @@ fn check_declared_lengths(opcode: u8, body: &[u8]) -> Result<(), mcap::McapError
     fits.ok_or(mcap::McapError::UnexpectedEoc)
 }
 
+/// Walks the top-level records (opcode, u64 length, body) and, inside every
+/// uncompressed chunk, the records' framing: mcap 0.26 subtracts an inner
+/// record's length from the chunk's remaining size unchecked and panics (or,
+/// without overflow checks, wraps) when it does not fit (found by
+/// `scripts/fuzz mcap`). A framing that runs off the end of the file is left
+/// for the reader to report.
+fn check_uncompressed_chunks(bytes: &[u8]) -> Result<(), mcap::McapError> {
+    const CHUNK: u8 = 0x06;
+    const FOOTER: u8 = 0x02;
+    let u64_at = |i: usize| -> Option<u64> {
+        Some(u64::from_le_bytes(
+            bytes.get(i..i.checked_add(8)?)?.try_into().ok()?,
+        ))
+    };
+    let u32_at = |i: usize| -> Option<usize> {
+        Some(u32::from_le_bytes(bytes.get(i..i.checked_add(4)?)?.try_into().ok()?) as usize)
+    };
+    let mut at = 8; // after the magic
+    while let (Some(&op), Some(len)) = (bytes.get(at), u64_at(at + 1)) {
+        let body = at + 9;
+        let end = usize::try_from(len)
+            .ok()
+            .and_then(|l| body.checked_add(l))
+            .unwrap_or(usize::MAX);
+        if op == CHUNK {
+            // start u64, end u64, uncompressed size u64, crc u32, compression
+            // (u32 length + name), records length u64, records. A cut file may
+            // end inside the chunk: the records there are checked as far as
+            // they go, each against the chunk's declared records length.
+            let Some(name_len) = u32_at(body + 28) else {
+                break;
+            };
+            let name_end = body + 32 + name_len;
+            let records_len = u64_at(name_end).and_then(|l| usize::try_from(l).ok());
+            if let (0, Some(records_len)) = (name_len, records_len) {
+                let records = name_end + 8;
+                let Some(declared_end) = records.checked_add(records_len) else {
+                    return Err(mcap::McapError::UnexpectedEoc);
+                };
+                let mut r = records;
+                while r < declared_end {
+                    let Some(inner) = u64_at(r + 1).and_then(|l| usize::try_from(l).ok()) else {
+                        break; // the file ends here
+                    };
+                    match (r + 9).checked_add(inner).filter(|&e| e <= declared_end) {
+                        Some(next) => r = next,
+                        None => return Err(mcap::McapError::UnexpectedEoc),
+                    }
+                }
+            }
+        }
+        if op == FOOTER || end >= bytes.len() {
+            break;
+        }
+        at = end;
+    }
+    Ok(())
+}
+
 /// Every message of an MCAP file in file order, chunks unpacked, through
 /// mcap's sans-io reader with a record length limit: the ready-made message
 /// stream sets none, so a chunk's claimed size or a garbage record length
@@ -388,7 +453,20 @@ impl Log {
             });
         }
         let complete = bytes.len() >= 2 * MAGIC.len() && bytes.ends_with(MAGIC);
-        let (messages, error) = read_messages(bytes, complete);
+        let (messages, error) = match check_uncompressed_chunks(bytes) {
+            Err(e) => (Vec::new(), Some(e)),
+            // The checks above cover what fuzzing found in mcap's reader; a
+            // panic it still has on corrupt input becomes an error, not a
+            // crash of the program reading the log. (Fuzz builds abort in the
+            // panic hook first, so scripts/fuzz still reports it.)
+            Ok(()) => {
+                std::panic::catch_unwind(|| read_messages(bytes, complete)).map_err(|_| {
+                    LogError::ReaderFailed {
+                        path: path.to_path_buf(),
+                    }
+                })?
+            }
+        };
         let mut warning = None;
         match error {
             Some(e) if !complete => {
