@@ -27,11 +27,19 @@ impl TaskTracker {
         self.latest = *strike;
     }
 
+    /// Takes the latest strike command's base target, if it has a plan (at
+    /// a control tick; [`TaskTracker::task`] does it too).
+    pub fn update_base_target(&mut self) {
+        if self.latest.valid {
+            self.base_target = self.latest.base_target;
+        }
+    }
+
     /// The task at time `now` (a control tick).
     pub fn task(&mut self, now: f64) -> TaskCommand {
+        self.update_base_target();
         let s = &self.latest;
         if s.valid {
-            self.base_target = s.base_target;
             TaskCommand {
                 base_target_xy: s.base_target,
                 racket_pos: s.racket_pos,

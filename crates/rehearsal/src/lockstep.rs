@@ -9,7 +9,7 @@
 //! at each control tick it publishes the robot state and waits for the
 //! controller's joint command stamped with the same time. The controller
 //! builds its task from the strike topic with the session's own
-//! [`TaskTracker`]; lock-step guarantees that every strike command of the
+//! [`nodes::TaskTracker`]; lock-step guarantees that every strike command of the
 //! frames before a state is in its queue when that state arrives. The first
 //! robot state a controller receives starts it (`Controller::reset`); its
 //! answer to that one is only an acknowledgement.
@@ -23,8 +23,6 @@ use messages::{
 use mocap_io::transport::{Publisher, Subscriber};
 use mocap_io::{Bus, BusSettings};
 use nodes::convert::{command_from_message, state_message};
-use nodes::TaskTracker;
-use policy_runtime::TaskCommand;
 use runtime::{node_name, Beats};
 use std::time::{Duration, Instant};
 
@@ -164,9 +162,8 @@ impl Agents for Remote {
     fn reset(&mut self, t: f64, state: &RobotState) -> Result<()> {
         // The controller process starts on its first state; the answer is an
         // acknowledgement, the joint command stays the simulator's own.
-        let no_task = TaskTracker::new([state.base_pos[0], state.base_pos[1]]).task(t);
         let mut ack = JointCommand::default();
-        self.control(t, state, &no_task, &mut ack)
+        self.control(t, state, &mut ack)
     }
 
     fn plan(&mut self, frame: &MocapFrame) -> Result<(Option<BallEstimateMsg>, StrikeMsg)> {
@@ -187,13 +184,7 @@ impl Agents for Remote {
     }
 
     /// The task is the controller process' own (from the strike topic).
-    fn control(
-        &mut self,
-        t: f64,
-        state: &RobotState,
-        _task: &TaskCommand,
-        out: &mut JointCommand,
-    ) -> Result<()> {
+    fn control(&mut self, t: f64, state: &RobotState, out: &mut JointCommand) -> Result<()> {
         self.states.publish(&state_message(t, state))?;
         let Some(port) = self.commands.as_ref() else {
             return Err(RehearsalError::Peer("the session has finished".into()));

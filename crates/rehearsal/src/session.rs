@@ -15,7 +15,6 @@ use mocap_io::Recorder;
 use nodes::convert::{command_message, state_message};
 use nodes::{ControllerNode, ControllerSpec, PlannerNode, PlannerOutput, TaskTracker};
 use planner::PlannerConfig;
-use policy_runtime::TaskCommand;
 use runtime::notes::PLANNER_CONFIG_NOTE;
 use runtime::SceneWriter;
 use serde::{Deserialize, Serialize};
@@ -44,15 +43,9 @@ pub trait Agents {
     /// The planner's answer to one mocap frame (and its ball estimate when
     /// the planner runs here).
     fn plan(&mut self, frame: &MocapFrame) -> Result<(Option<BallEstimateMsg>, StrikeMsg)>;
-    /// The controller's joint command for the state at `t`; `task` is the
-    /// session's own [`TaskTracker`] task for it.
-    fn control(
-        &mut self,
-        t: f64,
-        state: &RobotState,
-        task: &TaskCommand,
-        out: &mut JointCommand,
-    ) -> Result<()>;
+    /// The controller's joint command for the state at `t`; the controller
+    /// builds its task from the strike commands [`Agents::plan`] passed on.
+    fn control(&mut self, t: f64, state: &RobotState, out: &mut JointCommand) -> Result<()>;
     /// The session is over.
     fn finish(&mut self) -> Result<()> {
         Ok(())
@@ -101,14 +94,8 @@ impl Agents for InProcess {
     }
 
     /// The controller node builds its task from the strike commands it was
-    /// shown, as the controller process does; `task` is the same.
-    fn control(
-        &mut self,
-        t: f64,
-        state: &RobotState,
-        _task: &TaskCommand,
-        out: &mut JointCommand,
-    ) -> Result<()> {
+    /// shown, as the controller process does.
+    fn control(&mut self, t: f64, state: &RobotState, out: &mut JointCommand) -> Result<()> {
         self.controller.process(t, state, out)?;
         Ok(())
     }
@@ -140,8 +127,8 @@ impl Rival {
     /// One control tick of the opponent robot.
     fn control(&mut self, now: f64, sim: &mut Sim) -> Result<()> {
         let state = mirror_state(&sim.robot_state_of(Side::Theirs)?);
-        let task = self.tasks.task(now);
-        self.agents.control(now, &state, &task, &mut self.command)?;
+        self.tasks.update_base_target();
+        self.agents.control(now, &state, &mut self.command)?;
         sim.set_command_of(Side::Theirs, &self.command)?;
         sim.set_base_target_of(Side::Theirs, mirror_xy(self.tasks.base_target()))?;
         Ok(())
@@ -388,9 +375,9 @@ impl Session {
         }
         if self.sim.steps().is_multiple_of(self.control_every) {
             let now = self.sim.time();
-            let task = self.tasks.task(now);
+            self.tasks.update_base_target();
             let state = self.sim.robot_state();
-            self.agents.control(now, &state, &task, &mut self.command)?;
+            self.agents.control(now, &state, &mut self.command)?;
             if let Some(log) = &mut self.log {
                 log.control(now, &state, &self.command)?;
             }
