@@ -255,9 +255,6 @@ fn fmt_f(x: f64) -> String {
 }
 
 fn predict(a: PredictArgs) -> Result<()> {
-    if !a.plane_x.is_finite() {
-        bail!("--plane-x must be a finite number");
-    }
     let params = a.model.params()?;
     let predictor = a.model.predictor(params)?;
     let traj = ball_data::read_tcsv(&a.input)?;
@@ -371,8 +368,8 @@ fn eval(a: EvalArgs) -> Result<()> {
     let predictor = a.model.predictor(params)?;
     let trajs = a.data.load(&params)?;
     let rule = match a.plane_x {
-        Some(x) if x.is_finite() => PlaneRule::Fixed(x),
-        Some(_) => bail!("--plane-x must be a finite number"),
+        // Finite: the flag's value parser is finite_f64.
+        Some(x) => PlaneRule::Fixed(x),
         None => PlaneRule::default(),
     };
     let (_, summary) = evaluate_set(&trajs, &predictor, &a.model.estimator_settings(), rule)?;
