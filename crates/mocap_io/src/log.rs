@@ -241,11 +241,25 @@ pub struct Log {
     pub warning: Option<String>,
 }
 
-/// The MCAP opcodes [`read_messages`] parses.
+/// The MCAP opcodes the checks below and [`read_messages`] look at.
 mod op {
+    pub const FOOTER: u8 = 0x02;
+    pub const CHUNK: u8 = 0x06;
     pub const SCHEMA: u8 = 0x03;
     pub const CHANNEL: u8 = 0x04;
     pub const MESSAGE: u8 = 0x05;
+}
+
+/// The little-endian u32 at `i`, if the bytes are there.
+fn le_u32(bytes: &[u8], i: usize) -> Option<usize> {
+    let b = bytes.get(i..i.checked_add(4)?)?;
+    Some(u32::from_le_bytes(b.try_into().ok()?) as usize)
+}
+
+/// The little-endian u64 at `i`, if the bytes are there.
+fn le_u64(bytes: &[u8], i: usize) -> Option<u64> {
+    let b = bytes.get(i..i.checked_add(8)?)?;
+    Some(u64::from_le_bytes(b.try_into().ok()?))
 }
 
 /// Checks that every length a schema or channel record declares for its
@@ -259,9 +273,9 @@ fn check_declared_lengths(opcode: u8, body: &[u8]) -> Result<(), mcap::McapError
             Some(())
         }
         fn u32(&mut self) -> Option<usize> {
-            let v = u32::from_le_bytes(self.0.get(..4)?.try_into().ok()?);
+            let v = le_u32(self.0, 0)?;
             self.skip(4)?;
-            Some(v as usize)
+            Some(v)
         }
         /// A u32-length-prefixed string or byte run.
         fn prefixed(&mut self) -> Option<()> {
@@ -302,16 +316,8 @@ fn check_declared_lengths(opcode: u8, body: &[u8]) -> Result<(), mcap::McapError
 /// `scripts/fuzz mcap`). A framing that runs off the end of the file is left
 /// for the reader to report.
 fn check_uncompressed_chunks(bytes: &[u8]) -> Result<(), mcap::McapError> {
-    const CHUNK: u8 = 0x06;
-    const FOOTER: u8 = 0x02;
-    let u64_at = |i: usize| -> Option<u64> {
-        Some(u64::from_le_bytes(
-            bytes.get(i..i.checked_add(8)?)?.try_into().ok()?,
-        ))
-    };
-    let u32_at = |i: usize| -> Option<usize> {
-        Some(u32::from_le_bytes(bytes.get(i..i.checked_add(4)?)?.try_into().ok()?) as usize)
-    };
+    let u64_at = |i: usize| le_u64(bytes, i);
+    let u32_at = |i: usize| le_u32(bytes, i);
     let mut at = 8; // after the magic
     while let (Some(&op), Some(len)) = (bytes.get(at), u64_at(at + 1)) {
         let body = at + 9;
@@ -319,7 +325,7 @@ fn check_uncompressed_chunks(bytes: &[u8]) -> Result<(), mcap::McapError> {
             .ok()
             .and_then(|l| body.checked_add(l))
             .unwrap_or(usize::MAX);
-        if op == CHUNK {
+        if op == op::CHUNK {
             // start u64, end u64, uncompressed size u64, crc u32, compression
             // (u32 length + name), records length u64, records. A cut file may
             // end inside the chunk: the records there are checked as far as
@@ -346,7 +352,7 @@ fn check_uncompressed_chunks(bytes: &[u8]) -> Result<(), mcap::McapError> {
                 }
             }
         }
-        if op == FOOTER || end >= bytes.len() {
+        if op == op::FOOTER || end >= bytes.len() {
             break;
         }
         at = end;
