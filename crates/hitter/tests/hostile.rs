@@ -30,6 +30,23 @@ fn refused(out: &Output, needles: &[&str]) {
     }
 }
 
+/// `hitter ball predict` from `input` to `output` on the hit plane x = -1.37.
+fn predict(dir: &Path, input: &str, output: &str) -> Output {
+    hitter(
+        dir,
+        &[
+            "ball",
+            "predict",
+            "--input",
+            input,
+            "--plane-x",
+            "-1.37",
+            "--output",
+            output,
+        ],
+    )
+}
+
 /// A short `t,x,y,z` recording of one incoming ball.
 fn recording(dir: &Path) -> PathBuf {
     let rows: String = (0..60)
@@ -129,19 +146,7 @@ fn issue_23_a_failed_output_leaves_no_half_written_file() {
     let dir = tempfile::tempdir().unwrap();
     let input = recording(dir.path());
     // The output's folder does not exist: nothing is created, no temporary file is left.
-    let out = hitter(
-        dir.path(),
-        &[
-            "ball",
-            "predict",
-            "--input",
-            input.to_str().unwrap(),
-            "--plane-x",
-            "-1.37",
-            "--output",
-            "missing/out.csv",
-        ],
-    );
+    let out = predict(dir.path(), input.to_str().unwrap(), "missing/out.csv");
     refused(&out, &["missing/out.csv"]);
     let left: Vec<_> = std::fs::read_dir(dir.path())
         .unwrap()
@@ -251,19 +256,7 @@ fn issue_23_a_file_with_no_valid_row_says_so() {
         .map(|k| format!("{},nan,nan,nan\n", k as f64 / 360.0))
         .collect();
     std::fs::write(dir.path().join("blind.csv"), format!("t,x,y,z\n{rows}")).unwrap();
-    let out = hitter(
-        dir.path(),
-        &[
-            "ball",
-            "predict",
-            "--input",
-            "blind.csv",
-            "--plane-x",
-            "-1.37",
-            "--output",
-            "o.csv",
-        ],
-    );
+    let out = predict(dir.path(), "blind.csv", "o.csv");
     assert!(out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -290,19 +283,7 @@ fn outputs_to_pipes_and_devices_are_written_in_place() {
         let fifo = fifo.clone();
         std::thread::spawn(move || std::fs::read_to_string(fifo).unwrap())
     };
-    let out = hitter(
-        dir.path(),
-        &[
-            "ball",
-            "predict",
-            "--input",
-            input.to_str().unwrap(),
-            "--plane-x",
-            "-1.37",
-            "--output",
-            "pipe",
-        ],
-    );
+    let out = predict(dir.path(), input.to_str().unwrap(), "pipe");
     // Should the program have failed before opening the pipe, a writer that
     // opens it without blocking releases the reader (no reader left: ENXIO).
     let _ = std::fs::OpenOptions::new()
