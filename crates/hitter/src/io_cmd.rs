@@ -8,7 +8,6 @@ use clap::{Args, Subcommand};
 use mocap_io::{BusSettings, Log, Recorder};
 use planner::PlannerConfig;
 use rehearsal::{Rehearsal, RemoteSettings};
-use runtime::files::same_file;
 use runtime::{ReplayConfig, SceneWriter, Supervisor};
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
@@ -318,12 +317,7 @@ fn sim_node(a: &SimNodeArgs, bus: &BusSettings) -> Result<()> {
 pub fn run_log(cmd: LogCommand) -> Result<()> {
     match cmd {
         LogCommand::FromCsv { input, output } => {
-            if same_file(&input, &output) {
-                bail!(
-                    "the output {} is the input; choose another path",
-                    output.display()
-                );
-            }
+            runtime::files::refuse_input_as_output(&output, &[&input])?;
             let frames = runtime::read_frames(&input, |w| eprintln!("warning: {w}"))?;
             let mut recorder = Recorder::create(&output)?;
             let config = PlannerConfig::default();
@@ -402,12 +396,7 @@ fn run_replay(a: &RunReplayArgs) -> Result<()> {
     let (Some(from), Some(output)) = (&a.from, &a.output) else {
         bail!("hitter run needs --from FILE and --output OUT.mcap (or `hitter run sim`)");
     };
-    if same_file(from, output) {
-        bail!(
-            "the output {} is the input; choose another path",
-            output.display()
-        );
-    }
+    runtime::files::refuse_input_as_output(output, &[from])?;
     let mut processes = Supervisor::new(a.ipc_root.as_deref())?;
     let out = output.display().to_string();
     let from = from.display().to_string();
