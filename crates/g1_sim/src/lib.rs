@@ -20,6 +20,7 @@
 
 pub mod ball;
 pub mod convert;
+pub mod fall;
 pub use g1_model::description;
 pub mod game;
 pub mod mocap;

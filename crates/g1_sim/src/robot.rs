@@ -226,6 +226,8 @@ impl BaseFollower {
 pub struct Robot {
     config: RobotConfig,
     bodies: Vec<RigidBodyHandle>,
+    /// For every body: the link its frame is (the root of its merged links).
+    body_root_link: Vec<usize>,
     /// For every link: its body and its pose in that body's frame.
     link_body: Vec<(usize, Isometry3<f64>)>,
     joints: Vec<ActuatedJoint>,
@@ -580,6 +582,7 @@ impl Robot {
         Ok(Self {
             config: *config,
             bodies,
+            body_root_link: plans.iter().map(|p| p.root_link).collect(),
             link_body,
             joints,
             base_body: 0,
@@ -598,6 +601,40 @@ impl Robot {
             rates: [0.0; NUM_JOINTS],
             warnings,
         })
+    }
+
+    /// Moves every body to the pose the description gives for pelvis `base`
+    /// and joint angles `q0` (SDK order), at rest; the kinematic follower
+    /// starts over there.
+    pub(crate) fn place(
+        &mut self,
+        world: &mut PhysicsWorld,
+        desc: &Description,
+        base: &Isometry3<f64>,
+        q0: &[f64; NUM_JOINTS],
+    ) -> Result<(), SimError> {
+        let order = sdk_order(desc)?;
+        let mut q_file = vec![0.0; desc.dof()];
+        for (sdk, &file) in order.iter().enumerate() {
+            q_file[file] = q0[sdk];
+        }
+        let link_poses = desc.forward_kinematics(base, &q_file)?;
+        for (b, &handle) in self.bodies.iter().enumerate() {
+            let body = &mut world.bodies[handle];
+            body.set_position(pose(&link_poses[self.body_root_link[b]]), true);
+            body.set_linvel(Default::default(), true);
+            body.set_angvel(Default::default(), true);
+        }
+        let xyz = base.translation.vector;
+        self.follower = BaseFollower {
+            target: xyz.xy(),
+            pos: xyz,
+            vel: Vector2::zeros(),
+            limits: self.config.base_limits,
+        };
+        self.last_q = None;
+        self.rates = [0.0; NUM_JOINTS];
+        Ok(())
     }
 
     /// The configuration the robot was built with.

@@ -478,6 +478,37 @@ impl Sim {
         self.frames.drain(..)
     }
 
+    /// Our pelvis' height above the floor, m.
+    pub fn pelvis_height(&self) -> f64 {
+        self.robot.state(&self.world).base_pos[2] + self.config.table.height
+    }
+
+    /// Whether our robot is down ([`crate::fall::is_down`]).
+    pub fn fallen(&self) -> bool {
+        crate::fall::is_down(&self.robot.state(&self.world), self.config.table.height)
+    }
+
+    /// Puts our robot back on its feet where its pelvis is now (x, y; facing
+    /// +x), standing in the default pose at rest, PD on the default pose: a
+    /// fallen robot picked up between balls.
+    pub fn stand_up(&mut self) -> Result<(), SimError> {
+        let here = self.robot.state(&self.world).base_pos;
+        let mut pose = self.spawn_pose;
+        pose.translation.x = here[0];
+        pose.translation.y = here[1];
+        let q0 = JOINTS.map(|j| j.default_q);
+        self.robot
+            .place(&mut self.world, &self.description, &pose, &q0)?;
+        let mut standing = *self.robot.command();
+        standing.q = q0;
+        standing.tau_ff = [0.0; NUM_JOINTS];
+        for (j, spec) in JOINTS.iter().enumerate() {
+            standing.kp[j] = spec.kp;
+            standing.kd[j] = spec.kd;
+        }
+        self.robot.set_command(&standing)
+    }
+
     /// Racket frame (z = face normal), face-centre velocity and angular velocity.
     pub fn racket(&self) -> RacketMotion {
         self.robot.racket(&self.world)

@@ -147,6 +147,93 @@ pub enum SimCommand {
     /// its states at 360 Hz: header `t,x,y,z,vx,vy,vz`, first row t = 0 with
     /// the given state.
     Ball(BallArgs),
+    /// The pretrained locomotion policy (holosoma's ppo_g1_29dof.onnx,
+    /// fetched by scripts/fetch-policy) alone on the floating base: 1 s of
+    /// standing, then a constant command (or --random ones). `--json`:
+    /// mean_velocity ([vx, vy, wz] over the last half, pelvis frame), fell,
+    /// fell_at, pelvis_z_min, steps, wall_s, segments.
+    Walk(WalkArgs),
+}
+
+#[derive(Args)]
+pub struct WalkArgs {
+    /// Velocity command: vx, vy (pelvis frame, m/s), yaw rate (rad/s).
+    #[arg(long, value_name = "VX,VY,WZ", default_value = "0.5,0,0", value_parser = command3, allow_hyphen_values = true)]
+    command: [f64; 3],
+    /// Simulated time, s (the first second stands).
+    #[arg(long, default_value_t = 10.0, value_parser = crate::finite_f64)]
+    seconds: f64,
+    /// Seed of the simulator and of --random's commands.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// A new random command every 3 s instead of --command (vx in
+    /// [-0.3, 0.6], vy in [-0.4, 0.4], wz in [-0.6, 0.6]; see `segments`).
+    #[arg(long)]
+    random: bool,
+    /// The policy file (default: where scripts/fetch-policy puts it).
+    #[arg(long, value_name = "PATH.onnx")]
+    policy: Option<PathBuf>,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `VX,VY,WZ` as three finite numbers.
+fn command3(text: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>().ok().filter(|v| v.is_finite()))
+        .collect::<Option<_>>()
+        .ok_or_else(|| format!("{text:?}: expected three finite numbers VX,VY,WZ"))?;
+    <[f64; 3]>::try_from(v).map_err(|_| format!("{text:?}: expected three numbers VX,VY,WZ"))
+}
+
+/// The locomotion policy, from --policy or the fetch script's cache.
+pub fn locomotion_policy(
+    path: Option<&std::path::Path>,
+) -> Result<policy_runtime::LocomotionPolicy> {
+    let path = path
+        .map(PathBuf::from)
+        .unwrap_or_else(policy_runtime::locomotion::holosoma_policy_path);
+    Ok(policy_runtime::LocomotionPolicy::holosoma(&path)?)
+}
+
+fn walk_cmd(a: &WalkArgs) -> Result<()> {
+    let mut policy = locomotion_policy(a.policy.as_deref())?;
+    let settings = rehearsal::walk::WalkSettings {
+        command: a.command,
+        seconds: a.seconds,
+        seed: a.seed,
+        random: a.random,
+    };
+    let r = rehearsal::walk::walk(&mut policy, &settings)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&r)?);
+        return Ok(());
+    }
+    let [vx, vy, wz] = r.mean_velocity;
+    match r.command {
+        Some([cx, cy, cw]) => println!("command {cx:+.2} m/s, {cy:+.2} m/s, {cw:+.2} rad/s"),
+        None => println!(
+            "{} random commands, {} s each",
+            r.segments.len(),
+            rehearsal::walk::RANDOM_HOLD_S
+        ),
+    }
+    println!("mean velocity over the last half: vx {vx:+.3} m/s, vy {vy:+.3} m/s, wz {wz:+.3} rad/s (pelvis frame)");
+    match r.fell_at {
+        Some(t) => println!("FELL at {t:.2} s"),
+        None => println!("no fall"),
+    }
+    println!(
+        "pelvis height min {:.3} m; {} steps, {:.1} s simulated in {:.2} s wall ({:.1}x real time)",
+        r.pelvis_z_min,
+        r.steps,
+        r.sim_s,
+        r.wall_s,
+        r.sim_s / r.wall_s.max(1e-9)
+    );
+    Ok(())
 }
 
 #[derive(Args)]
@@ -248,6 +335,7 @@ pub fn run(args: SimArgs) -> Result<()> {
         Some(SimCommand::Stand(a)) => stand_cmd(&a),
         Some(SimCommand::Ball(a)) => ball_cmd(&a),
         Some(SimCommand::Rally(a)) => rally_cmd(&a),
+        Some(SimCommand::Walk(a)) => walk_cmd(&a),
         None => session_cmd(&args.session),
     }
 }

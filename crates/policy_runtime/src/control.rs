@@ -1,6 +1,6 @@
 //! Actions to joint targets, PD, and the interchangeable controllers.
 
-use crate::obs::{ObservationBuilder, RobotState, TaskCommand, ACTOR_DIM};
+use crate::obs::{ObservationBuilder, RobotState, TaskCommand};
 use crate::{Policy, PolicyError};
 use g1_model::{JointOrder, JOINTS, NUM_JOINTS};
 
@@ -145,22 +145,28 @@ pub struct MlpPolicy {
 }
 
 impl MlpPolicy {
-    /// Checks the policy takes HITTER's 104-float actor observation (and, when
-    /// it lists `observation_names`, the same terms in the same order).
+    /// Checks the policy takes its observation layout (its metadata's, else
+    /// HITTER's 104-float actor observation; when it lists
+    /// `observation_names`, the same terms in the same order).
     pub fn new(policy: Policy, config: crate::obs::ObsConfig) -> Result<Self, PolicyError> {
-        if policy.mlp().input_dim() != ACTOR_DIM {
-            return Err(PolicyError::Metadata {
-                origin: policy.metadata().source.clone(),
-                message: format!(
-                    "the policy takes {} observations; HITTER's actor layout has {ACTOR_DIM}",
-                    policy.mlp().input_dim()
-                ),
-            });
-        }
         let m = policy.metadata();
         let order = *policy.joint_order();
         let default_q: [f64; NUM_JOINTS] = std::array::from_fn(|i| m.default_joint_pos[i]);
-        let builder = ObservationBuilder::new(config, order, default_q);
+        let mut builder = ObservationBuilder::new(config, order, default_q);
+        if let Some(layout) = policy.observation_layout()? {
+            builder = builder.with_layout(layout);
+        }
+        if policy.mlp().input_dim() != builder.actor_dim() {
+            return Err(PolicyError::Metadata {
+                origin: m.source.clone(),
+                message: format!(
+                    "the policy takes {} observations; its layout ({}) has {}",
+                    policy.mlp().input_dim(),
+                    builder.actor_terms().join(", "),
+                    builder.actor_dim()
+                ),
+            });
+        }
         if let Some(names) = &m.observation_names {
             let ours = builder.actor_terms();
             if names.iter().map(String::as_str).ne(ours.iter().copied()) {
@@ -179,10 +185,10 @@ impl MlpPolicy {
         }
         Ok(Self {
             map: ActionMap::new(order, default_q, scale),
+            obs: vec![0.0; builder.actor_dim()],
             builder,
             kp,
             kd,
-            obs: vec![0.0; ACTOR_DIM],
             action: vec![0.0; NUM_JOINTS],
             policy,
         })

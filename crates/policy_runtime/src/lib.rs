@@ -13,6 +13,8 @@
 
 pub mod commands;
 pub mod control;
+pub mod layout;
+pub mod locomotion;
 pub mod metadata;
 pub mod mlp;
 pub mod obs;
@@ -23,13 +25,25 @@ pub mod onnx_proto;
 pub use control::{
     pd_torque, ActionMap, ControlError, Controller, Damping, JointCommand, MlpPolicy,
 };
+pub use layout::{ObsLayout, TermKind, TermSpec};
+pub use locomotion::{GaitPhase, LocomotionPolicy};
 pub use metadata::PolicyMetadata;
 pub use mlp::{Kernel, Mlp, WeightPrecision};
-pub use obs::{CriticExtras, ObsConfig, ObservationBuilder, RobotState, TaskCommand, ACTOR_DIM};
+pub use obs::{
+    CriticExtras, ObsConfig, ObsInputs, ObservationBuilder, RobotState, TaskCommand, ACTOR_DIM,
+};
 pub use onnx::PolicyGraph;
 
 use g1_model::JointOrder;
 use std::path::Path;
+
+/// Imports an ONNX graph; `source` names it in errors.
+fn import_named(bytes: &[u8], source: &str) -> Result<PolicyGraph, PolicyError> {
+    onnx::import(bytes).map_err(|e| match e {
+        PolicyError::Model(m) => PolicyError::Model(format!("{source}: {m}")),
+        other => other,
+    })
+}
 
 /// Errors of the policy runtime.
 #[derive(Debug, thiserror::Error)]
@@ -67,36 +81,57 @@ pub struct Policy {
 }
 
 impl Policy {
-    /// Loads an ONNX file. Metadata comes from `sidecar` (TOML) when given,
-    /// else from the file's `metadata_props`; both are validated against the G1.
+    /// Loads an ONNX file. Metadata comes from the file's `metadata_props`
+    /// with the keys of `sidecar` (TOML) over them, when given; it is
+    /// validated against the G1.
     pub fn load(
         path: &Path,
         sidecar: Option<&Path>,
+        precision: WeightPrecision,
+    ) -> Result<Self, PolicyError> {
+        let text = sidecar.map(metadata::read_sidecar).transpose()?;
+        let name = sidecar.map(|p| p.display().to_string());
+        let sidecar = text.as_deref().zip(name.as_deref());
+        Self::load_with_sidecar_text(path, sidecar, precision)
+    }
+
+    /// As [`Policy::load`] with the sidecar's text and name given.
+    pub fn load_with_sidecar_text(
+        path: &Path,
+        sidecar: Option<(&str, &str)>,
         precision: WeightPrecision,
     ) -> Result<Self, PolicyError> {
         let bytes = std::fs::read(path).map_err(|source| PolicyError::Io {
             path: path.display().to_string(),
             source,
         })?;
-        let metadata = sidecar.map(PolicyMetadata::from_toml_file).transpose()?;
-        Self::from_bytes(&bytes, metadata, precision, &path.display().to_string())
+        let source = path.display().to_string();
+        let graph = import_named(&bytes, &source)?;
+        let metadata = PolicyMetadata::resolve(&graph.metadata, sidecar, &source)?;
+        Self::from_parts(graph, metadata, precision)
     }
 
     /// As [`Policy::load`] from bytes; `source` names them in messages.
+    /// `metadata`, when given, replaces the file's.
     pub fn from_bytes(
         bytes: &[u8],
         metadata: Option<PolicyMetadata>,
         precision: WeightPrecision,
         source: &str,
     ) -> Result<Self, PolicyError> {
-        let graph = onnx::import(bytes).map_err(|e| match e {
-            PolicyError::Model(m) => PolicyError::Model(format!("{source}: {m}")),
-            other => other,
-        })?;
+        let graph = import_named(bytes, source)?;
         let metadata = match metadata {
             Some(m) => m,
             None => PolicyMetadata::from_props(&graph.metadata, source)?,
         };
+        Self::from_parts(graph, metadata, precision)
+    }
+
+    fn from_parts(
+        graph: PolicyGraph,
+        metadata: PolicyMetadata,
+        precision: WeightPrecision,
+    ) -> Result<Self, PolicyError> {
         let order = metadata.validate(graph.output_dim)?;
         let mlp = Mlp::new(&graph, precision, Kernel::detect())?;
         Ok(Self {
@@ -105,6 +140,15 @@ impl Policy {
             order,
             mlp,
         })
+    }
+
+    /// The observation layout the policy's metadata gives, if any.
+    pub fn observation_layout(&self) -> Result<Option<layout::ObsLayout>, PolicyError> {
+        self.metadata
+            .observation
+            .as_deref()
+            .map(|specs| layout::ObsLayout::from_specs(specs, &self.metadata.source))
+            .transpose()
     }
 
     pub fn graph(&self) -> &PolicyGraph {

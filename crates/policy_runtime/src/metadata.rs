@@ -1,6 +1,15 @@
-//! Policy metadata (BeyondMimic-style `metadata_props` or a TOML sidecar) and
-//! its validation against the robot model.
+//! Policy metadata (the ONNX file's `metadata_props`, a TOML sidecar, or the
+//! two merged) and its validation against the robot model.
+//!
+//! Exporters spell the same facts differently: BeyondMimic writes
+//! `joint_names`, `joint_stiffness`, `joint_damping` as comma-separated
+//! strings; holosoma writes `dof_names`, `kp`, `kd` as JSON lists and leaves
+//! the default pose and action scale to its Python config. Both spellings
+//! are read; a sidecar fills in (or overrides) what the file lacks, and may
+//! add the observation layout ([`crate::layout`]), a gait-phase period and
+//! an action clip.
 
+use crate::layout::TermSpec;
 use crate::PolicyError;
 use g1_model::{JointOrder, JointSpec, JOINTS, NUM_JOINTS};
 use serde::Deserialize;
@@ -16,20 +25,33 @@ pub struct PolicyMetadata {
     pub action_scale: Vec<f64>,
     /// Observation term names, when the exporter wrote them.
     pub observation_names: Option<Vec<String>>,
+    /// The observation layout (term, scale, clip in order), when given.
+    pub observation: Option<Vec<TermSpec>>,
+    /// Period of the gait-phase clock, s (locomotion policies).
+    pub gait_period: Option<f64>,
+    /// Raw actions are clipped to ±this before use (and before they are fed back).
+    pub action_clip: Option<f64>,
     /// Where the metadata came from (for messages).
     pub source: String,
 }
 
-/// The TOML sidecar: the same keys, as arrays (or comma-separated strings).
-#[derive(Debug, Deserialize)]
+/// The TOML sidecar: every key optional, lists as arrays or comma-separated strings.
+#[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Sidecar {
-    joint_names: ListOrCsv<String>,
-    joint_stiffness: ListOrCsv<f64>,
-    joint_damping: ListOrCsv<f64>,
-    default_joint_pos: ListOrCsv<f64>,
-    action_scale: ListOrCsv<f64>,
+    /// Free text: where the policy comes from and under which licence.
+    #[serde(default)]
+    #[allow(dead_code)]
+    provenance: Option<String>,
+    joint_names: Option<ListOrCsv<String>>,
+    joint_stiffness: Option<ListOrCsv<f64>>,
+    joint_damping: Option<ListOrCsv<f64>>,
+    default_joint_pos: Option<ListOrCsv<f64>>,
+    action_scale: Option<ListOrCsv<f64>>,
     observation_names: Option<ListOrCsv<String>>,
+    observation: Option<Vec<TermSpec>>,
+    gait_period: Option<f64>,
+    action_clip: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -37,24 +59,34 @@ struct Sidecar {
 enum ListOrCsv<T> {
     List(Vec<T>),
     Csv(String),
+    /// One value for every joint (`action_scale = 0.25`); after `Csv`, so a
+    /// string is always read as a list.
+    One(T),
 }
 
 impl<T: std::str::FromStr> ListOrCsv<T> {
     fn into_vec(self, key: &str, source: &str) -> Result<Vec<T>, PolicyError> {
         match self {
             ListOrCsv::List(v) => Ok(v),
-            ListOrCsv::Csv(s) => parse_csv(&s, key, source),
+            ListOrCsv::One(v) => Ok(vec![v]),
+            ListOrCsv::Csv(s) => parse_list(&s, key, source),
         }
     }
 }
 
-fn parse_csv<T: std::str::FromStr>(
+/// A list written as `a, b, c` or as a JSON list `["a", "b"]` / `[1.5, 2]`.
+fn parse_list<T: std::str::FromStr>(
     s: &str,
     key: &str,
     source: &str,
 ) -> Result<Vec<T>, PolicyError> {
-    s.split(',')
-        .map(str::trim)
+    let s = s.trim();
+    let body = match s.strip_prefix('[').and_then(|r| r.strip_suffix(']')) {
+        Some(inner) => inner,
+        None => s,
+    };
+    body.split(',')
+        .map(|x| x.trim().trim_matches('"').trim())
         .filter(|x| !x.is_empty())
         .map(|x| {
             x.parse().map_err(|_| PolicyError::Metadata {
@@ -74,66 +106,159 @@ fn scale_scalar(v: Vec<f64>, n: usize) -> Vec<f64> {
     }
 }
 
-impl PolicyMetadata {
-    /// From ONNX `metadata_props` (comma-separated values).
-    pub fn from_props(props: &[(String, String)], source: &str) -> Result<Self, PolicyError> {
-        let get = |key: &str| {
+/// Metadata gathered so far: from the file, then overridden by a sidecar.
+#[derive(Debug, Default)]
+struct Partial {
+    joint_names: Option<Vec<String>>,
+    joint_stiffness: Option<Vec<f64>>,
+    joint_damping: Option<Vec<f64>>,
+    default_joint_pos: Option<Vec<f64>>,
+    action_scale: Option<Vec<f64>>,
+    observation_names: Option<Vec<String>>,
+    observation: Option<Vec<TermSpec>>,
+    gait_period: Option<f64>,
+    action_clip: Option<f64>,
+}
+
+impl Partial {
+    /// From ONNX `metadata_props`, either spelling.
+    fn from_props(props: &[(String, String)], source: &str) -> Result<Self, PolicyError> {
+        let get = |keys: &[&str]| {
             props
                 .iter()
-                .find(|(k, _)| k == key)
+                .find(|(k, _)| keys.contains(&k.as_str()))
                 .map(|(_, v)| v.as_str())
         };
-        let need = |key: &'static str| {
-            get(key).ok_or_else(|| PolicyError::Metadata {
+        let list_f64 = |keys: &[&str]| {
+            get(keys)
+                .map(|v| parse_list::<f64>(v, keys[0], source))
+                .transpose()
+        };
+        Ok(Self {
+            joint_names: get(&["joint_names", "dof_names"])
+                .map(|v| parse_list(v, "joint_names", source))
+                .transpose()?,
+            joint_stiffness: list_f64(&["joint_stiffness", "kp"])?,
+            joint_damping: list_f64(&["joint_damping", "kd"])?,
+            default_joint_pos: list_f64(&["default_joint_pos"])?,
+            action_scale: list_f64(&["action_scale"])?,
+            observation_names: get(&["observation_names"])
+                .map(|v| parse_list(v, "observation_names", source))
+                .transpose()?,
+            observation: None,
+            gait_period: None,
+            action_clip: None,
+        })
+    }
+
+    /// Parses a sidecar's text.
+    fn from_toml(text: &str, source: &str) -> Result<Self, PolicyError> {
+        let s: Sidecar = toml::from_str(text).map_err(|e| PolicyError::Metadata {
+            origin: source.to_string(),
+            message: e.to_string(),
+        })?;
+        let list =
+            |v: Option<ListOrCsv<f64>>, key: &str| v.map(|l| l.into_vec(key, source)).transpose();
+        Ok(Self {
+            joint_names: s
+                .joint_names
+                .map(|l| l.into_vec("joint_names", source))
+                .transpose()?,
+            joint_stiffness: list(s.joint_stiffness, "joint_stiffness")?,
+            joint_damping: list(s.joint_damping, "joint_damping")?,
+            default_joint_pos: list(s.default_joint_pos, "default_joint_pos")?,
+            action_scale: list(s.action_scale, "action_scale")?,
+            observation_names: s
+                .observation_names
+                .map(|l| l.into_vec("observation_names", source))
+                .transpose()?,
+            observation: s.observation,
+            gait_period: s.gait_period,
+            action_clip: s.action_clip,
+        })
+    }
+
+    /// `over`'s keys replace ours.
+    fn overlay(self, over: Partial) -> Partial {
+        Partial {
+            joint_names: over.joint_names.or(self.joint_names),
+            joint_stiffness: over.joint_stiffness.or(self.joint_stiffness),
+            joint_damping: over.joint_damping.or(self.joint_damping),
+            default_joint_pos: over.default_joint_pos.or(self.default_joint_pos),
+            action_scale: over.action_scale.or(self.action_scale),
+            observation_names: over.observation_names.or(self.observation_names),
+            observation: over.observation.or(self.observation),
+            gait_period: over.gait_period.or(self.gait_period),
+            action_clip: over.action_clip.or(self.action_clip),
+        }
+    }
+
+    /// Every required key present, or an error naming the first missing one.
+    fn finish(self, source: &str) -> Result<PolicyMetadata, PolicyError> {
+        fn need<T>(v: Option<T>, key: &str, source: &str) -> Result<T, PolicyError> {
+            v.ok_or_else(|| PolicyError::Metadata {
                 origin: source.to_string(),
                 message: format!("missing `{key}` (add BeyondMimic-style metadata_props to the ONNX file, or pass a TOML sidecar with --metadata)"),
             })
-        };
-        let names: Vec<String> = parse_csv(need("joint_names")?, "joint_names", source)?;
-        let n = names.len();
-        Ok(Self {
-            joint_stiffness: parse_csv(need("joint_stiffness")?, "joint_stiffness", source)?,
-            joint_damping: parse_csv(need("joint_damping")?, "joint_damping", source)?,
-            default_joint_pos: parse_csv(need("default_joint_pos")?, "default_joint_pos", source)?,
-            action_scale: scale_scalar(
-                parse_csv(need("action_scale")?, "action_scale", source)?,
-                n,
-            ),
-            observation_names: get("observation_names")
-                .map(|s| parse_csv(s, "observation_names", source))
-                .transpose()?,
-            joint_names: names,
+        }
+        let joint_names = need(self.joint_names, "joint_names", source)?;
+        let n = joint_names.len();
+        Ok(PolicyMetadata {
+            joint_stiffness: need(self.joint_stiffness, "joint_stiffness", source)?,
+            joint_damping: need(self.joint_damping, "joint_damping", source)?,
+            default_joint_pos: need(self.default_joint_pos, "default_joint_pos", source)?,
+            action_scale: scale_scalar(need(self.action_scale, "action_scale", source)?, n),
+            observation_names: self.observation_names,
+            observation: self.observation,
+            gait_period: self.gait_period,
+            action_clip: self.action_clip,
+            joint_names,
             source: source.to_string(),
         })
     }
+}
 
-    /// From a TOML sidecar file.
-    pub fn from_toml_file(path: &Path) -> Result<Self, PolicyError> {
-        let source = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| PolicyError::Io {
-            path: source.clone(),
-            source: e,
-        })?;
-        let s: Sidecar = toml::from_str(&text).map_err(|e| PolicyError::Metadata {
-            origin: source.clone(),
-            message: e.to_string(),
-        })?;
-        let names = s.joint_names.into_vec("joint_names", &source)?;
-        let n = names.len();
-        Ok(Self {
-            joint_stiffness: s.joint_stiffness.into_vec("joint_stiffness", &source)?,
-            joint_damping: s.joint_damping.into_vec("joint_damping", &source)?,
-            default_joint_pos: s.default_joint_pos.into_vec("default_joint_pos", &source)?,
-            action_scale: scale_scalar(s.action_scale.into_vec("action_scale", &source)?, n),
-            observation_names: s
-                .observation_names
-                .map(|o| o.into_vec("observation_names", &source))
-                .transpose()?,
-            joint_names: names,
-            source,
-        })
+impl PolicyMetadata {
+    /// From ONNX `metadata_props` alone (either spelling, see the module docs).
+    pub fn from_props(props: &[(String, String)], source: &str) -> Result<Self, PolicyError> {
+        Partial::from_props(props, source)?.finish(source)
     }
 
+    /// From a TOML sidecar file alone.
+    pub fn from_toml_file(path: &Path) -> Result<Self, PolicyError> {
+        let source = path.display().to_string();
+        let text = read_sidecar(path)?;
+        Partial::from_toml(&text, &source)?.finish(&source)
+    }
+
+    /// The file's `metadata_props` with a sidecar's keys over them (the
+    /// sidecar's text and its name for messages). Without a sidecar, the
+    /// file's alone.
+    pub fn resolve(
+        props: &[(String, String)],
+        sidecar: Option<(&str, &str)>,
+        source: &str,
+    ) -> Result<Self, PolicyError> {
+        let file = Partial::from_props(props, source)?;
+        match sidecar {
+            None => file.finish(source),
+            Some((text, name)) => {
+                let merged = file.overlay(Partial::from_toml(text, name)?);
+                merged.finish(&format!("{source} with {name}"))
+            }
+        }
+    }
+}
+
+/// A sidecar's text.
+pub fn read_sidecar(path: &Path) -> Result<String, PolicyError> {
+    std::fs::read_to_string(path).map_err(|e| PolicyError::Io {
+        path: path.display().to_string(),
+        source: e,
+    })
+}
+
+impl PolicyMetadata {
     /// Checks the metadata against the G1 model and `action_dim`, and returns
     /// the policy's joint order (policy index → SDK joint).
     pub fn validate(&self, action_dim: usize) -> Result<JointOrder, PolicyError> {
@@ -161,6 +286,12 @@ impl PolicyMetadata {
             if len != n {
                 return bad(format!("`{key}` has {len} values for {n} joints"));
             }
+        }
+        if let Some(p) = self.gait_period.filter(|p| !(p.is_finite() && *p > 0.0)) {
+            return bad(format!("`gait_period` {p} s is not a positive duration"));
+        }
+        if let Some(c) = self.action_clip.filter(|c| !(c.is_finite() && *c > 0.0)) {
+            return bad(format!("`action_clip` {c} is not positive"));
         }
         let order = match JointOrder::from_names(&self.joint_names) {
             Ok(order) => order,

@@ -14,6 +14,7 @@
 //! `clip(scale · value)`), and every slot a name (see
 //! [`ObservationBuilder::actor_names`]).
 
+use crate::layout::{ObsLayout, TermKind};
 use crate::PolicyError;
 use g1_model::{JointOrder, NUM_JOINTS};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -28,6 +29,20 @@ pub struct TaskCommand {
     pub racket_pos: [f64; 3],
     pub racket_vel: [f64; 3],
     pub time_to_strike: f64,
+}
+
+/// Everything an observation term may be computed from.
+#[derive(Debug, Clone, Copy)]
+pub struct ObsInputs<'a> {
+    pub state: &'a RobotState,
+    /// The planner's task (terms that do not use it ignore it).
+    pub task: &'a TaskCommand,
+    /// Locomotion command: vx, vy (pelvis frame, m/s), yaw rate (rad/s).
+    pub velocity_command: [f64; 3],
+    /// The two feet's gait phases, rad.
+    pub phase: [f64; 2],
+    /// The previous raw action, policy order.
+    pub prev_action: &'a [f32],
 }
 
 /// Scale and clip of one term.
@@ -106,21 +121,7 @@ impl Default for ObsConfig {
     }
 }
 
-/// The actor's term names in order, with their sizes.
-pub const ACTOR_TERMS: [(&str, usize); 10] = [
-    ("base_ang_vel", 3),
-    ("projected_gravity", 3),
-    ("base_forward_xy", 2),
-    ("base_target_delta_xy", 2),
-    ("racket_target_pos", 3),
-    ("racket_target_vel", 3),
-    ("time_to_strike", 1),
-    ("joint_pos", NUM_JOINTS),
-    ("joint_vel", NUM_JOINTS),
-    ("actions", NUM_JOINTS),
-];
-
-/// Size of the actor observation.
+/// Size of HITTER's actor observation.
 pub const ACTOR_DIM: usize = 104;
 
 /// Privileged critic inputs beyond the robot state.
@@ -138,6 +139,8 @@ pub struct CriticExtras<'a> {
 #[derive(Debug, Clone)]
 pub struct ObservationBuilder {
     config: ObsConfig,
+    /// The actor's terms (HITTER's Table I unless the policy gives its own).
+    layout: ObsLayout,
     /// The policy's joint order.
     order: JointOrder,
     /// Default joint positions in policy order.
@@ -167,11 +170,28 @@ impl ObservationBuilder {
     pub fn new(config: ObsConfig, order: JointOrder, default_q: [f64; NUM_JOINTS]) -> Self {
         let joint_names = order.names().map(str::to_string);
         Self {
+            layout: ObsLayout::hitter_actor(&config),
             config,
             order,
             default_q,
             joint_names,
         }
+    }
+
+    /// A builder for another actor layout (a locomotion policy's).
+    pub fn with_layout(mut self, layout: ObsLayout) -> Self {
+        self.layout = layout;
+        self
+    }
+
+    /// The actor's layout.
+    pub fn layout(&self) -> &ObsLayout {
+        &self.layout
+    }
+
+    /// Size of the actor observation.
+    pub fn actor_dim(&self) -> usize {
+        self.layout.dim()
     }
 
     /// A joint order with the G1's default pose.
@@ -191,21 +211,25 @@ impl ObservationBuilder {
 
     /// Size of the critic observation.
     pub fn critic_dim(&self) -> usize {
-        ACTOR_DIM + 3 + 7 * self.config.critic_bodies.len() + 1 + 2 * NUM_JOINTS
+        self.actor_dim() + 3 + 7 * self.config.critic_bodies.len() + 1 + 2 * NUM_JOINTS
     }
 
     /// The actor's term names (what a policy's `observation_names` should list).
-    pub fn actor_terms(&self) -> Vec<&'static str> {
-        ACTOR_TERMS.iter().map(|(n, _)| *n).collect()
+    pub fn actor_terms(&self) -> Vec<&str> {
+        self.layout.names()
     }
 
     /// A name for every actor slot, e.g. `joint_pos[right_elbow_joint]`.
     pub fn actor_names(&self) -> Vec<String> {
-        let mut names = Vec::with_capacity(ACTOR_DIM);
-        for (term, size) in ACTOR_TERMS {
-            match size {
+        let mut names = Vec::with_capacity(self.actor_dim());
+        for t in self.layout.terms() {
+            let term = &t.name;
+            match t.kind.size() {
                 NUM_JOINTS => names.extend(self.joint_names.iter().map(|j| format!("{term}[{j}]"))),
                 1 => names.push(term.to_string()),
+                2 if matches!(t.kind, TermKind::SinPhase | TermKind::CosPhase) => {
+                    names.extend(["left", "right"].map(|a| format!("{term}.{a}")))
+                }
                 2 => names.extend(["x", "y"].map(|a| format!("{term}.{a}"))),
                 _ => names.extend(["x", "y", "z"].map(|a| format!("{term}.{a}"))),
             }
@@ -236,8 +260,9 @@ impl ObservationBuilder {
         names
     }
 
-    /// Writes the actor observation into `out` (104 floats). `prev_action` is
-    /// the previous raw policy output (policy order). Allocation-free.
+    /// Writes the actor observation into `out` ([`Self::actor_dim`] floats;
+    /// 104 for HITTER's). `prev_action` is the previous raw policy output
+    /// (policy order). Allocation-free.
     pub fn actor(
         &self,
         state: &RobotState,
@@ -245,45 +270,78 @@ impl ObservationBuilder {
         prev_action: &[f32],
         out: &mut [f32],
     ) -> Result<(), PolicyError> {
-        check_len("actor observation", out.len(), ACTOR_DIM)?;
+        self.write(
+            &ObsInputs {
+                state,
+                task,
+                velocity_command: [0.0; 3],
+                phase: [0.0; 2],
+                prev_action,
+            },
+            out,
+        )
+    }
+
+    /// Writes the actor observation of any layout from its inputs. Allocation-free.
+    pub fn write(&self, inputs: &ObsInputs<'_>, out: &mut [f32]) -> Result<(), PolicyError> {
+        let ObsInputs {
+            state,
+            task,
+            velocity_command: cmd,
+            phase,
+            prev_action,
+        } = *inputs;
+        check_len("actor observation", out.len(), self.actor_dim())?;
         check_len("previous action", prev_action.len(), NUM_JOINTS)?;
         check_finite(state, task)?;
-        let c = &self.config;
+        if !(cmd.iter().chain(&phase).all(|v| v.is_finite())) {
+            return Err(PolicyError::NonFinite("velocity command or gait phase"));
+        }
         let [w, x, y, z] = state.base_quat_wxyz;
         let q = UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z));
-        let gravity = q.inverse_transform_vector(&Vector3::new(0.0, 0.0, -1.0));
-        let forward = q.transform_vector(&Vector3::x());
         let bp = state.base_pos;
         let mut wr = Writer { out, at: 0 };
-        state
-            .base_ang_vel
-            .iter()
-            .for_each(|v| wr.put(&c.base_ang_vel, *v));
-        gravity
-            .iter()
-            .for_each(|v| wr.put(&c.projected_gravity, *v));
-        wr.put(&c.base_forward_xy, forward.x);
-        wr.put(&c.base_forward_xy, forward.y);
-        wr.put(&c.base_target_delta_xy, task.base_target_xy[0] - bp[0]);
-        wr.put(&c.base_target_delta_xy, task.base_target_xy[1] - bp[1]);
-        (0..3).for_each(|i| wr.put(&c.racket_target_pos, task.racket_pos[i] - bp[i]));
-        task.racket_vel
-            .iter()
-            .for_each(|v| wr.put(&c.racket_target_vel, *v));
-        wr.put(&c.time_to_strike, task.time_to_strike);
-        for i in 0..NUM_JOINTS {
-            let offset = if c.joint_pos_relative {
-                self.default_q[i]
-            } else {
-                0.0
-            };
-            wr.put(&c.joint_pos, state.q[self.order.sdk_index(i)] - offset);
+        for t in self.layout.terms() {
+            let term = &t.term;
+            match t.kind {
+                TermKind::BaseAngVel => state.base_ang_vel.iter().for_each(|v| wr.put(term, *v)),
+                TermKind::ProjectedGravity => q
+                    .inverse_transform_vector(&Vector3::new(0.0, 0.0, -1.0))
+                    .iter()
+                    .for_each(|v| wr.put(term, *v)),
+                TermKind::BaseForwardXy => {
+                    let forward = q.transform_vector(&Vector3::x());
+                    wr.put(term, forward.x);
+                    wr.put(term, forward.y);
+                }
+                TermKind::BaseTargetDeltaXy => {
+                    (0..2).for_each(|i| wr.put(term, task.base_target_xy[i] - bp[i]))
+                }
+                TermKind::RacketTargetPos => {
+                    (0..3).for_each(|i| wr.put(term, task.racket_pos[i] - bp[i]))
+                }
+                TermKind::RacketTargetVel => task.racket_vel.iter().for_each(|v| wr.put(term, *v)),
+                TermKind::TimeToStrike => wr.put(term, task.time_to_strike),
+                TermKind::JointPosRel => (0..NUM_JOINTS).for_each(|i| {
+                    wr.put(term, state.q[self.order.sdk_index(i)] - self.default_q[i])
+                }),
+                TermKind::JointPos => {
+                    (0..NUM_JOINTS).for_each(|i| wr.put(term, state.q[self.order.sdk_index(i)]))
+                }
+                TermKind::JointVel => {
+                    (0..NUM_JOINTS).for_each(|i| wr.put(term, state.dq[self.order.sdk_index(i)]))
+                }
+                TermKind::Actions => prev_action.iter().for_each(|a| wr.put(term, *a as f64)),
+                TermKind::CommandLinVel => {
+                    wr.put(term, cmd[0]);
+                    wr.put(term, cmd[1]);
+                }
+                TermKind::CommandAngVel => wr.put(term, cmd[2]),
+                TermKind::SinPhase => phase.iter().for_each(|p| wr.put(term, p.sin())),
+                TermKind::CosPhase => phase.iter().for_each(|p| wr.put(term, p.cos())),
+            }
         }
-        (0..NUM_JOINTS).for_each(|i| wr.put(&c.joint_vel, state.dq[self.order.sdk_index(i)]));
-        prev_action
-            .iter()
-            .for_each(|a| wr.put(&c.actions, *a as f64));
-        debug_assert_eq!(wr.at, ACTOR_DIM);
+        debug_assert_eq!(wr.at, self.actor_dim());
         Ok(())
     }
 
@@ -302,9 +360,10 @@ impl ObservationBuilder {
             extras.body_poses.len(),
             self.config.critic_bodies.len(),
         )?;
-        self.actor(state, task, prev_action, &mut out[..ACTOR_DIM])?;
+        let actor_dim = self.actor_dim();
+        self.actor(state, task, prev_action, &mut out[..actor_dim])?;
         let c = &self.config;
-        let mut wr = Writer { out, at: ACTOR_DIM };
+        let mut wr = Writer { out, at: actor_dim };
         state
             .base_lin_vel
             .iter()

@@ -10,6 +10,7 @@
 mod error;
 mod lockstep;
 mod session;
+pub mod walk;
 
 pub use error::RehearsalError;
 pub use lockstep::{Remote, RemoteSettings};
