@@ -4,6 +4,7 @@
 //! |---|---|
 //! | `robot_model.rs` | the project's G1 description against Unitree's official URDF (forward kinematics to 1e-6 m, masses, limits); the official URDF with mesh collisions standing in the simulator |
 //! | `fuzz_corpus.rs` | every input of the fuzz corpora (`fuzz/corpus/<target>/`) through its fuzz target's body ([`fuzz_bodies`]), and a bounded run of seeded random mutations of them: no panic, abort or hang |
+//! | `legs.rs` | holosoma's locomotion policy (fetched by `scripts/fetch-policy`) walking on `g1_sim`'s floating base, and a floating-base session deterministic per seed |
 //! | `real_data.rs` | every recording in `../shared/data/ball`: readers and frame conversion, estimator never NaN, per-data-set prediction accuracy (HITTER Fig. 3 at 0.3 s), identification |
 //!
 //! Tests that need `../shared` skip with a message when it is absent, unless
@@ -34,6 +35,27 @@ pub fn shared_dir() -> Option<PathBuf> {
     eprintln!(
         "SKIPPED: {} not found (set HITTER_SHARED to the shared/ folder to run this test)",
         dir.display()
+    );
+    None
+}
+
+/// holosoma's locomotion policy as `scripts/fetch-policy` leaves it, if
+/// present; tests that need it skip with a message, unless
+/// `HITTER_REQUIRE_POLICY=1` (set by `.ci/run`, which fetches it).
+pub fn locomotion_policy() -> Option<PathBuf> {
+    let path = policy_runtime::locomotion::holosoma_policy_path();
+    if path.is_file() {
+        return Some(path);
+    }
+    if std::env::var("HITTER_REQUIRE_POLICY").is_ok_and(|v| v == "1") {
+        panic!(
+            "HITTER_REQUIRE_POLICY=1 but {} is missing (scripts/fetch-policy fetches it)",
+            path.display()
+        );
+    }
+    eprintln!(
+        "SKIPPED: {} not found (run scripts/fetch-policy)",
+        path.display()
     );
     None
 }

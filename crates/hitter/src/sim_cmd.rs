@@ -33,6 +33,33 @@ pub struct ControllerArgs {
     /// Metadata sidecar (TOML) of the ONNX policy, when the file has none.
     #[arg(long, value_name = "META.toml")]
     pub policy_metadata: Option<PathBuf>,
+    /// How our robot's pelvis moves: `kinematic` (moved toward the planner's
+    /// base target, no legs) or `floating` (on its own legs: the locomotion
+    /// policy walks it, the model controller swings the waist and arm).
+    #[arg(long, value_enum, default_value = "kinematic")]
+    pub base: SessionBase,
+    /// The locomotion policy of `--base floating` (default: where
+    /// scripts/fetch-policy puts holosoma's ppo_g1_29dof.onnx).
+    #[arg(long, value_name = "PATH.onnx")]
+    pub legs: Option<PathBuf>,
+}
+
+/// A session's base.
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SessionBase {
+    /// Pelvis moved kinematically toward the base target (no legs).
+    Kinematic,
+    /// Full dynamics on the robot's feet, legs from the locomotion policy.
+    Floating,
+}
+
+impl From<SessionBase> for BaseMode {
+    fn from(b: SessionBase) -> Self {
+        match b {
+            SessionBase::Kinematic => BaseMode::Kinematic,
+            SessionBase::Floating => BaseMode::Floating,
+        }
+    }
 }
 
 /// What a protocol session plays.
@@ -78,6 +105,7 @@ impl ProtocolArgs {
                 sidespin: self.sidespin.unwrap_or_default(),
                 ..Default::default()
             },
+            base: self.controller.base.into(),
         };
         Ok(rehearsal::Rehearsal {
             protocol,
@@ -256,6 +284,12 @@ pub struct RallyArgs {
     /// Record every topic and the Foxglove scene to MCAP.
     #[arg(long, value_name = "RUN.mcap")]
     log: Option<PathBuf>,
+    /// How our robot's pelvis moves (`floating`: on the locomotion policy's legs).
+    #[arg(long, value_enum, default_value = "kinematic")]
+    base: SessionBase,
+    /// The locomotion policy of `--base floating`.
+    #[arg(long, value_name = "PATH.onnx")]
+    legs: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -341,10 +375,16 @@ pub fn run(args: SimArgs) -> Result<()> {
 }
 
 pub fn controller_spec(a: &ControllerArgs) -> Result<ControllerSpec> {
+    let floating = a.base == SessionBase::Floating;
     if a.controller == "model" {
-        return Ok(ControllerSpec::Model(Box::new(controller_settings(
-            &a.controller_config,
-        )?)));
+        let strike = controller_settings(&a.controller_config)?;
+        if floating {
+            return Ok(whole_body_spec(strike, a.legs.as_deref()));
+        }
+        return Ok(ControllerSpec::Model(Box::new(strike)));
+    }
+    if a.legs.is_some() {
+        bail!("--legs sets the locomotion policy of the model controller on --base floating; a trained whole-body policy moves its own legs");
     }
     if a.controller_config.is_some() {
         bail!("--controller-config sets the model controller; it does not apply to a policy");
@@ -353,6 +393,26 @@ pub fn controller_spec(a: &ControllerArgs) -> Result<ControllerSpec> {
         path: PathBuf::from(&a.controller),
         metadata: a.policy_metadata.clone(),
     })
+}
+
+/// The model striking controller on the legs of the locomotion policy at
+/// `legs` (default: the fetch script's cache).
+fn whole_body_spec(
+    strike: strike_control::StrikeSettings,
+    legs: Option<&std::path::Path>,
+) -> ControllerSpec {
+    ControllerSpec::WholeBody {
+        settings: Box::new(strike_control::WholeBodySettings {
+            strike: strike_control::StrikeSettings {
+                use_waist: false,
+                ..strike
+            },
+            ..Default::default()
+        }),
+        legs: legs
+            .map(PathBuf::from)
+            .unwrap_or_else(policy_runtime::locomotion::holosoma_policy_path),
+    }
 }
 
 fn controller_settings(path: &Option<PathBuf>) -> Result<strike_control::StrikeSettings> {
@@ -367,7 +427,11 @@ fn controller_settings(path: &Option<PathBuf>) -> Result<strike_control::StrikeS
 }
 
 fn rally_cmd(a: &RallyArgs) -> Result<()> {
-    let spec = ControllerSpec::Model(Box::new(controller_settings(&a.controller_config)?));
+    let strike = controller_settings(&a.controller_config)?;
+    let spec = match a.base {
+        SessionBase::Floating => whole_body_spec(strike, a.legs.as_deref()),
+        SessionBase::Kinematic => ControllerSpec::Model(Box::new(strike)),
+    };
     let bar = indicatif::ProgressBar::new_spinner();
     bar.set_style(
         indicatif::ProgressStyle::with_template("{spinner} rally: {pos} returns")
@@ -377,9 +441,15 @@ fn rally_cmd(a: &RallyArgs) -> Result<()> {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     let g1 = a.opponent == OpponentArg::G1;
-    let report = rehearsal::run_rally(a.seed, a.max_shots, &spec, g1, a.log.as_deref(), |n| {
-        bar.set_position(n as u64)
-    })?;
+    let report = rehearsal::run_rally(
+        a.seed,
+        a.max_shots,
+        &spec,
+        a.base.into(),
+        g1,
+        a.log.as_deref(),
+        |n| bar.set_position(n as u64),
+    )?;
     bar.finish_and_clear();
     if a.json {
         println!("{}", serde_json::to_string(&report)?);

@@ -725,3 +725,29 @@ fn sim_plot_writes_the_hit_plane_figure() {
     let jpg = d.hitter(&["sim", "--balls", "1", "--plot", s(&d.path("fig.jpg"))]);
     assert_fails_with(&jpg, &[".svg or .png", "fig.jpg"]);
 }
+
+#[test]
+fn a_missing_locomotion_policy_says_how_to_fetch_it() {
+    let dir = setup();
+    let missing = dir.path("nowhere/ppo_g1_29dof.onnx");
+    let missing = missing.to_str().unwrap();
+    for args in [
+        vec!["sim", "walk", "--policy", missing],
+        vec![
+            "sim", "--base", "floating", "--legs", missing, "--balls", "1",
+        ],
+        vec!["sim", "rally", "--base", "floating", "--legs", missing],
+    ] {
+        let out = dir.hitter(&args);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("scripts/fetch-policy") && err.contains(missing),
+            "{args:?}: {err}"
+        );
+    }
+    // A trained whole-body policy moves its own legs: --legs does not apply.
+    let out = dir.hitter(&["sim", "--controller", "x.onnx", "--legs", missing]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--legs"));
+}

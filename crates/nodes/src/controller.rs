@@ -4,10 +4,11 @@
 use crate::task::TaskTracker;
 use g1_model::{JointCommand, RobotState};
 use messages::StrikeMsg;
+use policy_runtime::LocomotionPolicy;
 use policy_runtime::{ControlError, Controller, Damping, PolicyError};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
-use strike_control::{StrikeController, StrikeSettings};
+use strike_control::{StrikeController, StrikeSettings, WholeBody, WholeBodySettings};
 
 /// A trained policy's control period: HITTER runs its policy at 50 Hz.
 pub const POLICY_DT: f64 = 0.02;
@@ -36,6 +37,13 @@ pub enum NodeError {
 pub enum ControllerSpec {
     /// The model-based striking controller (no training needed).
     Model(Box<StrikeSettings>),
+    /// On the floating base: holosoma's locomotion policy (`legs`, an ONNX
+    /// file, see `policy_runtime::locomotion`) on the legs, the model
+    /// striking controller on the waist and right arm.
+    WholeBody {
+        settings: Box<WholeBodySettings>,
+        legs: PathBuf,
+    },
     /// A trained ONNX policy through `policy_runtime` (104-float HITTER
     /// actor observation, 29 actions), at [`POLICY_DT`]; `metadata` is an
     /// optional TOML sidecar.
@@ -50,14 +58,16 @@ impl ControllerSpec {
     pub fn dt(&self) -> f64 {
         match self {
             ControllerSpec::Model(settings) => settings.dt,
+            ControllerSpec::WholeBody { settings, .. } => settings.strike.dt,
             ControllerSpec::Policy { .. } => POLICY_DT,
         }
     }
 
-    /// The name the controller reports (`model` or `mlp`).
+    /// The name the controller reports (`model`, `whole_body` or `mlp`).
     pub fn name(&self) -> &'static str {
         match self {
             ControllerSpec::Model(_) => "model",
+            ControllerSpec::WholeBody { .. } => "whole_body",
             ControllerSpec::Policy { .. } => "mlp",
         }
     }
@@ -67,6 +77,14 @@ impl ControllerSpec {
         Ok(match self {
             ControllerSpec::Model(settings) => {
                 Box::new(StrikeController::new(**settings).map_err(NodeError::Model)?)
+            }
+            ControllerSpec::WholeBody { settings, legs } => {
+                let policy =
+                    LocomotionPolicy::holosoma(legs).map_err(|source| NodeError::Policy {
+                        path: legs.clone(),
+                        source,
+                    })?;
+                Box::new(WholeBody::new(**settings, policy).map_err(NodeError::Model)?)
             }
             ControllerSpec::Policy { path, metadata } => {
                 let policy_error = |source| NodeError::Policy {

@@ -43,8 +43,8 @@ fn holosoma_layout_matches_a_hand_built_observation() {
     let (w, x, y, z) = (w / n, x / n, y / n, z / n);
     state.base_quat_wxyz = [w, x, y, z];
     state.base_ang_vel = [0.3, -0.7, 1.1];
-    for j in 0..NUM_JOINTS {
-        state.q[j] = JOINTS[j].default_q + 0.01 * (j as f64 - 14.0);
+    for (j, spec) in JOINTS.iter().enumerate() {
+        state.q[j] = spec.default_q + 0.01 * (j as f64 - 14.0);
         state.dq[j] = 0.3 * (j as f64).sin();
     }
     let prev: Vec<f32> = (0..NUM_JOINTS).map(|i| 0.1 * i as f32 - 1.0).collect();

@@ -12,7 +12,7 @@ mod lockstep;
 mod session;
 pub mod walk;
 
-pub use error::RehearsalError;
+pub use error::{RehearsalError, Result};
 pub use lockstep::{Remote, RemoteSettings};
 pub use session::{
     run_protocol, run_rally, session_planner, Agents, BallResult, InProcess, Protocol, RallyEnd,

@@ -9,7 +9,7 @@ use g1_sim::game::{
     LauncherConfig, Opponent, OpponentConfig, Outcome, Referee, Serve, VerdictReason,
 };
 use g1_sim::side::{mirror_contact, mirror_point, mirror_quat_wxyz, mirror_state, mirror_xy, Side};
-use g1_sim::{Contact, ModelSource, Sim, SimConfig};
+use g1_sim::{BaseMode, Contact, ModelSource, RobotConfig, Sim, SimConfig};
 use messages::{BallEstimateMsg, MocapFrame, StrikeMsg, Swing};
 use mocap_io::Recorder;
 use nodes::convert::{command_message, state_message};
@@ -170,6 +170,14 @@ pub struct BallResult {
     pub racket_pos_error: Option<f64>,
     /// Racket velocity error at contact against the last plan, m/s.
     pub racket_vel_error: Option<f64>,
+    /// Distance of the pelvis (x, y) from the plan's base target at the
+    /// planned strike time, m.
+    pub base_error: Option<f64>,
+    /// The robot fell during this ball (it was put back on its feet after).
+    pub fell: bool,
+    /// When it fell: how long it had stood since the session's start or the
+    /// last time it was put back on its feet, s.
+    pub stood_s: Option<f64>,
     /// Every frame's predicted hit point against the true crossing.
     #[serde(skip)]
     pub prediction: Option<TrajectoryEval>,
@@ -186,8 +194,13 @@ pub struct SessionReport {
     pub seed: u64,
     pub controller: String,
     pub base: &'static str,
+    /// Times the robot fell (each one put back on its feet).
+    pub falls: usize,
     pub sim_s: f64,
     pub wall_s: f64,
+    /// Median distance of the pelvis from the plan's base target at the
+    /// planned strike time, m.
+    pub base_error_median: Option<f64>,
     /// Racket error at the planned strike time over the balls that had a
     /// plan: median position (m) and velocity (m/s) error.
     pub racket_pos_error_median: Option<f64>,
@@ -206,8 +219,14 @@ pub struct Session {
     command: JointCommand,
     /// The last valid plan of this ball, and the racket error once its strike time passed.
     plan: Option<StrikeMsg>,
-    strike_error: Option<(f64, f64)>,
+    /// Racket position and velocity error and base error at the planned strike time.
+    strike_error: Option<(f64, f64, f64)>,
     control_every: u64,
+    /// Falls: when the robot went down in this ball (and how long it had
+    /// stood), the count so far, and since when it has stood.
+    fell: Option<f64>,
+    falls: usize,
+    up_since: f64,
     log: Option<SessionLog>,
     /// This ball's per-frame predictions (time, strike time, hit point) and the
     /// truth they are scored against (HITTER's Fig. 3).
@@ -296,6 +315,9 @@ impl Session {
             plan: None,
             strike_error: None,
             control_every,
+            fell: None,
+            falls: 0,
+            up_since: 0.0,
             log: log.map(|p| SessionLog::create(p, &planner)).transpose()?,
             predictions: Vec::new(),
             planner,
@@ -364,13 +386,26 @@ impl Session {
         for c in &contacts {
             referee.contact(c);
         }
+        if self.fell.is_none() && self.sim.fallen() {
+            let t = self.sim.time();
+            self.fell = Some(t - self.up_since);
+            self.falls += 1;
+            self.note(
+                "fall",
+                &format!("the robot fell after standing {:.2} s", t - self.up_since),
+            )?;
+        }
         // The racket against the plan when the planned strike time passes.
         if let (Some(plan), None) = (self.plan, self.strike_error) {
             if before < plan.t_strike && self.sim.time() >= plan.t_strike {
                 let (frame, v, _) = self.sim.racket();
                 let dp = frame.translation.vector - nalgebra::Vector3::from(plan.racket_pos);
                 let dv = v - nalgebra::Vector3::from(plan.racket_vel);
-                self.strike_error = Some((dp.norm(), dv.norm()));
+                let base = self.sim.robot_state().base_pos;
+                let db = ((base[0] - plan.base_target[0]).powi(2)
+                    + (base[1] - plan.base_target[1]).powi(2))
+                .sqrt();
+                self.strike_error = Some((dp.norm(), dv.norm(), db));
             }
         }
         if self.sim.steps().is_multiple_of(self.control_every) {
@@ -510,10 +545,11 @@ impl Session {
         while self.sim.time() - settle < BETWEEN_BALLS {
             self.step(&mut idle)?;
         }
+        let stood_s = self.recover()?;
         let swing = self.plan.map(|p| p.swing());
-        let (pos_err, vel_err) = self
+        let (pos_err, vel_err, base_err) = self
             .strike_error
-            .map_or((None, None), |(p, v)| (Some(p), Some(v)));
+            .map_or((None, None, None), |(p, v, b)| (Some(p), Some(v), Some(b)));
         Ok(BallResult {
             index: serve.index,
             target: serve.target,
@@ -524,8 +560,32 @@ impl Session {
             swing,
             racket_pos_error: pos_err,
             racket_vel_error: vel_err,
+            base_error: base_err,
+            fell: stood_s.is_some(),
+            stood_s,
             prediction,
         })
+    }
+
+    /// If the robot fell during this ball: puts it back on its feet where it
+    /// lies, restarts the controller from there and returns how long it had
+    /// stood before the fall.
+    fn recover(&mut self) -> Result<Option<f64>> {
+        let Some(stood) = self.fell.take() else {
+            return Ok(None);
+        };
+        self.sim.stand_up()?;
+        let state = self.sim.robot_state();
+        self.agents.reset(self.sim.time(), &state)?;
+        self.tasks = TaskTracker::new([state.base_pos[0], state.base_pos[1]]);
+        self.up_since = self.sim.time();
+        self.note("fall", "the robot was put back on its feet")?;
+        Ok(Some(stood))
+    }
+
+    /// Falls so far.
+    pub fn falls(&self) -> usize {
+        self.falls
     }
 
     /// Scores this ball's predictions of the hit point against its true
@@ -585,6 +645,9 @@ pub struct Protocol {
     pub balls: usize,
     pub planner: PlannerConfig,
     pub launcher: LauncherConfig,
+    /// How our robot's pelvis moves (floating: on its own legs).
+    #[serde(default)]
+    pub base: BaseMode,
 }
 
 impl Protocol {
@@ -617,6 +680,10 @@ fn seeded_session(
     let config = SimConfig {
         seed: protocol.seed,
         ball_model: protocol.ball_model(),
+        robot: RobotConfig {
+            base: protocol.base,
+            ..RobotConfig::default()
+        },
         ..SimConfig::default()
     };
     let serves = g1_sim::game::protocol(
@@ -680,8 +747,10 @@ pub fn run_protocol(
         seed,
         controller: session.agents.controller_name(),
         base: config.robot.base.as_str(),
+        falls: session.falls(),
         sim_s: session.sim().time(),
         wall_s: started.elapsed().as_secs_f64(),
+        base_error_median: median(results.iter().filter_map(|r| r.base_error).collect()),
         racket_pos_error_median: median(
             results.iter().filter_map(|r| r.racket_pos_error).collect(),
         ),
@@ -737,6 +806,9 @@ pub struct RallyReport {
     pub ended_by: RallyEnd,
     pub seed: u64,
     pub opponent: &'static str,
+    pub base: &'static str,
+    /// Times our robot fell.
+    pub falls: usize,
     pub max_shots: usize,
     pub sim_s: f64,
     pub wall_s: f64,
@@ -748,6 +820,7 @@ pub fn run_rally(
     seed: u64,
     max_shots: usize,
     spec: &ControllerSpec,
+    base: BaseMode,
     g1_opponent: bool,
     log: Option<&Path>,
     progress: impl FnMut(usize),
@@ -763,6 +836,7 @@ pub fn run_rally(
         balls: 1,
         planner: session_planner(),
         launcher: LauncherConfig::default(),
+        base,
     };
     let agents = InProcess::boxed(spec, protocol.planner)?;
     let (config, serves, mut session) = seeded_session(&protocol, agents, log)?;
@@ -783,10 +857,21 @@ pub fn run_rally(
         ended_by,
         seed,
         opponent: if g1_opponent { "g1" } else { "scripted" },
+        base: base.as_str(),
+        falls: session.falls(),
         max_shots,
         sim_s: session.sim().time(),
         wall_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// What the base name means, for the text reports.
+fn base_note(base: &str) -> &'static str {
+    match base {
+        "kinematic" => " (pelvis moved kinematically, no legs)",
+        "floating" => " (on its own legs: holosoma's locomotion policy)",
+        _ => "",
+    }
 }
 
 impl std::fmt::Display for SessionReport {
@@ -794,7 +879,7 @@ impl std::fmt::Display for SessionReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             f,
-            "{} balls: {} hit ({:.1}%), {} returned ({:.1}%); seed {}, {} controller, {} base (legs stand in for a trained policy); {:.1} s simulated in {:.1} s",
+            "{} balls: {} hit ({:.1}%), {} returned ({:.1}%); seed {}, {} controller, {} base{}; {} falls; {:.1} s simulated in {:.1} s",
             self.balls,
             self.hits,
             100.0 * self.hit_rate,
@@ -803,9 +888,18 @@ impl std::fmt::Display for SessionReport {
             self.seed,
             self.controller,
             self.base,
+            base_note(self.base),
+            self.falls,
             self.sim_s,
             self.wall_s
         )?;
+        if let Some(b) = self.base_error_median {
+            writeln!(
+                f,
+                "pelvis at the planned strike time: median {:.1} cm from the plan's base target",
+                100.0 * b
+            )?;
+        }
         if let (Some(p), Some(v)) = (self.racket_pos_error_median, self.racket_vel_error_median) {
             writeln!(
                 f,
@@ -831,12 +925,15 @@ impl std::fmt::Display for RallyReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "rally of {} returns ({} by the opponent), ended by {}; seed {}, {} opponent, kinematic base (legs stand in for a trained policy); {:.1} s simulated in {:.1} s",
+            "rally of {} returns ({} by the opponent), ended by {}; seed {}, {} opponent, {} base{}; {} falls; {:.1} s simulated in {:.1} s",
             self.shots,
             self.opponent_shots,
             self.ended_by,
             self.seed,
             self.opponent,
+            self.base,
+            base_note(self.base),
+            self.falls,
             self.sim_s,
             self.wall_s
         )

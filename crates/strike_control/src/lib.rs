@@ -38,6 +38,9 @@ use policy_runtime::obs::TaskCommand;
 use serde::{Deserialize, Serialize};
 use std::iter::zip;
 
+pub mod whole_body;
+pub use whole_body::{BaseLoop, WholeBody, WholeBodySettings};
+
 /// Joints the controller moves (SDK indices): the waist and the right arm.
 pub const ACTIVE: [usize; 10] = [12, 13, 14, 22, 23, 24, 25, 26, 27, 28];
 const N: usize = ACTIVE.len();
@@ -72,6 +75,10 @@ pub struct StrikeSettings {
     pub return_time: f64,
     /// Fraction of the diagonal inertia feed-forward `I_jj q̈_ref` applied.
     pub inertia_feedforward: f64,
+    /// Move the waist (yaw, roll, pitch) in the swing. False holds it at the
+    /// ready pose: on legs the waist's swing yaws and tips the pelvis, and
+    /// the whole-body controller leaves the waist to the locomotion policy.
+    pub use_waist: bool,
     /// PD stiffness of the active joints (SDK order of [`ACTIVE`]), N m/rad.
     pub kp: [f64; N],
     /// PD damping of the active joints, N m s/rad.
@@ -95,6 +102,7 @@ impl Default for StrikeSettings {
             // return settles (seeds 1-14: median rally 26 shots instead of 20.5).
             return_time: 0.15,
             inertia_feedforward: 0.5,
+            use_waist: true,
             // waist yaw/roll/pitch, shoulder pitch/roll/yaw, elbow, wrist roll/pitch/yaw
             // Twice the first tuning's stiffness (damping ×1.4, the same
             // damping ratio): over seeds 1-10 the racket lands a median 2.2 cm
@@ -248,6 +256,8 @@ pub enum StrikeError {
     Description(String),
     /// Clarabel would not set up the IK QP.
     Solver(String),
+    /// A whole-body setting out of its range ([`WholeBodySettings`]).
+    WholeBody(String),
 }
 
 impl std::fmt::Display for StrikeError {
@@ -255,6 +265,7 @@ impl std::fmt::Display for StrikeError {
         match self {
             StrikeError::Settings(e) => e.fmt(f),
             StrikeError::Description(m) | StrikeError::Solver(m) => f.write_str(m),
+            StrikeError::WholeBody(m) => write!(f, "whole-body controller: {m}"),
         }
     }
 }
@@ -598,6 +609,9 @@ impl StrikeController {
         let mut lo = [0.0; N];
         let mut hi = [0.0; N];
         for (i, &j) in ACTIVE.iter().enumerate() {
+            if !s.use_waist && i < 3 {
+                continue; // held: the box [0, 0]
+            }
             let spec = &JOINTS[j];
             let vmax = spec.velocity * s.velocity_fraction;
             lo[i] = (-vmax)

@@ -1,0 +1,264 @@
+//! The whole-body controller of the floating-base G1: a pretrained locomotion
+//! policy owns the legs, the striking controller owns the waist and the
+//! right arm, the left arm holds its pose.
+//!
+//! - **Legs**: [`LocomotionPolicy`] at its own 50 Hz, seeing the true state
+//!   of every joint (holosoma's policy fell within 4 s in MuJoCo when the
+//!   arm's state was hidden from it); its leg targets are held between its
+//!   steps. Its velocity command comes from an outer loop on the planner's
+//!   base target ([`BaseLoop`]): proportional on the position error in the
+//!   pelvis' heading frame, with speed, acceleration and yaw-rate limits, a
+//!   dead band (a zero command lets the policy stand still), and no motion
+//!   commanded in the last moments before a strike.
+//! - **Waist and right arm**: [`StrikeController`], which plans the racket
+//!   from the *measured* base pose, so whatever the legs did not reach, the
+//!   waist and arm reach.
+//! - **Left arm**: the default pose at the policy's gains.
+
+use crate::{StrikeController, StrikeError, StrikeSettings, ACTIVE};
+use g1_model::{JointCommand, RobotState, JOINTS};
+use nalgebra::{Quaternion, UnitQuaternion, Vector2};
+use policy_runtime::control::{ControlError, Controller};
+use policy_runtime::locomotion::LOCOMOTION_DT;
+use policy_runtime::obs::TaskCommand;
+use policy_runtime::LocomotionPolicy;
+use serde::{Deserialize, Serialize};
+
+/// SDK indices of the legs.
+const LEGS: std::ops::Range<usize> = 0..12;
+/// SDK indices of the waist.
+const WAIST: std::ops::Range<usize> = 12..15;
+/// SDK indices of the left arm.
+const LEFT_ARM: std::ops::Range<usize> = 15..22;
+
+/// The outer loop from the planner's base target to a velocity command.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BaseLoop {
+    /// Position gain, 1/s.
+    pub gain: f64,
+    /// Largest commanded speed, m/s.
+    pub max_speed: f64,
+    /// Largest change of the command, m/s².
+    pub max_accel: f64,
+    /// Yaw gain toward facing +x, 1/s.
+    pub yaw_gain: f64,
+    /// Largest yaw-rate command, rad/s.
+    pub max_yaw_rate: f64,
+    /// Position error under which no motion is commanded, m.
+    pub dead_band: f64,
+    /// No motion is commanded this close before a strike, s.
+    pub quiet_before_strike: f64,
+    /// The target is clamped to within this lateral distance of the start, m.
+    pub max_lateral: f64,
+}
+
+impl Default for BaseLoop {
+    fn default() -> Self {
+        Self {
+            gain: 2.0,
+            max_speed: 0.6,
+            max_accel: 3.0,
+            yaw_gain: 1.5,
+            max_yaw_rate: 0.5,
+            dead_band: 0.03,
+            quiet_before_strike: 0.1,
+            max_lateral: 0.6,
+        }
+    }
+}
+
+impl BaseLoop {
+    fn validate(&self) -> Result<(), StrikeError> {
+        let fields = [
+            ("gain", self.gain),
+            ("max_speed", self.max_speed),
+            ("max_accel", self.max_accel),
+            ("yaw_gain", self.yaw_gain),
+            ("max_yaw_rate", self.max_yaw_rate),
+            ("dead_band", self.dead_band),
+            ("quiet_before_strike", self.quiet_before_strike),
+            ("max_lateral", self.max_lateral),
+        ];
+        for (name, v) in fields {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(StrikeError::WholeBody(format!(
+                    "base_loop.{name} = {v} must be finite and non-negative"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Settings of the whole-body controller.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WholeBodySettings {
+    /// The striking controller (waist, right arm).
+    pub strike: StrikeSettings,
+    /// The outer loop on the base target.
+    pub base_loop: BaseLoop,
+}
+
+impl Default for WholeBodySettings {
+    fn default() -> Self {
+        Self {
+            strike: StrikeSettings {
+                use_waist: false,
+                ..StrikeSettings::default()
+            },
+            base_loop: BaseLoop::default(),
+        }
+    }
+}
+
+/// Legs from a locomotion policy, waist and right arm from the striking controller.
+pub struct WholeBody {
+    strike: StrikeController,
+    legs: LocomotionPolicy,
+    settings: WholeBodySettings,
+    /// The legs' (and left arm's) command, held between policy steps.
+    legs_command: JointCommand,
+    /// Control ticks per policy step, and the count since the last one.
+    policy_every: u32,
+    ticks: u32,
+    /// The velocity command last sent (vx, vy pelvis heading frame; yaw rate).
+    velocity: [f64; 3],
+    /// Where the base stood at the reset (the lateral clamp's centre).
+    home: Option<[f64; 2]>,
+    started: bool,
+}
+
+/// The pelvis' yaw, rad.
+fn yaw_of(state: &RobotState) -> f64 {
+    let [w, x, y, z] = state.base_quat_wxyz;
+    UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z))
+        .euler_angles()
+        .2
+}
+
+impl WholeBody {
+    /// The striking controller and the legs' policy; the control period is
+    /// the striking controller's and must divide the policy's 20 ms.
+    pub fn new(settings: WholeBodySettings, legs: LocomotionPolicy) -> Result<Self, StrikeError> {
+        settings.base_loop.validate()?;
+        let ratio = LOCOMOTION_DT / settings.strike.dt;
+        if (ratio - ratio.round()).abs() > 1e-6 || ratio.round() < 1.0 {
+            return Err(StrikeError::WholeBody(format!(
+                "the striking controller's dt {} s must divide the locomotion policy's {LOCOMOTION_DT} s",
+                settings.strike.dt
+            )));
+        }
+        Ok(Self {
+            strike: StrikeController::new(settings.strike)?,
+            legs,
+            settings,
+            legs_command: JointCommand::default(),
+            policy_every: ratio.round() as u32,
+            ticks: 0,
+            velocity: [0.0; 3],
+            home: None,
+            started: false,
+        })
+    }
+
+    /// The velocity command last sent to the legs.
+    pub fn velocity_command(&self) -> [f64; 3] {
+        self.velocity
+    }
+
+    /// The outer loop: the velocity command toward the task's base target.
+    fn base_command(&mut self, state: &RobotState, task: &TaskCommand) -> [f64; 3] {
+        let l = &self.settings.base_loop;
+        let home = *self
+            .home
+            .get_or_insert([state.base_pos[0], state.base_pos[1]]);
+        let target = [
+            home[0],
+            task.base_target_xy[1].clamp(home[1] - l.max_lateral, home[1] + l.max_lateral),
+        ];
+        let yaw = yaw_of(state);
+        let error = Vector2::new(target[0] - state.base_pos[0], target[1] - state.base_pos[1]);
+        // Into the pelvis' heading frame (the policy's command frame).
+        let (s, c) = yaw.sin_cos();
+        let local = Vector2::new(c * error.x + s * error.y, -s * error.x + c * error.y);
+        let striking_soon =
+            task.time_to_strike > 0.0 && task.time_to_strike < l.quiet_before_strike;
+        let mut wanted = if striking_soon || local.norm() < l.dead_band {
+            Vector2::zeros()
+        } else {
+            local * l.gain
+        };
+        if wanted.norm() > l.max_speed {
+            wanted *= l.max_speed / wanted.norm();
+        }
+        let dv = l.max_accel * LOCOMOTION_DT;
+        let vx = self.velocity[0] + (wanted.x - self.velocity[0]).clamp(-dv, dv);
+        let vy = self.velocity[1] + (wanted.y - self.velocity[1]).clamp(-dv, dv);
+        let wz = if striking_soon {
+            0.0
+        } else {
+            (-l.yaw_gain * yaw).clamp(-l.max_yaw_rate, l.max_yaw_rate)
+        };
+        // Small residues read as "stand still" to the policy's clock.
+        let tidy = |v: f64| if v.abs() < 0.02 { 0.0 } else { v };
+        [tidy(vx), tidy(vy), tidy(wz)]
+    }
+}
+
+impl Controller for WholeBody {
+    fn name(&self) -> &str {
+        "whole_body"
+    }
+
+    fn reset(&mut self, state: &RobotState) {
+        self.strike.reset(state);
+        self.legs.reset();
+        self.ticks = 0;
+        self.velocity = [0.0; 3];
+        self.home
+            .get_or_insert([state.base_pos[0], state.base_pos[1]]);
+        self.started = true;
+    }
+
+    fn step(
+        &mut self,
+        state: &RobotState,
+        task: &TaskCommand,
+        out: &mut JointCommand,
+    ) -> Result<(), ControlError> {
+        if !self.started {
+            self.reset(state);
+        }
+        self.strike.step(state, task, out)?;
+        if self.ticks.is_multiple_of(self.policy_every) {
+            self.velocity = self.base_command(state, task);
+            self.legs
+                .step(state, self.velocity, &mut self.legs_command)?;
+        }
+        self.ticks = self.ticks.wrapping_add(1);
+        for j in LEGS.chain(LEFT_ARM) {
+            out.q[j] = if LEFT_ARM.contains(&j) {
+                JOINTS[j].default_q
+            } else {
+                self.legs_command.q[j]
+            };
+            out.kp[j] = self.legs_command.kp[j];
+            out.kd[j] = self.legs_command.kd[j];
+            out.tau_ff[j] = 0.0;
+        }
+        if !self.settings.strike.use_waist {
+            for j in WAIST {
+                out.q[j] = self.legs_command.q[j];
+                out.kp[j] = self.legs_command.kp[j];
+                out.kd[j] = self.legs_command.kd[j];
+                out.tau_ff[j] = 0.0;
+            }
+        }
+        debug_assert!(ACTIVE
+            .iter()
+            .all(|j| !LEGS.contains(j) && !LEFT_ARM.contains(j)));
+        Ok(())
+    }
+}
