@@ -30,3 +30,22 @@ def hitter():
         return proc
 
     return run
+
+
+def policy_path() -> pathlib.Path:
+    if os.environ.get("HITTER_LOCOMOTION_POLICY"):
+        return pathlib.Path(os.environ["HITTER_LOCOMOTION_POLICY"])
+    cache = os.environ.get("HITTER_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "hitter"
+    )
+    return pathlib.Path(cache) / "holosoma-inference-0.1.3" / "ppo_g1_29dof.onnx"
+
+
+@pytest.fixture
+def policy():
+    p = policy_path()
+    if not p.is_file():
+        if os.environ.get("HITTER_REQUIRE_POLICY") == "1":
+            pytest.fail(f"HITTER_REQUIRE_POLICY=1 but {p} is missing (scripts/fetch-policy fetches it)")
+        pytest.skip(f"{p} not found: run scripts/fetch-policy")
+    return p

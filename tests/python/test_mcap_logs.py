@@ -127,3 +127,25 @@ def test_multi_process_rehearsal_log_validates_and_replays(hitter, tmp_path):
     assert all(len(e["spin"]) == 3 and math.isfinite(e["spin_sigma"]) for e in valid)
     report = json.loads(hitter("replay", run, "--json").stdout)
     assert report["reproduced"] is True, report["first_difference"]
+
+
+def test_a_floating_base_log_draws_the_robot_stepping(hitter, policy, tmp_path):
+    # The Foxglove scene draws the robot as its collision primitives, posed
+    # every frame: on its own legs the soles stay on the floor and move.
+    run = tmp_path / "floating.mcap"
+    hitter("sim", "--base", "floating", "--legs", policy, "--balls", "2", "--log", run, "--json")
+    check_log(run)
+    lowest, soles = [], []
+    with open(run, "rb") as f:
+        for _, _, message in make_reader(f).iter_messages(topics=["/scene"]):
+            for e in json.loads(message.data)["entities"]:
+                if e["id"] != "robot":
+                    continue
+                cubes = sorted(e["cubes"], key=lambda c: c["pose"]["position"]["z"])
+                lowest.append(cubes[0]["pose"]["position"]["z"])
+                soles.append([c["pose"]["position"][k] for c in cubes[:2] for k in "xy"])
+    assert len(lowest) > 60, "about 30 drawings a second"
+    floor = -0.76
+    assert all(abs(z - floor) < 0.05 for z in lowest), (min(lowest), max(lowest))
+    spread = [max(s[i] for s in soles) - min(s[i] for s in soles) for i in range(4)]
+    assert max(spread) > 0.03, f"the feet never moved: {spread}"

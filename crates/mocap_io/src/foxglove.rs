@@ -84,6 +84,58 @@ pub fn dynamic_scene(
     json!({"deletions": [], "entities": entities})
 }
 
+/// One shape of the robot drawing, posed in the table frame (quaternion w x y z).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Primitive {
+    /// A box of full size `size`.
+    Cube {
+        p: [f64; 3],
+        q: [f64; 4],
+        size: [f64; 3],
+    },
+    /// A cylinder along its local z.
+    Cylinder {
+        p: [f64; 3],
+        q: [f64; 4],
+        radius: f64,
+        length: f64,
+    },
+    /// A sphere.
+    Sphere { p: [f64; 3], radius: f64 },
+}
+
+/// The robot drawn as its collision primitives (entity `robot`, replaced each frame).
+pub fn robot_scene(t: f64, shapes: &[Primitive]) -> Value {
+    let grey = color(0.75, 0.75, 0.78, 0.9);
+    let mut cubes = vec![];
+    let mut cylinders = vec![];
+    let mut spheres = vec![];
+    for s in shapes {
+        match *s {
+            Primitive::Cube { p, q, size } => {
+                cubes.push(json!({"pose": pose(p, q), "size": vec3(size), "color": grey}))
+            }
+            Primitive::Cylinder {
+                p,
+                q,
+                radius,
+                length,
+            } => cylinders.push(json!({
+                "pose": pose(p, q), "size": vec3([2.0 * radius, 2.0 * radius, length]),
+                "bottom_scale": 1.0, "top_scale": 1.0, "color": grey
+            })),
+            Primitive::Sphere { p, radius } => spheres.push(json!({
+                "pose": pose(p, [1.0, 0.0, 0.0, 0.0]), "size": vec3([2.0 * radius; 3]), "color": grey
+            })),
+        }
+    }
+    let mut robot = entity(t, "robot", 0.5);
+    robot["cubes"] = json!(cubes);
+    robot["cylinders"] = json!(cylinders);
+    robot["spheres"] = json!(spheres);
+    json!({"deletions": [], "entities": [robot]})
+}
+
 /// The robot base frame `base` in the table frame.
 pub fn base_transform(t: f64, p: [f64; 3], q_wxyz: [f64; 4]) -> Value {
     json!({"transforms": [{

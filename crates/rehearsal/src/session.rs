@@ -16,7 +16,7 @@ use nodes::convert::{command_message, state_message};
 use nodes::{ControllerNode, ControllerSpec, PlannerNode, PlannerOutput, TaskTracker};
 use planner::PlannerConfig;
 use runtime::notes::PLANNER_CONFIG_NOTE;
-use runtime::SceneWriter;
+use runtime::{RobotDrawing, SceneWriter};
 use serde::{Deserialize, Serialize};
 use std::io::BufWriter;
 use std::path::Path;
@@ -240,6 +240,7 @@ pub struct Session {
 struct SessionLog {
     recorder: Recorder<BufWriter<std::fs::File>>,
     scene: SceneWriter,
+    robot: RobotDrawing,
 }
 
 impl SessionLog {
@@ -251,7 +252,12 @@ impl SessionLog {
         let scene = SceneWriter::for_planner(&mut recorder, planner)?;
         // `hitter replay` reads the planner configuration back from this note.
         recorder.note(0.0, PLANNER_CONFIG_NOTE, &planner.to_toml_string())?;
-        Ok(Self { recorder, scene })
+        let robot = RobotDrawing::new(g1_model::description::Description::g1())?;
+        Ok(Self {
+            recorder,
+            scene,
+            robot,
+        })
     }
 
     fn frame(
@@ -277,6 +283,7 @@ impl SessionLog {
     fn control(&mut self, t: f64, state: &RobotState, command: &JointCommand) -> Result<()> {
         self.recorder.write(&state_message(t, state))?;
         self.recorder.write(&command_message(t, command))?;
+        self.robot.draw(&mut self.recorder, t, state)?;
         Ok(())
     }
 }

@@ -33,5 +33,5 @@ pub use mocap_source::{read_frames, run_mocap_source, MocapSourceSettings};
 pub use planner_process::{run_planner, PlannerProcessSettings};
 pub use recorder::{run_recorder, RecorderSettings};
 pub use replay::{replay, ReplayConfig, ReplayReport};
-pub use scene::SceneWriter;
+pub use scene::{RobotDrawing, SceneWriter};
 pub use supervisor::Supervisor;

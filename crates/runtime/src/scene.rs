@@ -1,11 +1,136 @@
 //! The Foxglove 3-D scene of a run: table, net, ball, the predicted path to
-//! the strike and the racket target, written beside the topics.
+//! the strike and the racket target, and the robot drawn as its collision
+//! primitives posed by forward kinematics, written beside the topics.
 
 use crate::error::Result;
 use ball_model::{BallParams, BallState, PredictorSettings, Table};
+use g1_model::description::{Description, Shape};
+use g1_model::{RobotState, JOINTS, NUM_JOINTS};
 use messages::{BallEstimateMsg, MocapFrame, StrikeMsg};
+use mocap_io::foxglove::Primitive;
 use mocap_io::{foxglove, Recorder};
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use std::io::{Seek, Write};
+
+/// The robot as primitives: the description's collision shapes at the
+/// state's joint angles and base pose (meshes are left out).
+pub struct RobotDrawing {
+    desc: Description,
+    /// For each SDK joint, its index in the description's actuated order.
+    file_index: [usize; NUM_JOINTS],
+    q_file: Vec<f64>,
+    shapes: Vec<Primitive>,
+    last: f64,
+}
+
+impl RobotDrawing {
+    /// At most 30 drawings a second.
+    const PERIOD: f64 = 1.0 / 30.0;
+
+    /// The drawing of `desc` (29 joints named as the G1's).
+    pub fn new(desc: Description) -> Result<Self> {
+        let names: Vec<&str> = desc.actuated_names().collect();
+        let mut file_index = [0; NUM_JOINTS];
+        for (sdk, spec) in JOINTS.iter().enumerate() {
+            file_index[sdk] = names.iter().position(|n| *n == spec.name).ok_or_else(|| {
+                crate::RuntimeError::Settings(format!(
+                    "the robot drawing's model has no joint `{}`",
+                    spec.name
+                ))
+            })?;
+        }
+        Ok(Self {
+            q_file: vec![0.0; desc.dof()],
+            desc,
+            file_index,
+            shapes: Vec::new(),
+            last: f64::NEG_INFINITY,
+        })
+    }
+
+    /// The shapes for `state` (table frame).
+    pub fn shapes(&mut self, state: &RobotState) -> &[Primitive] {
+        for (sdk, &file) in self.file_index.iter().enumerate() {
+            self.q_file[file] = state.q[sdk];
+        }
+        let [w, x, y, z] = state.base_quat_wxyz;
+        let base = Isometry3::from_parts(
+            Translation3::from(Vector3::from(state.base_pos)),
+            UnitQuaternion::new_normalize(Quaternion::new(w, x, y, z)),
+        );
+        self.shapes.clear();
+        let Ok(poses) = self.desc.forward_kinematics(&base, &self.q_file) else {
+            return &self.shapes;
+        };
+        for (link, pose) in self.desc.links.iter().zip(&poses) {
+            for c in &link.collisions {
+                let at = pose * c.origin;
+                let p: [f64; 3] = at.translation.vector.into();
+                let r = at.rotation;
+                let q = [r.w, r.i, r.j, r.k];
+                match c.shape {
+                    Shape::Box { half_extents: h } => self.shapes.push(Primitive::Cube {
+                        p,
+                        q,
+                        size: (2.0 * h).into(),
+                    }),
+                    Shape::Cylinder {
+                        radius,
+                        half_length,
+                    } => self.shapes.push(Primitive::Cylinder {
+                        p,
+                        q,
+                        radius,
+                        length: 2.0 * half_length,
+                    }),
+                    Shape::Capsule {
+                        radius,
+                        half_length,
+                    } => {
+                        self.shapes.push(Primitive::Cylinder {
+                            p,
+                            q,
+                            radius,
+                            length: 2.0 * half_length,
+                        });
+                        for end in [-half_length, half_length] {
+                            let e = at * Point3::new(0.0, 0.0, end);
+                            self.shapes.push(Primitive::Sphere {
+                                p: e.coords.into(),
+                                radius,
+                            });
+                        }
+                    }
+                    Shape::Sphere { radius } => self.shapes.push(Primitive::Sphere { p, radius }),
+                    Shape::Mesh { .. } => {}
+                }
+            }
+        }
+        &self.shapes
+    }
+
+    /// Writes the robot at `t` to the scene topic (at most [`Self::PERIOD`] apart).
+    pub fn draw(
+        &mut self,
+        recorder: &mut Recorder<impl Write + Seek>,
+        t: f64,
+        state: &RobotState,
+    ) -> Result<()> {
+        if t - self.last < Self::PERIOD {
+            return Ok(());
+        }
+        self.last = t;
+        let scene = foxglove::robot_scene(t, self.shapes(state));
+        recorder.write_json(
+            foxglove::SCENE_TOPIC,
+            "foxglove.SceneUpdate",
+            foxglove::scene_update_schema,
+            t,
+            scene.to_string().as_bytes(),
+        )?;
+        Ok(())
+    }
+}
 
 /// Foxglove scene and transforms for a frame and the latest plan.
 pub struct SceneWriter {
