@@ -148,8 +148,10 @@ proptest! {
         };
         let (coarse, fine) = (err(2e-3), err(2e-4));
         prop_assert!(fine < 2e-3, "Euler at 0.2 ms is {fine} m off");
-        // Below 10 µm the two errors can cancel by chance; above, the finer step must win.
-        prop_assert!(fine <= coarse.max(1e-5), "no convergence: {coarse} -> {fine}");
+        // Below 0.1 mm the two errors can cancel by chance (CI found coarse
+        // 10.8 µm against fine 20.2 µm: the 2 ms error crossed zero near the
+        // plane); above, the finer step must win.
+        prop_assert!(fine <= coarse.max(1e-4), "no convergence: {coarse} -> {fine}");
     }
 
     #[test]

@@ -199,6 +199,14 @@ impl LocomotionPolicy {
             racket_vel: [0.0; 3],
             time_to_strike: -1.0,
         };
+        let mut seen = *state;
+        if std::env::var_os("LOCO_HIDE_ARM").is_some() {
+            for j in 22..29 {
+                seen.q[j] = g1_model::JOINTS[j].default_q;
+                seen.dq[j] = 0.0;
+            }
+        }
+        let state = &seen;
         let inputs = ObsInputs {
             state,
             task: &task,
