@@ -58,6 +58,7 @@ fn a_floating_base_session_is_deterministic_per_seed() {
         planner: rehearsal::session_planner(),
         launcher: Default::default(),
         base: g1_sim::BaseMode::Floating,
+        base_limits: Default::default(),
     };
     let run = || {
         let agents = rehearsal::InProcess::boxed(&spec, protocol.planner).unwrap();

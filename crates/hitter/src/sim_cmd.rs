@@ -23,7 +23,8 @@ pub struct SimArgs {
 #[derive(Args, Clone)]
 pub struct ControllerArgs {
     /// Settings of the model-based striking controller (TOML; keys of
-    /// `strike_control::StrikeSettings`, missing keys take the defaults).
+    /// `strike_control::StrikeSettings`, or with --base floating of
+    /// `strike_control::WholeBodySettings`; missing keys take the defaults).
     #[arg(long, value_name = "S.toml")]
     pub controller_config: Option<PathBuf>,
     /// `model` (the model-based striking controller) or the path of a trained
@@ -85,6 +86,11 @@ pub struct ProtocolArgs {
     /// Sidespin of the serves, LOW..HIGH rad/s about +z (as --topspin).
     #[arg(long, value_name = "LOW,HIGH", value_parser = spin_range, allow_hyphen_values = true)]
     pub sidespin: Option<[f64; 2]>,
+    /// Speed (m/s) and acceleration (m/s²) limits of the kinematic pelvis;
+    /// default 1.5,8. Set to what legs deliver (0.2,1 for holosoma's policy
+    /// sideways) for a bound on what a legged robot can reach.
+    #[arg(long, value_name = "SPEED,ACCEL", value_parser = base_limits)]
+    pub base_limits: Option<[f64; 2]>,
     #[command(flatten)]
     pub controller: ControllerArgs,
 }
@@ -106,12 +112,36 @@ impl ProtocolArgs {
                 ..Default::default()
             },
             base: self.controller.base.into(),
+            base_limits: self.base_limits.map_or_else(Default::default, |[s, a]| {
+                g1_sim::robot::BaseLimits {
+                    max_speed: s,
+                    max_accel: a,
+                }
+            }),
         };
+        if self.base_limits.is_some() && self.controller.base != SessionBase::Kinematic {
+            bail!("--base-limits limits the kinematic pelvis; on --base floating the legs set the limits");
+        }
         Ok(rehearsal::Rehearsal {
             protocol,
             controller: controller_spec(&self.controller)?,
         })
     }
+}
+
+/// `SPEED,ACCEL` as two positive finite numbers.
+fn base_limits(text: &str) -> Result<[f64; 2], String> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|s| {
+            s.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite() && *v > 0.0)
+        })
+        .collect::<Option<_>>()
+        .ok_or_else(|| format!("{text:?}: expected two positive numbers SPEED,ACCEL"))?;
+    <[f64; 2]>::try_from(v).map_err(|_| format!("{text:?}: expected SPEED,ACCEL"))
 }
 
 /// `LOW,HIGH` (rad/s) as a range, `LOW <= HIGH`, both finite.
@@ -375,13 +405,8 @@ pub fn run(args: SimArgs) -> Result<()> {
 }
 
 pub fn controller_spec(a: &ControllerArgs) -> Result<ControllerSpec> {
-    let floating = a.base == SessionBase::Floating;
     if a.controller == "model" {
-        let strike = controller_settings(&a.controller_config)?;
-        if floating {
-            return Ok(whole_body_spec(strike, a.legs.as_deref()));
-        }
-        return Ok(ControllerSpec::Model(Box::new(strike)));
+        return model_spec(a.base, &a.controller_config, a.legs.as_deref());
     }
     if a.legs.is_some() {
         bail!("--legs sets the locomotion policy of the model controller on --base floating; a trained whole-body policy moves its own legs");
@@ -395,43 +420,41 @@ pub fn controller_spec(a: &ControllerArgs) -> Result<ControllerSpec> {
     })
 }
 
-/// The model striking controller on the legs of the locomotion policy at
-/// `legs` (default: the fetch script's cache).
-fn whole_body_spec(
-    strike: strike_control::StrikeSettings,
+/// The model controller for a base: the striking controller alone on the
+/// kinematic base (`config`: `StrikeSettings` TOML), or on the legs of the
+/// locomotion policy at `legs` (default: the fetch script's cache) on the
+/// floating base (`config`: `WholeBodySettings` TOML, `[strike]`,
+/// `[base_loop]`, `arm_observation`).
+fn model_spec(
+    base: SessionBase,
+    config: &Option<PathBuf>,
     legs: Option<&std::path::Path>,
-) -> ControllerSpec {
-    ControllerSpec::WholeBody {
-        settings: Box::new(strike_control::WholeBodySettings {
-            strike: strike_control::StrikeSettings {
-                use_waist: false,
-                ..strike
-            },
-            ..Default::default()
+) -> Result<ControllerSpec> {
+    match base {
+        SessionBase::Kinematic => Ok(ControllerSpec::Model(Box::new(read_toml(config)?))),
+        SessionBase::Floating => Ok(ControllerSpec::WholeBody {
+            settings: Box::new(read_toml(config)?),
+            legs: legs
+                .map(PathBuf::from)
+                .unwrap_or_else(policy_runtime::locomotion::holosoma_policy_path),
         }),
-        legs: legs
-            .map(PathBuf::from)
-            .unwrap_or_else(policy_runtime::locomotion::holosoma_policy_path),
     }
 }
 
-fn controller_settings(path: &Option<PathBuf>) -> Result<strike_control::StrikeSettings> {
+/// A settings struct from TOML (missing keys take the defaults), or the defaults.
+fn read_toml<T: serde::de::DeserializeOwned + Default>(path: &Option<PathBuf>) -> Result<T> {
     match path {
         Some(p) => {
             let text = std::fs::read_to_string(p)
                 .with_context(|| format!("cannot read {}", p.display()))?;
             Ok(toml::from_str(&text).with_context(|| format!("{}", p.display()))?)
         }
-        None => Ok(strike_control::StrikeSettings::default()),
+        None => Ok(T::default()),
     }
 }
 
 fn rally_cmd(a: &RallyArgs) -> Result<()> {
-    let strike = controller_settings(&a.controller_config)?;
-    let spec = match a.base {
-        SessionBase::Floating => whole_body_spec(strike, a.legs.as_deref()),
-        SessionBase::Kinematic => ControllerSpec::Model(Box::new(strike)),
-    };
+    let spec = model_spec(a.base, &a.controller_config, a.legs.as_deref())?;
     let bar = indicatif::ProgressBar::new_spinner();
     bar.set_style(
         indicatif::ProgressStyle::with_template("{spinner} rally: {pos} returns")

@@ -746,6 +746,10 @@ fn a_missing_locomotion_policy_says_how_to_fetch_it() {
             "{args:?}: {err}"
         );
     }
+    // The kinematic pelvis' limits do not apply to legs.
+    let out = dir.hitter(&["sim", "--base", "floating", "--base-limits", "0.2,1"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--base-limits"));
     // A trained whole-body policy moves its own legs: --legs does not apply.
     let out = dir.hitter(&["sim", "--controller", "x.onnx", "--legs", missing]);
     assert!(!out.status.success());

@@ -99,6 +99,10 @@ pub struct LocomotionPolicy {
     clip: f32,
     obs: Vec<f32>,
     action: Vec<f32>,
+    /// Joints the policy is shown at their default pose, at rest (SDK order).
+    nominal: [bool; NUM_JOINTS],
+    /// The default pose, SDK order.
+    default_sdk: [f64; NUM_JOINTS],
 }
 
 impl LocomotionPolicy {
@@ -154,6 +158,8 @@ impl LocomotionPolicy {
             clip: m.action_clip.unwrap_or(f64::MAX) as f32,
             obs: vec![0.0; builder.actor_dim()],
             action: vec![0.0; NUM_JOINTS],
+            nominal: [false; NUM_JOINTS],
+            default_sdk: order.to_sdk(&default_q),
             builder,
             policy,
         })
@@ -174,6 +180,23 @@ impl LocomotionPolicy {
             WeightPrecision::F32,
         )?;
         Self::new(policy, LOCOMOTION_DT)
+    }
+
+    /// Shows the policy these joints (SDK indices) at its default pose and at
+    /// rest instead of their measured state: for joints another controller
+    /// moves far outside what the policy was trained to see (the striking
+    /// arm; see `strike_control::whole_body`). Every other joint is measured.
+    pub fn set_nominal_joints(&mut self, joints: &[usize]) -> Result<(), PolicyError> {
+        let mut nominal = [false; NUM_JOINTS];
+        for &j in joints {
+            *nominal.get_mut(j).ok_or(PolicyError::Shape {
+                what: "nominal joint index",
+                expected: format!("< {NUM_JOINTS}"),
+                found: j.to_string(),
+            })? = true;
+        }
+        self.nominal = nominal;
+        Ok(())
     }
 
     /// Starts over: zero previous action, the clock at its start.
@@ -200,11 +223,9 @@ impl LocomotionPolicy {
             time_to_strike: -1.0,
         };
         let mut seen = *state;
-        if std::env::var_os("LOCO_HIDE_ARM").is_some() {
-            for j in 22..29 {
-                seen.q[j] = g1_model::JOINTS[j].default_q;
-                seen.dq[j] = 0.0;
-            }
+        for (j, _) in self.nominal.iter().enumerate().filter(|(_, n)| **n) {
+            seen.q[j] = self.default_sdk[j];
+            seen.dq[j] = 0.0;
         }
         let state = &seen;
         let inputs = ObsInputs {

@@ -8,6 +8,7 @@ use g1_model::{JointCommand, RobotState};
 use g1_sim::game::{
     LauncherConfig, Opponent, OpponentConfig, Outcome, Referee, Serve, VerdictReason,
 };
+use g1_sim::robot::BaseLimits;
 use g1_sim::side::{mirror_contact, mirror_point, mirror_quat_wxyz, mirror_state, mirror_xy, Side};
 use g1_sim::{BaseMode, Contact, ModelSource, RobotConfig, Sim, SimConfig};
 use messages::{BallEstimateMsg, MocapFrame, StrikeMsg, Swing};
@@ -655,6 +656,10 @@ pub struct Protocol {
     /// How our robot's pelvis moves (floating: on its own legs).
     #[serde(default)]
     pub base: BaseMode,
+    /// Speed and acceleration limits of the kinematic pelvis (set them to
+    /// what legs deliver for a bound on what a legged robot can reach).
+    #[serde(default)]
+    pub base_limits: BaseLimits,
 }
 
 impl Protocol {
@@ -689,6 +694,7 @@ fn seeded_session(
         ball_model: protocol.ball_model(),
         robot: RobotConfig {
             base: protocol.base,
+            base_limits: protocol.base_limits,
             ..RobotConfig::default()
         },
         ..SimConfig::default()
@@ -844,6 +850,7 @@ pub fn run_rally(
         planner: session_planner(),
         launcher: LauncherConfig::default(),
         base,
+        base_limits: Default::default(),
     };
     let agents = InProcess::boxed(spec, protocol.planner)?;
     let (config, serves, mut session) = seeded_session(&protocol, agents, log)?;

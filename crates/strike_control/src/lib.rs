@@ -39,7 +39,7 @@ use serde::{Deserialize, Serialize};
 use std::iter::zip;
 
 pub mod whole_body;
-pub use whole_body::{BaseLoop, WholeBody, WholeBodySettings};
+pub use whole_body::{ArmObservation, BaseLoop, WholeBody, WholeBodySettings};
 
 /// Joints the controller moves (SDK indices): the waist and the right arm.
 pub const ACTIVE: [usize; 10] = [12, 13, 14, 22, 23, 24, 25, 26, 27, 28];
@@ -958,6 +958,12 @@ impl StrikeController {
     ) {
         if !self.started {
             self.reset(state);
+        }
+        if !self.settings.use_waist {
+            // Someone else moves the waist: plan the arm from where it is.
+            for &j in &ACTIVE[..3] {
+                self.q_ref[j] = state.q[j];
+            }
         }
         self.advance_reference(state, task);
         let problem = self.ik_problem(state);

@@ -1,18 +1,20 @@
 //! The whole-body controller of the floating-base G1: a pretrained locomotion
-//! policy owns the legs, the striking controller owns the waist and the
-//! right arm, the left arm holds its pose.
+//! policy owns the legs and the waist, the striking controller owns the right
+//! arm, the left arm holds its pose.
 //!
-//! - **Legs**: [`LocomotionPolicy`] at its own 50 Hz, seeing the true state
-//!   of every joint (holosoma's policy fell within 4 s in MuJoCo when the
-//!   arm's state was hidden from it); its leg targets are held between its
-//!   steps. Its velocity command comes from an outer loop on the planner's
-//!   base target ([`BaseLoop`]): proportional on the position error in the
-//!   pelvis' heading frame, with speed, acceleration and yaw-rate limits, a
-//!   dead band (a zero command lets the policy stand still), and no motion
-//!   commanded in the last moments before a strike.
-//! - **Waist and right arm**: [`StrikeController`], which plans the racket
-//!   from the *measured* base pose, so whatever the legs did not reach, the
-//!   waist and arm reach.
+//! - **Legs and waist**: [`LocomotionPolicy`] at its own 50 Hz; its targets
+//!   are held between its steps. It sees the measured state of the legs,
+//!   waist and left arm; the striking arm it sees at its default pose and at
+//!   rest ([`ArmObservation::Nominal`]): shown the swinging arm, the policy
+//!   walked backward against a full forward command and fell (measured in
+//!   `docs/simulator.md`). Its velocity command comes from an outer loop on
+//!   the planner's base target ([`BaseLoop`]): proportional on the position
+//!   error in the pelvis' heading frame, with speed, acceleration and
+//!   yaw-rate limits, a dead band (a zero command lets the policy stand
+//!   still), and no motion commanded in the last moments before a strike.
+//! - **Right arm**: [`StrikeController`] with `use_waist = false`, which
+//!   plans the racket from the *measured* base pose and waist angles, so
+//!   whatever the legs did not reach, the arm reaches.
 //! - **Left arm**: the default pose at the policy's gains.
 
 use crate::{StrikeController, StrikeError, StrikeSettings, ACTIVE};
@@ -28,6 +30,8 @@ use serde::{Deserialize, Serialize};
 const LEGS: std::ops::Range<usize> = 0..12;
 /// SDK indices of the waist.
 const WAIST: std::ops::Range<usize> = 12..15;
+/// SDK indices of the right arm.
+const RIGHT_ARM: std::ops::Range<usize> = 22..29;
 /// SDK indices of the left arm.
 const LEFT_ARM: std::ops::Range<usize> = 15..22;
 
@@ -69,6 +73,50 @@ impl Default for BaseLoop {
 }
 
 impl BaseLoop {
+    /// The velocity command (vx, vy in the pelvis' heading frame, m/s; yaw
+    /// rate, rad/s) one policy step after `previous`, toward the task's base
+    /// target: its y clamped to within `max_lateral` of `home`, its x held at
+    /// home's (the planner's base target stays on the line behind the hit
+    /// plane), the pelvis turned back toward +x.
+    pub fn command(
+        &self,
+        previous: [f64; 3],
+        home: [f64; 2],
+        state: &RobotState,
+        task: &TaskCommand,
+    ) -> [f64; 3] {
+        let target = [
+            home[0],
+            task.base_target_xy[1].clamp(home[1] - self.max_lateral, home[1] + self.max_lateral),
+        ];
+        let yaw = yaw_of(state);
+        let error = Vector2::new(target[0] - state.base_pos[0], target[1] - state.base_pos[1]);
+        // Into the pelvis' heading frame (the policy's command frame).
+        let (s, c) = yaw.sin_cos();
+        let local = Vector2::new(c * error.x + s * error.y, -s * error.x + c * error.y);
+        let striking_soon =
+            task.time_to_strike > 0.0 && task.time_to_strike < self.quiet_before_strike;
+        let mut wanted = if striking_soon || local.norm() < self.dead_band {
+            Vector2::zeros()
+        } else {
+            local * self.gain
+        };
+        if wanted.norm() > self.max_speed {
+            wanted *= self.max_speed / wanted.norm();
+        }
+        let dv = self.max_accel * LOCOMOTION_DT;
+        let vx = previous[0] + (wanted.x - previous[0]).clamp(-dv, dv);
+        let vy = previous[1] + (wanted.y - previous[1]).clamp(-dv, dv);
+        let wz = if striking_soon {
+            0.0
+        } else {
+            (-self.yaw_gain * yaw).clamp(-self.max_yaw_rate, self.max_yaw_rate)
+        };
+        // Small residues read as "stand still" to the policy's clock.
+        let tidy = |v: f64| if v.abs() < 0.02 { 0.0 } else { v };
+        [tidy(vx), tidy(vy), tidy(wz)]
+    }
+
     fn validate(&self) -> Result<(), StrikeError> {
         let fields = [
             ("gain", self.gain),
@@ -91,24 +139,47 @@ impl BaseLoop {
     }
 }
 
+/// What the locomotion policy is shown of the striking arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ArmObservation {
+    /// The arm at the policy's default pose, at rest (the legs, waist and
+    /// left arm are always measured).
+    #[default]
+    Nominal,
+    /// The arm's measured state.
+    Measured,
+}
+
 /// Settings of the whole-body controller.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WholeBodySettings {
-    /// The striking controller (waist, right arm).
+    /// The striking controller (right arm; the waist only with `use_waist`).
     pub strike: StrikeSettings,
     /// The outer loop on the base target.
     pub base_loop: BaseLoop,
+    /// What the legs' policy sees of the right arm.
+    pub arm_observation: ArmObservation,
 }
 
 impl Default for WholeBodySettings {
+    /// Measured over seeds 1-5 of the protocol (docs/simulator.md): the
+    /// waist left to the policy (with it in the swing the pelvis yawed up
+    /// to 0.6 rad, 20 falls in 26 balls); the arm shown to the policy at
+    /// rest (measured: 18 of 130 balls hit, 2 falls; nominal: 97, none);
+    /// the racket reference's feedback gains tripled against the moving
+    /// base (racket 6.6 -> 4.4 cm from the plan).
     fn default() -> Self {
         Self {
             strike: StrikeSettings {
                 use_waist: false,
+                position_gain: 60.0,
+                normal_gain: 20.0,
                 ..StrikeSettings::default()
             },
             base_loop: BaseLoop::default(),
+            arm_observation: ArmObservation::Nominal,
         }
     }
 }
@@ -141,8 +212,15 @@ fn yaw_of(state: &RobotState) -> f64 {
 impl WholeBody {
     /// The striking controller and the legs' policy; the control period is
     /// the striking controller's and must divide the policy's 20 ms.
-    pub fn new(settings: WholeBodySettings, legs: LocomotionPolicy) -> Result<Self, StrikeError> {
+    pub fn new(
+        settings: WholeBodySettings,
+        mut legs: LocomotionPolicy,
+    ) -> Result<Self, StrikeError> {
         settings.base_loop.validate()?;
+        if settings.arm_observation == ArmObservation::Nominal {
+            legs.set_nominal_joints(&RIGHT_ARM.collect::<Vec<_>>())
+                .map_err(|e| StrikeError::WholeBody(e.to_string()))?;
+        }
         let ratio = LOCOMOTION_DT / settings.strike.dt;
         if (ratio - ratio.round()).abs() > 1e-6 || ratio.round() < 1.0 {
             return Err(StrikeError::WholeBody(format!(
@@ -170,40 +248,12 @@ impl WholeBody {
 
     /// The outer loop: the velocity command toward the task's base target.
     fn base_command(&mut self, state: &RobotState, task: &TaskCommand) -> [f64; 3] {
-        let l = &self.settings.base_loop;
         let home = *self
             .home
             .get_or_insert([state.base_pos[0], state.base_pos[1]]);
-        let target = [
-            home[0],
-            task.base_target_xy[1].clamp(home[1] - l.max_lateral, home[1] + l.max_lateral),
-        ];
-        let yaw = yaw_of(state);
-        let error = Vector2::new(target[0] - state.base_pos[0], target[1] - state.base_pos[1]);
-        // Into the pelvis' heading frame (the policy's command frame).
-        let (s, c) = yaw.sin_cos();
-        let local = Vector2::new(c * error.x + s * error.y, -s * error.x + c * error.y);
-        let striking_soon =
-            task.time_to_strike > 0.0 && task.time_to_strike < l.quiet_before_strike;
-        let mut wanted = if striking_soon || local.norm() < l.dead_band {
-            Vector2::zeros()
-        } else {
-            local * l.gain
-        };
-        if wanted.norm() > l.max_speed {
-            wanted *= l.max_speed / wanted.norm();
-        }
-        let dv = l.max_accel * LOCOMOTION_DT;
-        let vx = self.velocity[0] + (wanted.x - self.velocity[0]).clamp(-dv, dv);
-        let vy = self.velocity[1] + (wanted.y - self.velocity[1]).clamp(-dv, dv);
-        let wz = if striking_soon {
-            0.0
-        } else {
-            (-l.yaw_gain * yaw).clamp(-l.max_yaw_rate, l.max_yaw_rate)
-        };
-        // Small residues read as "stand still" to the policy's clock.
-        let tidy = |v: f64| if v.abs() < 0.02 { 0.0 } else { v };
-        [tidy(vx), tidy(vy), tidy(wz)]
+        self.settings
+            .base_loop
+            .command(self.velocity, home, state, task)
     }
 }
 
@@ -260,5 +310,52 @@ impl Controller for WholeBody {
             .iter()
             .all(|j| !LEGS.contains(j) && !LEFT_ARM.contains(j)));
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn task(target_y: f64, time_to_strike: f64) -> TaskCommand {
+        TaskCommand {
+            base_target_xy: [-1.77, target_y],
+            racket_pos: [-1.37, target_y - 0.3, 0.2],
+            racket_vel: [2.0, 0.0, 0.5],
+            time_to_strike,
+        }
+    }
+
+    #[test]
+    fn the_base_loop_walks_toward_the_target_within_its_limits() {
+        let l = BaseLoop::default();
+        let home = [-1.77, 0.0];
+        let state = RobotState::standing([-1.77, 0.0, 0.0]);
+        // A target 0.3 m to the left: +vy, ramped by the acceleration limit.
+        let mut v = [0.0; 3];
+        v = l.command(v, home, &state, &task(0.3, 0.8));
+        assert!((v[1] - l.max_accel * LOCOMOTION_DT).abs() < 1e-12, "{v:?}");
+        for _ in 0..50 {
+            v = l.command(v, home, &state, &task(0.3, 0.8));
+        }
+        assert!((v[1] - l.max_speed.min(0.3 * l.gain)).abs() < 1e-9, "{v:?}");
+        assert_eq!(v[0], 0.0);
+        // Quiet just before the strike, and inside the dead band.
+        assert_eq!(
+            l.command(v, home, &state, &task(0.3, 0.05))[..2],
+            [v[0], v[1] - 0.06]
+        );
+        assert_eq!(
+            l.command([0.0; 3], home, &state, &task(0.01, 0.8)),
+            [0.0; 3]
+        );
+        // A target beyond max_lateral is clamped; a turned pelvis is turned back.
+        let mut turned = state;
+        let q = UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), 0.4);
+        turned.base_quat_wxyz = [q.w, q.i, q.j, q.k];
+        let w = l.command([0.0; 3], home, &turned, &task(5.0, 0.8));
+        assert!((w[2] + l.max_yaw_rate).abs() < 1e-12, "{w:?}");
+        // In the heading frame, the world's +y is ahead and to the left of a pelvis turned left.
+        assert!(w[0] > 0.0 && w[1] > 0.0, "{w:?}");
     }
 }
