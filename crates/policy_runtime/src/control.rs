@@ -131,22 +131,25 @@ impl Controller for Damping {
     }
 }
 
-/// A trained policy as a controller: observation → MLP → joint targets, with
-/// the policy's own gains (remapped to the SDK order).
+/// A loaded policy's inference loop: observation (its metadata's layout,
+/// else HITTER's actor observation) → MLP → clipped raw action → joint
+/// targets at the policy's own gains, remapped to the SDK order. Shared by
+/// [`MlpPolicy`] and [`crate::LocomotionPolicy`]; allocation-free per step.
 #[derive(Debug, Clone)]
-pub struct MlpPolicy {
+pub struct PolicyRunner {
     policy: Policy,
     builder: ObservationBuilder,
     map: ActionMap,
     kp: [f64; NUM_JOINTS],
     kd: [f64; NUM_JOINTS],
+    /// Raw actions are clipped to ±this (the metadata's `action_clip`).
+    clip: f32,
     obs: Vec<f32>,
     action: Vec<f32>,
 }
 
-impl MlpPolicy {
-    /// Checks the policy takes its observation layout (its metadata's, else
-    /// HITTER's 104-float actor observation; when it lists
+impl PolicyRunner {
+    /// Checks the policy takes its observation layout (when it lists
     /// `observation_names`, the same terms in the same order).
     pub fn new(policy: Policy, config: crate::obs::ObsConfig) -> Result<Self, PolicyError> {
         let m = policy.metadata();
@@ -189,19 +192,97 @@ impl MlpPolicy {
             builder,
             kp,
             kd,
+            clip: m.action_clip.map_or(f32::MAX, |c| c as f32),
             action: vec![0.0; NUM_JOINTS],
             policy,
         })
     }
 
-    /// The observation builder (for printing the layout).
+    /// One inference: the observation from `state`, `task`, the velocity
+    /// command and the gait phase (terms that do not use them ignore them),
+    /// then the command for all 29 joints. Allocation-free.
+    pub fn step(
+        &mut self,
+        state: &RobotState,
+        task: &TaskCommand,
+        velocity_command: [f64; 3],
+        phase: [f64; 2],
+        out: &mut JointCommand,
+    ) -> Result<(), PolicyError> {
+        let inputs = crate::obs::ObsInputs {
+            state,
+            task,
+            velocity_command,
+            phase,
+            prev_action: &self.action,
+        };
+        self.builder.write(&inputs, &mut self.obs)?;
+        self.policy.mlp_mut().step(&self.obs, &mut self.action)?;
+        for a in &mut self.action {
+            *a = a.clamp(-self.clip, self.clip);
+        }
+        self.map.targets(&self.action, &mut out.q)?;
+        out.kp = self.kp;
+        out.kd = self.kd;
+        out.tau_ff = [0.0; NUM_JOINTS];
+        Ok(())
+    }
+
+    /// Forgets the previous action.
+    pub fn reset(&mut self) {
+        self.action.fill(0.0);
+    }
+
+    /// The observation builder (layout, joint order).
     pub fn observation_builder(&self) -> &ObservationBuilder {
         &self.builder
     }
 
-    /// The last raw action (policy order).
+    /// The last observation the network saw.
+    pub fn observation(&self) -> &[f32] {
+        &self.obs
+    }
+
+    /// The last raw (clipped) action, policy order.
     pub fn last_action(&self) -> &[f32] {
         &self.action
+    }
+
+    /// The policy's PD gains, SDK order.
+    pub fn gains(&self) -> (&[f64; NUM_JOINTS], &[f64; NUM_JOINTS]) {
+        (&self.kp, &self.kd)
+    }
+
+    /// The loaded policy.
+    pub fn policy(&self) -> &Policy {
+        &self.policy
+    }
+}
+
+/// A trained policy as a controller: observation → MLP → joint targets, with
+/// the policy's own gains (remapped to the SDK order).
+#[derive(Debug, Clone)]
+pub struct MlpPolicy {
+    runner: PolicyRunner,
+}
+
+impl MlpPolicy {
+    /// Checks the policy takes its observation layout (its metadata's, else
+    /// HITTER's 104-float actor observation; see [`PolicyRunner::new`]).
+    pub fn new(policy: Policy, config: crate::obs::ObsConfig) -> Result<Self, PolicyError> {
+        Ok(Self {
+            runner: PolicyRunner::new(policy, config)?,
+        })
+    }
+
+    /// The observation builder (for printing the layout).
+    pub fn observation_builder(&self) -> &ObservationBuilder {
+        self.runner.observation_builder()
+    }
+
+    /// The last raw action (policy order).
+    pub fn last_action(&self) -> &[f32] {
+        self.runner.last_action()
     }
 }
 
@@ -210,7 +291,7 @@ impl Controller for MlpPolicy {
         "mlp"
     }
     fn reset(&mut self, _state: &RobotState) {
-        self.action.fill(0.0);
+        self.runner.reset();
     }
     fn step(
         &mut self,
@@ -218,13 +299,6 @@ impl Controller for MlpPolicy {
         task: &TaskCommand,
         out: &mut JointCommand,
     ) -> Result<(), ControlError> {
-        self.builder
-            .actor(state, task, &self.action, &mut self.obs)?;
-        self.policy.mlp_mut().step(&self.obs, &mut self.action)?;
-        self.map.targets(&self.action, &mut out.q)?;
-        out.kp = self.kp;
-        out.kd = self.kd;
-        out.tau_ff = [0.0; NUM_JOINTS];
-        Ok(())
+        Ok(self.runner.step(state, task, [0.0; 3], [0.0; 2], out)?)
     }
 }

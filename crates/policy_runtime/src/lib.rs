@@ -23,7 +23,7 @@ pub mod onnx;
 pub mod onnx_proto;
 
 pub use control::{
-    pd_torque, ActionMap, ControlError, Controller, Damping, JointCommand, MlpPolicy,
+    pd_torque, ActionMap, ControlError, Controller, Damping, JointCommand, MlpPolicy, PolicyRunner,
 };
 pub use layout::{ObsLayout, TermKind, TermSpec};
 pub use locomotion::{GaitPhase, LocomotionPolicy};

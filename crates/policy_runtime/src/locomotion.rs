@@ -8,9 +8,9 @@
 //! `q* = default + 0.25 · clip(a, ±100)`. `scripts/fetch-policy` puts it in
 //! the cache folder ([`holosoma_policy_path`]); it is never committed.
 
-use crate::layout::ObsLayout;
-use crate::obs::{ObsInputs, ObservationBuilder, RobotState, TaskCommand};
-use crate::{ActionMap, JointCommand, Policy, PolicyError, WeightPrecision};
+use crate::control::PolicyRunner;
+use crate::obs::{ObservationBuilder, RobotState, TaskCommand};
+use crate::{JointCommand, Policy, PolicyError, WeightPrecision};
 use g1_model::NUM_JOINTS;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
@@ -90,20 +90,21 @@ impl GaitPhase {
 /// A locomotion policy as a whole-body joint command source.
 #[derive(Debug, Clone)]
 pub struct LocomotionPolicy {
-    policy: Policy,
-    builder: ObservationBuilder,
-    map: ActionMap,
-    kp: [f64; NUM_JOINTS],
-    kd: [f64; NUM_JOINTS],
+    runner: PolicyRunner,
     clock: GaitPhase,
-    clip: f32,
-    obs: Vec<f32>,
-    action: Vec<f32>,
     /// Joints the policy is shown at their default pose, at rest (SDK order).
     nominal: [bool; NUM_JOINTS],
     /// The default pose, SDK order.
     default_sdk: [f64; NUM_JOINTS],
 }
+
+/// The task a locomotion policy's observation ignores.
+const NO_TASK: TaskCommand = TaskCommand {
+    base_target_xy: [0.0; 2],
+    racket_pos: [0.0; 3],
+    racket_vel: [0.0; 3],
+    time_to_strike: -1.0,
+};
 
 impl LocomotionPolicy {
     /// A policy whose metadata gives its observation layout (and a gait
@@ -114,21 +115,13 @@ impl LocomotionPolicy {
             origin: m.source.clone(),
             message,
         };
-        let specs = m.observation.as_deref().ok_or_else(|| {
-            bad("a locomotion policy needs its observation layout (`[[observation]]` in the sidecar)".into())
-        })?;
-        let layout = ObsLayout::from_specs(specs, &m.source)?;
+        let Some(layout) = policy.observation_layout()? else {
+            return Err(bad("a locomotion policy needs its observation layout (`[[observation]]` in the sidecar)".into()));
+        };
         if layout.needs_task() {
             return Err(bad(format!(
                 "a locomotion policy's observation cannot use the planner's task; layout: {}",
                 layout.names().join(", ")
-            )));
-        }
-        if layout.dim() != policy.mlp().input_dim() {
-            return Err(bad(format!(
-                "the policy takes {} observations; its layout has {}",
-                policy.mlp().input_dim(),
-                layout.dim()
             )));
         }
         let period = match (layout.has_phase(), m.gait_period) {
@@ -139,29 +132,13 @@ impl LocomotionPolicy {
             }
             (_, p) => p.unwrap_or(1.0),
         };
-        let order = *policy.joint_order();
         let default_q: [f64; NUM_JOINTS] = std::array::from_fn(|i| m.default_joint_pos[i]);
-        let scale: [f64; NUM_JOINTS] = std::array::from_fn(|i| m.action_scale[i]);
-        let mut kp = [0.0; NUM_JOINTS];
-        let mut kd = [0.0; NUM_JOINTS];
-        for i in 0..NUM_JOINTS {
-            kp[order.sdk_index(i)] = m.joint_stiffness[i];
-            kd[order.sdk_index(i)] = m.joint_damping[i];
-        }
-        let builder =
-            ObservationBuilder::new(Default::default(), order, default_q).with_layout(layout);
+        let default_sdk = policy.joint_order().to_sdk(&default_q);
         Ok(Self {
-            map: ActionMap::new(order, default_q, scale),
-            kp,
-            kd,
+            runner: PolicyRunner::new(policy, Default::default())?,
             clock: GaitPhase::new(period, dt),
-            clip: m.action_clip.unwrap_or(f64::MAX) as f32,
-            obs: vec![0.0; builder.actor_dim()],
-            action: vec![0.0; NUM_JOINTS],
             nominal: [false; NUM_JOINTS],
-            default_sdk: order.to_sdk(&default_q),
-            builder,
-            policy,
+            default_sdk,
         })
     }
 
@@ -201,14 +178,14 @@ impl LocomotionPolicy {
 
     /// Starts over: zero previous action, the clock at its start.
     pub fn reset(&mut self) {
-        self.action.fill(0.0);
+        self.runner.reset();
         self.clock.reset();
     }
 
     /// One policy step: advances the clock under `command` (vx, vy in the
     /// pelvis frame, m/s; yaw rate, rad/s), builds the observation from the
-    /// true state of every joint, runs the network and writes targets and
-    /// the policy's gains for all 29 joints. Allocation-free.
+    /// state (the nominal joints at rest), runs the network and writes
+    /// targets and the policy's gains for all 29 joints. Allocation-free.
     pub fn step(
         &mut self,
         state: &RobotState,
@@ -216,50 +193,28 @@ impl LocomotionPolicy {
         out: &mut JointCommand,
     ) -> Result<(), PolicyError> {
         self.clock.advance(command);
-        let task = TaskCommand {
-            base_target_xy: [0.0; 2],
-            racket_pos: [0.0; 3],
-            racket_vel: [0.0; 3],
-            time_to_strike: -1.0,
-        };
         let mut seen = *state;
         for (j, _) in self.nominal.iter().enumerate().filter(|(_, n)| **n) {
             seen.q[j] = self.default_sdk[j];
             seen.dq[j] = 0.0;
         }
-        let state = &seen;
-        let inputs = ObsInputs {
-            state,
-            task: &task,
-            velocity_command: command,
-            phase: self.clock.phase(),
-            prev_action: &self.action,
-        };
-        self.builder.write(&inputs, &mut self.obs)?;
-        self.policy.mlp_mut().step(&self.obs, &mut self.action)?;
-        for a in &mut self.action {
-            *a = a.clamp(-self.clip, self.clip);
-        }
-        self.map.targets(&self.action, &mut out.q)?;
-        out.kp = self.kp;
-        out.kd = self.kd;
-        out.tau_ff = [0.0; NUM_JOINTS];
-        Ok(())
+        self.runner
+            .step(&seen, &NO_TASK, command, self.clock.phase(), out)
     }
 
     /// The last observation the network saw.
     pub fn observation(&self) -> &[f32] {
-        &self.obs
+        self.runner.observation()
     }
 
     /// The last raw (clipped) action, policy order.
     pub fn last_action(&self) -> &[f32] {
-        &self.action
+        self.runner.last_action()
     }
 
     /// The observation builder (layout, joint order).
     pub fn observation_builder(&self) -> &ObservationBuilder {
-        &self.builder
+        self.runner.observation_builder()
     }
 
     /// The gait clock.
@@ -269,7 +224,7 @@ impl LocomotionPolicy {
 
     /// The policy's PD gains, SDK order.
     pub fn gains(&self) -> (&[f64; NUM_JOINTS], &[f64; NUM_JOINTS]) {
-        (&self.kp, &self.kd)
+        self.runner.gains()
     }
 }
 
@@ -311,7 +266,7 @@ mod tests {
         .unwrap();
         assert!(m.validate(29).is_ok());
         assert_eq!(m.action_scale, vec![0.25; 29]);
-        let layout = ObsLayout::from_specs(m.observation.as_deref().unwrap(), "t").unwrap();
+        let layout = crate::ObsLayout::from_specs(m.observation.as_deref().unwrap(), "t").unwrap();
         assert_eq!(layout.dim(), 100);
         let mut sorted = layout.names();
         sorted.sort();
