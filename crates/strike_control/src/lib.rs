@@ -79,6 +79,15 @@ pub struct StrikeSettings {
     /// ready pose: on legs the waist's swing yaws and tips the pelvis, and
     /// the whole-body controller leaves the waist to the locomotion policy.
     pub use_waist: bool,
+    /// `unwind_after` into the ready phase, an arm joint still farther than
+    /// this from the ready pose (rad) returns in joint space instead of
+    /// through the IK.
+    pub unwind_above: f64,
+    /// See `unwind_above`, s. 1 on the kinematic base: unwinding at once
+    /// changed the ordinary returns and shortened rallies (seeds 1-14:
+    /// median 17 shots instead of 26; after 0.5 s seed 13 fell from 122 to
+    /// 53; after 1 s no rally changed).
+    pub unwind_after: f64,
     /// PD stiffness of the active joints (SDK order of [`ACTIVE`]), N m/rad.
     pub kp: [f64; N],
     /// PD damping of the active joints, N m s/rad.
@@ -103,6 +112,8 @@ impl Default for StrikeSettings {
             return_time: 0.15,
             inertia_feedforward: 0.5,
             use_waist: true,
+            unwind_above: 0.8,
+            unwind_after: 1.0,
             // waist yaw/roll/pitch, shoulder pitch/roll/yaw, elbow, wrist roll/pitch/yaw
             // Twice the first tuning's stiffness (damping ×1.4, the same
             // damping ratio): over seeds 1-10 the racket lands a median 2.2 cm
@@ -197,6 +208,20 @@ impl StrikeSettings {
             s.ready_posture_weight,
             s.ready_posture_weight > 0.0,
             positive,
+        )?;
+        check(
+            "unwind_above",
+            None,
+            s.unwind_above,
+            s.unwind_above > 0.0,
+            positive,
+        )?;
+        check(
+            "unwind_after",
+            None,
+            s.unwind_after,
+            s.unwind_after >= 0.0,
+            at_least_0,
         )?;
         check(
             "velocity_fraction",
@@ -364,6 +389,8 @@ pub struct StrikeController {
     ready_normal: Vector3<f64>,
     target_normal: Vector3<f64>,
     started: bool,
+    /// Time in the ready phase, s.
+    ready_for: f64,
     /// The differential-IK QP, set up once.
     qp: BoxQp,
     /// QP solves that ended neither solved nor almost solved (for diagnostics).
@@ -473,6 +500,7 @@ impl StrikeController {
             ready_normal: Vector3::x(),
             target_normal: Vector3::x(),
             started: false,
+            ready_for: 0.0,
             qp: BoxQp::new().map_err(StrikeError::Solver)?,
             qp_failures: 0,
         };
@@ -571,6 +599,37 @@ impl StrikeController {
         self.v_ref += a * dt;
         self.p_ref += self.v_ref * dt;
         self.target_normal = base.rotation * self.ready_normal;
+    }
+
+    /// Whether the arm has been back in the ready phase for
+    /// [`StrikeSettings::unwind_after`] with a joint of the reference still more than
+    /// [`StrikeSettings::unwind_above`] from the ready pose: a swing at the
+    /// edge of the reach can leave the arm in another IK branch (measured:
+    /// shoulder roll and elbow at their limits) in which the racket reaches
+    /// its ready point and the posture term brings it back only in about 2
+    /// s, so each new swing started from the tangle (a floating-base session
+    /// missed 14 balls in a row). The wait leaves the ordinary return (and a
+    /// rally's next swing) alone.
+    fn stuck_away_from_ready(&self) -> bool {
+        let ready = ready_pose();
+        self.phase == Phase::Ready
+            && self.ready_for >= self.settings.unwind_after
+            && ACTIVE[3..]
+                .iter()
+                .any(|&j| (self.q_ref[j] - ready[j]).abs() > self.settings.unwind_above)
+    }
+
+    /// Joint rates straight toward the ready pose (time constant
+    /// `return_time`), inside the QP's box; the racket reference follows
+    /// the arm, so the Cartesian return takes over from where it ends.
+    fn joint_space_return(&mut self, problem: &BoxProblem) -> [f64; N] {
+        let ready = ready_pose();
+        let mut rates = [0.0; N];
+        for (i, &j) in ACTIVE.iter().enumerate() {
+            let wanted = (ready[j] - self.q_ref[j]) / self.settings.return_time;
+            rates[i] = wanted.clamp(problem.lo[i], problem.hi[i]);
+        }
+        rates
     }
 
     fn ready_offset_local(&self) -> Vector3<f64> {
@@ -932,6 +991,7 @@ impl Controller for StrikeController {
         self.p_ref = k.frame.translation.vector;
         self.v_ref = Vector3::zeros();
         self.phase = Phase::Ready;
+        self.ready_for = 0.0;
         self.started = true;
     }
 
@@ -967,16 +1027,30 @@ impl StrikeController {
         }
         self.advance_reference(state, task);
         let problem = self.ik_problem(state);
-        let rates = solve(&mut self.qp, &problem).unwrap_or_else(|| {
+        let mut rates = solve(&mut self.qp, &problem).unwrap_or_else(|| {
             self.qp_failures += 1;
             [0.0; N]
         });
+        self.ready_for = if self.phase == Phase::Ready {
+            self.ready_for + self.settings.dt
+        } else {
+            0.0
+        };
+        let unwinding = self.stuck_away_from_ready();
+        if unwinding {
+            rates = self.joint_space_return(&problem);
+        }
         let dt = self.settings.dt;
         let mut accel = [0.0; N];
         for (i, &j) in ACTIVE.iter().enumerate() {
             self.q_ref[j] += rates[i] * dt;
             accel[i] = (rates[i] - self.dq_ref[i]) / dt;
             self.dq_ref[i] = rates[i];
+        }
+        if unwinding {
+            let k = self.model.racket(state, &self.q_ref, &mut self.scratch);
+            self.p_ref = k.frame.translation.vector;
+            self.v_ref = Vector3::zeros();
         }
         let ready = ready_pose();
         let gravity = self
@@ -1158,6 +1232,56 @@ mod tests {
         assert!(at_bound > 0, "the script never reaches a velocity limit");
     }
 
+    /// The arm left in another IK branch after a swing at the edge of the
+    /// reach (shoulder roll and elbow near their limits: a configuration
+    /// measured in a floating-base session).
+    fn tangled_arm() -> RobotState {
+        let mut state = RobotState::standing([-1.77, 0.0, 0.0]);
+        state.q[22..29].copy_from_slice(&[1.47, 1.54, -1.57, 2.04, 0.62, 1.56, 0.34]);
+        state
+    }
+
+    fn ready_error_after(settings: StrikeSettings, seconds: f64) -> f64 {
+        let mut c = StrikeController::new(settings).unwrap();
+        let state = tangled_arm();
+        c.reset(&state);
+        let idle = TaskCommand {
+            base_target_xy: [-1.77, 0.0],
+            racket_pos: [0.0; 3],
+            racket_vel: [0.0; 3],
+            time_to_strike: -1.0,
+        };
+        let mut out = JointCommand::default();
+        for _ in 0..(seconds / settings.dt) as usize {
+            c.step(&state, &idle, &mut out).unwrap();
+        }
+        let ready = ready_pose();
+        (22..29)
+            .map(|j| (c.reference_q()[j] - ready[j]).abs())
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn a_tangled_arm_unwinds_to_the_ready_pose_between_swings() {
+        // Measured: after the 1 s wait the joint-space return brings every
+        // arm joint within 0.2 rad of the ready pose in 0.75 s; through the
+        // IK alone the arm is still 0.67 rad off then and needs 2.5 s.
+        let settings = StrikeSettings::default();
+        let unwound = ready_error_after(settings, 1.75);
+        assert!(
+            unwound < 0.25,
+            "{unwound} rad from the ready pose after 1.75 s"
+        );
+        let slow = ready_error_after(
+            StrikeSettings {
+                unwind_above: 1e9,
+                ..settings
+            },
+            1.75,
+        );
+        assert!(slow > 0.5, "the IK alone unwound to {slow} rad");
+    }
+
     #[test]
     fn the_default_settings_are_valid() {
         assert_eq!(StrikeSettings::default().validate(), Ok(()));
@@ -1185,8 +1309,10 @@ mod tests {
     #[test]
     fn every_field_out_of_range_is_rejected_naming_the_field() {
         type Set = fn(&mut StrikeSettings, f64);
-        let scalars: [(&str, Set, &[f64]); 12] = [
+        let scalars: [(&str, Set, &[f64]); 14] = [
             ("dt", |s, v| s.dt = v, &[0.0]),
+            ("unwind_above", |s, v| s.unwind_above = v, &[0.0, -1.0]),
+            ("unwind_after", |s, v| s.unwind_after = v, &[-1.0]),
             ("position_gain", |s, v| s.position_gain = v, &[300.0]),
             ("normal_gain", |s, v| s.normal_gain = v, &[300.0]),
             ("normal_weight", |s, v| s.normal_weight = v, &[]),

@@ -66,7 +66,7 @@ impl Default for BaseLoop {
             yaw_gain: 1.5,
             max_yaw_rate: 0.5,
             dead_band: 0.03,
-            quiet_before_strike: 0.1,
+            quiet_before_strike: 0.3,
             max_lateral: 0.6,
         }
     }
@@ -155,8 +155,16 @@ pub enum ArmObservation {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WholeBodySettings {
-    /// The striking controller (right arm; the waist only with `use_waist`).
+    /// The striking controller of the right arm (the kinematic base's
+    /// defaults; [`WholeBody::new`] sets `use_waist = false`, the waist is
+    /// the legs' policy's, and scales its feedback gains by `feedback_scale`).
     pub strike: StrikeSettings,
+    /// The racket reference's position and normal feedback gains are this
+    /// many times the striking controller's: the base moves under the arm.
+    pub feedback_scale: f64,
+    /// The striking controller's `unwind_after`, s: on legs a tangled arm
+    /// is unwound at once (seeds 1-10: 50.0% returns instead of 41.9%).
+    pub unwind_after: f64,
     /// The outer loop on the base target.
     pub base_loop: BaseLoop,
     /// What the legs' policy sees of the right arm.
@@ -165,21 +173,29 @@ pub struct WholeBodySettings {
 
 impl Default for WholeBodySettings {
     /// Measured over seeds 1-5 of the protocol (docs/simulator.md): the
-    /// waist left to the policy (with it in the swing the pelvis yawed up
-    /// to 0.6 rad, 20 falls in 26 balls); the arm shown to the policy at
-    /// rest (measured: 18 of 130 balls hit, 2 falls; nominal: 97, none);
-    /// the racket reference's feedback gains tripled against the moving
-    /// base (racket 6.6 -> 4.4 cm from the plan).
+    /// arm shown to the policy at rest (measured: 18 of 130 balls hit, 2
+    /// falls; nominal: 77, none); feedback x3 against the moving base
+    /// (racket 6.6 -> 4.4 cm from the plan).
     fn default() -> Self {
         Self {
-            strike: StrikeSettings {
-                use_waist: false,
-                position_gain: 60.0,
-                normal_gain: 20.0,
-                ..StrikeSettings::default()
-            },
+            strike: StrikeSettings::default(),
+            feedback_scale: 3.0,
+            unwind_after: 0.0,
             base_loop: BaseLoop::default(),
             arm_observation: ArmObservation::Nominal,
+        }
+    }
+}
+
+impl WholeBodySettings {
+    /// The striking controller's settings as the whole-body controller runs them.
+    pub fn arm(&self) -> StrikeSettings {
+        StrikeSettings {
+            use_waist: false,
+            position_gain: self.strike.position_gain * self.feedback_scale,
+            normal_gain: self.strike.normal_gain * self.feedback_scale,
+            unwind_after: self.unwind_after,
+            ..self.strike
         }
     }
 }
@@ -217,6 +233,12 @@ impl WholeBody {
         mut legs: LocomotionPolicy,
     ) -> Result<Self, StrikeError> {
         settings.base_loop.validate()?;
+        if !(settings.feedback_scale.is_finite() && settings.feedback_scale > 0.0) {
+            return Err(StrikeError::WholeBody(format!(
+                "feedback_scale = {} must be positive",
+                settings.feedback_scale
+            )));
+        }
         if settings.arm_observation == ArmObservation::Nominal {
             legs.set_nominal_joints(&RIGHT_ARM.collect::<Vec<_>>())
                 .map_err(|e| StrikeError::WholeBody(e.to_string()))?;
@@ -229,7 +251,7 @@ impl WholeBody {
             )));
         }
         Ok(Self {
-            strike: StrikeController::new(settings.strike)?,
+            strike: StrikeController::new(settings.arm())?,
             legs,
             settings,
             legs_command: JointCommand::default(),
@@ -288,7 +310,9 @@ impl Controller for WholeBody {
                 .step(state, self.velocity, &mut self.legs_command)?;
         }
         self.ticks = self.ticks.wrapping_add(1);
-        for j in LEGS.chain(LEFT_ARM) {
+        // Legs and waist from the policy, the left arm held at its default
+        // pose at the policy's gains; the right arm stays the striker's.
+        for j in LEGS.chain(WAIST).chain(LEFT_ARM) {
             out.q[j] = if LEFT_ARM.contains(&j) {
                 JOINTS[j].default_q
             } else {
@@ -298,17 +322,7 @@ impl Controller for WholeBody {
             out.kd[j] = self.legs_command.kd[j];
             out.tau_ff[j] = 0.0;
         }
-        if !self.settings.strike.use_waist {
-            for j in WAIST {
-                out.q[j] = self.legs_command.q[j];
-                out.kp[j] = self.legs_command.kp[j];
-                out.kd[j] = self.legs_command.kd[j];
-                out.tau_ff[j] = 0.0;
-            }
-        }
-        debug_assert!(ACTIVE
-            .iter()
-            .all(|j| !LEGS.contains(j) && !LEFT_ARM.contains(j)));
+        debug_assert!(ACTIVE[3..].iter().all(|j| RIGHT_ARM.contains(j)));
         Ok(())
     }
 }
