@@ -95,10 +95,21 @@ fn info(a: &InfoArgs) -> Result<()> {
         println!("  {k} = {short}{}", if v.len() > 100 { "..." } else { "" });
     }
     let source = a.model.display().to_string();
-    let meta = match &a.metadata {
-        Some(p) => PolicyMetadata::from_toml_file(p)?,
-        None => PolicyMetadata::from_props(&graph.metadata, &source)?,
-    };
+    // The file's metadata_props with the sidecar's keys over them, as `Policy::load` reads them.
+    let sidecar = a
+        .metadata
+        .as_deref()
+        .map(policy_runtime::metadata::read_sidecar)
+        .transpose()?;
+    let sidecar_name = a.metadata.as_ref().map(|p| p.display().to_string());
+    let meta = PolicyMetadata::resolve(
+        &graph.metadata,
+        sidecar.as_deref().zip(sidecar_name.as_deref()),
+        &source,
+    )?;
+    if let Some(p) = &meta.provenance {
+        println!("provenance: {p}");
+    }
     let order = meta
         .validate(graph.output_dim)
         .context("validation against the G1 model failed")?;
@@ -115,6 +126,14 @@ fn info(a: &InfoArgs) -> Result<()> {
             .as_ref()
             .map_or("not given".to_string(), |n| n.join(","))
     );
+    if let Some(specs) = &meta.observation {
+        let layout = policy_runtime::ObsLayout::from_specs(specs, &meta.source)?;
+        println!(
+            "observation layout: {} floats: {}",
+            layout.dim(),
+            layout.names().join(", ")
+        );
+    }
     Ok(())
 }
 

@@ -31,27 +31,10 @@ pub struct PolicyMetadata {
     pub gait_period: Option<f64>,
     /// Raw actions are clipped to ±this before use (and before they are fed back).
     pub action_clip: Option<f64>,
+    /// Where the policy comes from and under which licence (a sidecar's `provenance`).
+    pub provenance: Option<String>,
     /// Where the metadata came from (for messages).
     pub source: String,
-}
-
-/// The TOML sidecar: every key optional, lists as arrays or comma-separated strings.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Sidecar {
-    /// Free text: where the policy comes from and under which licence.
-    #[serde(default)]
-    #[allow(dead_code)]
-    provenance: Option<String>,
-    joint_names: Option<ListOrCsv<String>>,
-    joint_stiffness: Option<ListOrCsv<f64>>,
-    joint_damping: Option<ListOrCsv<f64>>,
-    default_joint_pos: Option<ListOrCsv<f64>>,
-    action_scale: Option<ListOrCsv<f64>>,
-    observation_names: Option<ListOrCsv<String>>,
-    observation: Option<Vec<TermSpec>>,
-    gait_period: Option<f64>,
-    action_clip: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -64,22 +47,21 @@ enum ListOrCsv<T> {
     One(T),
 }
 
-impl<T: std::str::FromStr> ListOrCsv<T> {
-    fn into_vec(self, key: &str, source: &str) -> Result<Vec<T>, PolicyError> {
-        match self {
-            ListOrCsv::List(v) => Ok(v),
-            ListOrCsv::One(v) => Ok(vec![v]),
-            ListOrCsv::Csv(s) => parse_list(&s, key, source),
-        }
-    }
+/// A sidecar list: an array, a comma-separated string or one value.
+fn list<'de, D, T>(d: D) -> Result<Option<Vec<T>>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: std::str::FromStr + Deserialize<'de>,
+{
+    Ok(Some(match ListOrCsv::<T>::deserialize(d)? {
+        ListOrCsv::List(v) => v,
+        ListOrCsv::One(v) => vec![v],
+        ListOrCsv::Csv(s) => split_list(&s).map_err(serde::de::Error::custom)?,
+    }))
 }
 
 /// A list written as `a, b, c` or as a JSON list `["a", "b"]` / `[1.5, 2]`.
-fn parse_list<T: std::str::FromStr>(
-    s: &str,
-    key: &str,
-    source: &str,
-) -> Result<Vec<T>, PolicyError> {
+fn split_list<T: std::str::FromStr>(s: &str) -> Result<Vec<T>, String> {
     let s = s.trim();
     let body = match s.strip_prefix('[').and_then(|r| r.strip_suffix(']')) {
         Some(inner) => inner,
@@ -88,13 +70,20 @@ fn parse_list<T: std::str::FromStr>(
     body.split(',')
         .map(|x| x.trim().trim_matches('"').trim())
         .filter(|x| !x.is_empty())
-        .map(|x| {
-            x.parse().map_err(|_| PolicyError::Metadata {
-                origin: source.to_string(),
-                message: format!("`{key}`: cannot parse {x:?}"),
-            })
-        })
+        .map(|x| x.parse().map_err(|_| format!("cannot parse {x:?}")))
         .collect()
+}
+
+/// [`split_list`] of metadata key `key` from `source`.
+fn parse_list<T: std::str::FromStr>(
+    s: &str,
+    key: &str,
+    source: &str,
+) -> Result<Vec<T>, PolicyError> {
+    split_list(s).map_err(|e| PolicyError::Metadata {
+        origin: source.to_string(),
+        message: format!("`{key}`: {e}"),
+    })
 }
 
 fn scale_scalar(v: Vec<f64>, n: usize) -> Vec<f64> {
@@ -106,17 +95,32 @@ fn scale_scalar(v: Vec<f64>, n: usize) -> Vec<f64> {
     }
 }
 
-/// Metadata gathered so far: from the file, then overridden by a sidecar.
-#[derive(Debug, Default)]
+/// Metadata gathered so far: from the file, then overridden by a sidecar
+/// (which is this struct in TOML: every key optional, lists as arrays,
+/// comma-separated strings or one value).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct Partial {
+    /// Free text: where the policy comes from and under which licence.
+    #[serde(default)]
+    provenance: Option<String>,
+    #[serde(default, deserialize_with = "list")]
     joint_names: Option<Vec<String>>,
+    #[serde(default, deserialize_with = "list")]
     joint_stiffness: Option<Vec<f64>>,
+    #[serde(default, deserialize_with = "list")]
     joint_damping: Option<Vec<f64>>,
+    #[serde(default, deserialize_with = "list")]
     default_joint_pos: Option<Vec<f64>>,
+    #[serde(default, deserialize_with = "list")]
     action_scale: Option<Vec<f64>>,
+    #[serde(default, deserialize_with = "list")]
     observation_names: Option<Vec<String>>,
+    #[serde(default)]
     observation: Option<Vec<TermSpec>>,
+    #[serde(default)]
     gait_period: Option<f64>,
+    #[serde(default)]
     action_clip: Option<f64>,
 }
 
@@ -145,42 +149,22 @@ impl Partial {
             observation_names: get(&["observation_names"])
                 .map(|v| parse_list(v, "observation_names", source))
                 .transpose()?,
-            observation: None,
-            gait_period: None,
-            action_clip: None,
+            ..Self::default()
         })
     }
 
     /// Parses a sidecar's text.
     fn from_toml(text: &str, source: &str) -> Result<Self, PolicyError> {
-        let s: Sidecar = toml::from_str(text).map_err(|e| PolicyError::Metadata {
+        toml::from_str(text).map_err(|e| PolicyError::Metadata {
             origin: source.to_string(),
             message: e.to_string(),
-        })?;
-        let list =
-            |v: Option<ListOrCsv<f64>>, key: &str| v.map(|l| l.into_vec(key, source)).transpose();
-        Ok(Self {
-            joint_names: s
-                .joint_names
-                .map(|l| l.into_vec("joint_names", source))
-                .transpose()?,
-            joint_stiffness: list(s.joint_stiffness, "joint_stiffness")?,
-            joint_damping: list(s.joint_damping, "joint_damping")?,
-            default_joint_pos: list(s.default_joint_pos, "default_joint_pos")?,
-            action_scale: list(s.action_scale, "action_scale")?,
-            observation_names: s
-                .observation_names
-                .map(|l| l.into_vec("observation_names", source))
-                .transpose()?,
-            observation: s.observation,
-            gait_period: s.gait_period,
-            action_clip: s.action_clip,
         })
     }
 
     /// `over`'s keys replace ours.
     fn overlay(self, over: Partial) -> Partial {
         Partial {
+            provenance: over.provenance.or(self.provenance),
             joint_names: over.joint_names.or(self.joint_names),
             joint_stiffness: over.joint_stiffness.or(self.joint_stiffness),
             joint_damping: over.joint_damping.or(self.joint_damping),
@@ -212,6 +196,7 @@ impl Partial {
             observation: self.observation,
             gait_period: self.gait_period,
             action_clip: self.action_clip,
+            provenance: self.provenance,
             joint_names,
             source: source.to_string(),
         })
