@@ -27,6 +27,15 @@ pub fn configurations(data: &[u8]) {
     if let Ok(params) = ball_model::BallParams::from_toml_str(&text, "fuzz.toml") {
         let _ = ball_model::Predictor::with_params(params);
     }
+    // A policy metadata sidecar: merged, validated, its observation layout built.
+    if let Ok(meta) =
+        policy_runtime::PolicyMetadata::resolve(&[], Some((&text, "fuzz.toml")), "fuzz")
+    {
+        let _ = meta.validate(g1_model::NUM_JOINTS);
+        if let Some(specs) = &meta.observation {
+            let _ = policy_runtime::ObsLayout::from_specs(specs, "fuzz");
+        }
+    }
 }
 
 /// ONNX policies; a policy that loads takes one step.
