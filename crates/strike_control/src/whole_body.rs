@@ -53,7 +53,11 @@ pub struct BaseLoop {
     pub dead_band: f64,
     /// No motion is commanded this close before a strike, s.
     pub quiet_before_strike: f64,
-    /// The target is clamped to within this lateral distance of the start, m.
+    /// The target is clamped to within this lateral distance of the start,
+    /// m: the legs walk sideways at about 0.2 m/s, and every step they take
+    /// disturbs the swing, so the arm reaches the rest. Seeds 1-10: 0.6 m
+    /// gave 201/260 hits, 0.3 m 212, 0.25 m 221, 0.2 m 216, 0.15 m 197
+    /// (held-out seeds 11-20: 0.25 m 205, 0.6 m 200).
     pub max_lateral: f64,
 }
 
@@ -67,7 +71,7 @@ impl Default for BaseLoop {
             max_yaw_rate: 0.5,
             dead_band: 0.03,
             quiet_before_strike: 0.3,
-            max_lateral: 0.6,
+            max_lateral: 0.25,
         }
     }
 }
@@ -352,7 +356,11 @@ mod tests {
         for _ in 0..50 {
             v = l.command(v, home, &state, &task(0.3, 0.8));
         }
-        assert!((v[1] - l.max_speed.min(0.3 * l.gain)).abs() < 1e-9, "{v:?}");
+        let reach = 0.3f64.min(l.max_lateral);
+        assert!(
+            (v[1] - l.max_speed.min(reach * l.gain)).abs() < 1e-9,
+            "{v:?}"
+        );
         assert_eq!(v[0], 0.0);
         // Quiet just before the strike, and inside the dead band.
         assert_eq!(
