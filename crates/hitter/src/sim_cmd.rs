@@ -257,13 +257,15 @@ pub fn locomotion_policy(
 }
 
 fn walk_cmd(a: &WalkArgs) -> Result<()> {
-    let mut policy = locomotion_policy(a.policy.as_deref())?;
     let settings = rehearsal::walk::WalkSettings {
         command: a.command,
         seconds: a.seconds,
         seed: a.seed,
         random: a.random,
     };
+    // The settings first: a mistake there is reported without the policy file.
+    settings.validate()?;
+    let mut policy = locomotion_policy(a.policy.as_deref())?;
     let r = rehearsal::walk::walk(&mut policy, &settings)?;
     if a.json {
         println!("{}", serde_json::to_string(&r)?);

@@ -419,3 +419,23 @@ fn issue_23_an_early_sigterm_never_leaves_half_a_log() {
         }
     }
 }
+
+/// `sim walk --seconds 1e9` would have simulated for days (and reserved a
+/// sample buffer of terabytes); a command beyond the policy's range is refused
+/// too, both before the policy file is looked for.
+#[test]
+fn absurd_walks_are_refused_before_anything_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("no.onnx");
+    let missing = missing.to_str().unwrap();
+    let out = hitter(
+        dir.path(),
+        &["sim", "walk", "--seconds", "1e9", "--policy", missing],
+    );
+    refused(&out, &["--seconds 1000000000", "at most 3600 s"]);
+    let out = hitter(
+        dir.path(),
+        &["sim", "walk", "--command", "3,0,0", "--policy", missing],
+    );
+    refused(&out, &["trained range"]);
+}

@@ -34,6 +34,29 @@ pub struct WalkSettings {
     pub random: bool,
 }
 
+/// The longest walk, s (an hour: 1.8 M physics steps, about 2 minutes).
+pub const MAX_WALK_S: f64 = 3600.0;
+
+impl WalkSettings {
+    /// A duration past the standing second and at most [`MAX_WALK_S`], a
+    /// command inside the policy's trained range.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.seconds.is_finite() && self.seconds > STAND_S && self.seconds <= MAX_WALK_S) {
+            return Err(RehearsalError::Settings(format!(
+                "--seconds {} must exceed the {STAND_S} s of standing and be at most {MAX_WALK_S} s",
+                self.seconds
+            )));
+        }
+        if self.command.iter().any(|v| !v.is_finite() || v.abs() > 1.0) {
+            return Err(RehearsalError::Settings(format!(
+                "the command {:?} is outside the policy's trained range (|v| ≤ 1 m/s, |ω| ≤ 1 rad/s)",
+                self.command
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// Ranges of random commands: vx, vy, yaw rate.
 pub const RANDOM_RANGES: [[f64; 2]; 3] = [[-0.3, 0.6], [-0.4, 0.4], [-0.6, 0.6]];
 
@@ -94,22 +117,7 @@ fn body_velocity(state: &RobotState) -> [f64; 3] {
 /// Runs the locomotion policy on the floating base under the settings'
 /// schedule, stopping at the first fall.
 pub fn walk(policy: &mut LocomotionPolicy, settings: &WalkSettings) -> Result<WalkReport> {
-    if !(settings.seconds.is_finite() && settings.seconds > STAND_S) {
-        return Err(RehearsalError::Settings(format!(
-            "--seconds {} must exceed the {STAND_S} s of standing",
-            settings.seconds
-        )));
-    }
-    if settings
-        .command
-        .iter()
-        .any(|v| !v.is_finite() || v.abs() > 1.0)
-    {
-        return Err(RehearsalError::Settings(format!(
-            "the command {:?} is outside the policy's trained range (|v| ≤ 1 m/s, |ω| ≤ 1 rad/s)",
-            settings.command
-        )));
-    }
+    settings.validate()?;
     let started = std::time::Instant::now();
     let config = SimConfig {
         seed: settings.seed,
