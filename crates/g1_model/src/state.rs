@@ -23,6 +23,12 @@ pub struct RobotState {
 }
 
 impl RobotState {
+    /// The base orientation as a unit quaternion (normalised).
+    pub fn base_rotation(&self) -> nalgebra::UnitQuaternion<f64> {
+        let [w, x, y, z] = self.base_quat_wxyz;
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z))
+    }
+
     /// Standing still in the default pose at `base_pos`, facing +x.
     pub fn standing(base_pos: [f64; 3]) -> Self {
         Self {

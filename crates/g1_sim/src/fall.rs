@@ -5,27 +5,24 @@
 //! a robot whose pelvis is below [`FALL_HEIGHT`] or tilted more than
 //! [`FALL_TILT`] from upright is not going to recover by itself.
 
-use g1_model::RobotState;
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 
 /// Pelvis height above the floor under which the robot is down, m.
 pub const FALL_HEIGHT: f64 = 0.45;
 /// Pelvis tilt (angle between its z axis and the vertical) over which the robot is down, rad.
 pub const FALL_TILT: f64 = 1.0;
 
-/// The pelvis' tilt from upright, rad.
-pub fn tilt(state: &RobotState) -> f64 {
-    let [w, x, y, z] = state.base_quat_wxyz;
-    let q = UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z));
-    let up = q.transform_vector(&Vector3::z());
+/// The tilt of a pelvis with orientation `rotation` from upright, rad.
+pub fn tilt(rotation: &UnitQuaternion<f64>) -> f64 {
+    let up = rotation.transform_vector(&Vector3::z());
     up.z.clamp(-1.0, 1.0).acos()
 }
 
-/// Whether a robot in `state` with the floor `floor_depth` below the
-/// table-frame origin (the table height) is down.
-pub fn is_down(state: &RobotState, floor_depth: f64) -> bool {
-    let height = state.base_pos[2] + floor_depth;
-    !(height >= FALL_HEIGHT && tilt(state) <= FALL_TILT)
+/// Whether a robot with its pelvis at `pelvis` (table frame) and the floor
+/// `floor_depth` below the table-frame origin (the table height) is down.
+pub fn is_down(pelvis: &Isometry3<f64>, floor_depth: f64) -> bool {
+    let height = pelvis.translation.z + floor_depth;
+    !(height >= FALL_HEIGHT && tilt(&pelvis.rotation) <= FALL_TILT)
 }
 
 #[cfg(test)]
@@ -34,18 +31,17 @@ mod tests {
 
     #[test]
     fn standing_is_up_and_lying_is_down() {
-        let standing = RobotState::standing([-1.8, 0.0, 0.03]);
+        let standing = Isometry3::translation(-1.8, 0.0, 0.03);
         assert!(!is_down(&standing, 0.76));
         let mut low = standing;
-        low.base_pos[2] = -0.4;
+        low.translation.z = -0.4;
         assert!(is_down(&low, 0.76));
         let mut tipped = standing;
-        let q = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 1.2);
-        tipped.base_quat_wxyz = [q.w, q.i, q.j, q.k];
-        assert!((tilt(&tipped) - 1.2).abs() < 1e-9);
+        tipped.rotation = UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 1.2);
+        assert!((tilt(&tipped.rotation) - 1.2).abs() < 1e-9);
         assert!(is_down(&tipped, 0.76));
         let mut nan = standing;
-        nan.base_pos[2] = f64::NAN;
+        nan.translation.z = f64::NAN;
         assert!(is_down(&nan, 0.76), "a NaN pose is not standing");
     }
 }

@@ -771,7 +771,7 @@ impl Robot {
             state.dq[j] = self.rates[j];
         }
         let base = &world.bodies[self.bodies[self.base_body]];
-        let pose = pose_f64(base.position());
+        let pose = self.base_pose(world);
         let q = pose.rotation;
         state.base_quat_wxyz = [q.w, q.i, q.j, q.k];
         state.base_ang_vel = (q.inverse() * vec_f64(base.angvel())).into();
@@ -782,6 +782,11 @@ impl Robot {
             vec_f64(base.linvel()).into()
         };
         state
+    }
+
+    /// World pose of the pelvis.
+    pub fn base_pose(&self, world: &PhysicsWorld) -> Isometry3<f64> {
+        pose_f64(world.bodies[self.bodies[self.base_body]].position())
     }
 
     /// World pose of link `link` (description index).

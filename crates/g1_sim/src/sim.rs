@@ -480,12 +480,13 @@ impl Sim {
 
     /// Our pelvis' height above the floor, m.
     pub fn pelvis_height(&self) -> f64 {
-        self.robot.state(&self.world).base_pos[2] + self.config.table.height
+        self.robot.base_pose(&self.world).translation.z + self.config.table.height
     }
 
-    /// Whether our robot is down ([`crate::fall::is_down`]).
+    /// Whether our robot is down ([`crate::fall::is_down`]); cheap enough
+    /// for every physics step (the pelvis pose only, no joint angles).
     pub fn fallen(&self) -> bool {
-        crate::fall::is_down(&self.robot.state(&self.world), self.config.table.height)
+        crate::fall::is_down(&self.robot.base_pose(&self.world), self.config.table.height)
     }
 
     /// Puts our robot back on its feet where its pelvis is now (x, y; facing

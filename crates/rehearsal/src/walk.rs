@@ -5,7 +5,7 @@
 use crate::error::{RehearsalError, Result};
 use g1_model::{JointCommand, RobotState};
 use g1_sim::{BaseMode, ModelSource, RobotConfig, Sim, SimConfig};
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use policy_runtime::locomotion::LOCOMOTION_DT;
 use policy_runtime::LocomotionPolicy;
 use rand::rngs::StdRng;
@@ -108,9 +108,9 @@ pub fn schedule(settings: &WalkSettings) -> Vec<(f64, [f64; 3])> {
 
 /// Pelvis-frame (vx, vy) and yaw rate of a state.
 fn body_velocity(state: &RobotState) -> [f64; 3] {
-    let [w, x, y, z] = state.base_quat_wxyz;
-    let q = UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z));
-    let v = q.inverse_transform_vector(&Vector3::from(state.base_lin_vel));
+    let v = state
+        .base_rotation()
+        .inverse_transform_vector(&Vector3::from(state.base_lin_vel));
     [v.x, v.y, state.base_ang_vel[2]]
 }
 

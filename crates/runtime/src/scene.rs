@@ -9,7 +9,7 @@ use g1_model::{RobotState, JOINTS, NUM_JOINTS};
 use messages::{BallEstimateMsg, MocapFrame, StrikeMsg};
 use mocap_io::foxglove::Primitive;
 use mocap_io::{foxglove, Recorder};
-use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 use std::io::{Seek, Write};
 
 /// The robot as primitives: the description's collision shapes at the
@@ -53,10 +53,9 @@ impl RobotDrawing {
         for (sdk, &file) in self.file_index.iter().enumerate() {
             self.q_file[file] = state.q[sdk];
         }
-        let [w, x, y, z] = state.base_quat_wxyz;
         let base = Isometry3::from_parts(
             Translation3::from(Vector3::from(state.base_pos)),
-            UnitQuaternion::new_normalize(Quaternion::new(w, x, y, z)),
+            state.base_rotation(),
         );
         self.shapes.clear();
         let Ok(poses) = self.desc.forward_kinematics(&base, &self.q_file) else {

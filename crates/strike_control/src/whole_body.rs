@@ -19,7 +19,7 @@
 
 use crate::{StrikeController, StrikeError, StrikeSettings, ACTIVE};
 use g1_model::{JointCommand, RobotState, JOINTS};
-use nalgebra::{Quaternion, UnitQuaternion, Vector2};
+use nalgebra::Vector2;
 use policy_runtime::control::{ControlError, Controller};
 use policy_runtime::locomotion::LOCOMOTION_DT;
 use policy_runtime::obs::TaskCommand;
@@ -223,10 +223,7 @@ pub struct WholeBody {
 
 /// The pelvis' yaw, rad.
 fn yaw_of(state: &RobotState) -> f64 {
-    let [w, x, y, z] = state.base_quat_wxyz;
-    UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z))
-        .euler_angles()
-        .2
+    state.base_rotation().euler_angles().2
 }
 
 impl WholeBody {
@@ -373,7 +370,7 @@ mod tests {
         );
         // A target beyond max_lateral is clamped; a turned pelvis is turned back.
         let mut turned = state;
-        let q = UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), 0.4);
+        let q = nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), 0.4);
         turned.base_quat_wxyz = [q.w, q.i, q.j, q.k];
         let w = l.command([0.0; 3], home, &turned, &task(5.0, 0.8));
         assert!((w[2] + l.max_yaw_rate).abs() < 1e-12, "{w:?}");
