@@ -384,11 +384,7 @@ impl Robot {
     ) -> Result<Self, SimError> {
         let desc = spawn.description;
         let order = sdk_order(desc)?;
-        let mut q_file = vec![0.0; desc.dof()];
-        for (sdk, &file) in order.iter().enumerate() {
-            q_file[file] = spawn.q0[sdk];
-        }
-        let link_poses = desc.forward_kinematics(&spawn.base_pose, &q_file)?;
+        let link_poses = link_poses(desc, &spawn.base_pose, &spawn.q0)?;
         let (plans, link_body) = plan_bodies(desc);
         let mut warnings = Vec::new();
         let racket_link = desc.link_index("right_wrist_yaw_link").ok_or_else(|| {
@@ -571,14 +567,7 @@ impl Robot {
             }
         }
         let base = spawn.base_pose.translation.vector;
-        let mut command = JointCommand {
-            q: spawn.q0,
-            ..JointCommand::default()
-        };
-        for (j, spec) in JOINTS.iter().enumerate() {
-            command.kp[j] = spec.kp;
-            command.kd[j] = spec.kd;
-        }
+        let command = holding(&spawn.q0);
         Ok(Self {
             config: *config,
             bodies,
@@ -613,12 +602,7 @@ impl Robot {
         base: &Isometry3<f64>,
         q0: &[f64; NUM_JOINTS],
     ) -> Result<(), SimError> {
-        let order = sdk_order(desc)?;
-        let mut q_file = vec![0.0; desc.dof()];
-        for (sdk, &file) in order.iter().enumerate() {
-            q_file[file] = q0[sdk];
-        }
-        let link_poses = desc.forward_kinematics(base, &q_file)?;
+        let link_poses = link_poses(desc, base, q0)?;
         for (b, &handle) in self.bodies.iter().enumerate() {
             let body = &mut world.bodies[handle];
             body.set_position(pose(&link_poses[self.body_root_link[b]]), true);
@@ -844,6 +828,29 @@ impl Robot {
 
     pub(crate) fn base_handle(&self) -> RigidBodyHandle {
         self.bodies[self.base_body]
+    }
+}
+
+/// World pose of every link of `desc` for pelvis `base` and joint angles `q` (SDK order).
+fn link_poses(
+    desc: &Description,
+    base: &Isometry3<f64>,
+    q: &[f64; NUM_JOINTS],
+) -> Result<Vec<Isometry3<f64>>, SimError> {
+    let mut q_file = vec![0.0; desc.dof()];
+    for (sdk, &file) in sdk_order(desc)?.iter().enumerate() {
+        q_file[file] = q[sdk];
+    }
+    Ok(desc.forward_kinematics(base, &q_file)?)
+}
+
+/// PD on `q` at the training gains of `g1_model::JOINTS`, no feed-forward.
+pub(crate) fn holding(q: &[f64; NUM_JOINTS]) -> JointCommand {
+    JointCommand {
+        q: *q,
+        kp: JOINTS.map(|j| j.kp),
+        kd: JOINTS.map(|j| j.kd),
+        tau_ff: [0.0; NUM_JOINTS],
     }
 }
 

@@ -500,14 +500,7 @@ impl Sim {
         let q0 = JOINTS.map(|j| j.default_q);
         self.robot
             .place(&mut self.world, &self.description, &pose, &q0)?;
-        let mut standing = *self.robot.command();
-        standing.q = q0;
-        standing.tau_ff = [0.0; NUM_JOINTS];
-        for (j, spec) in JOINTS.iter().enumerate() {
-            standing.kp[j] = spec.kp;
-            standing.kd[j] = spec.kd;
-        }
-        self.robot.set_command(&standing)
+        self.robot.set_command(&crate::robot::holding(&q0))
     }
 
     /// Racket frame (z = face normal), face-centre velocity and angular velocity.

@@ -36,7 +36,7 @@ pub struct ControllerArgs {
     pub policy_metadata: Option<PathBuf>,
     /// How our robot's pelvis moves: `kinematic` (moved toward the planner's
     /// base target, no legs) or `floating` (on its own legs: the locomotion
-    /// policy walks it, the model controller swings the waist and arm).
+    /// policy walks it and holds the waist, the model controller swings the arm).
     #[arg(long, value_enum, default_value = "kinematic")]
     pub base: SessionBase,
     /// The locomotion policy of `--base floating` (default: where

@@ -38,8 +38,8 @@ pub enum ControllerSpec {
     /// The model-based striking controller (no training needed).
     Model(Box<StrikeSettings>),
     /// On the floating base: holosoma's locomotion policy (`legs`, an ONNX
-    /// file, see `policy_runtime::locomotion`) on the legs, the model
-    /// striking controller on the waist and right arm.
+    /// file, see `policy_runtime::locomotion`) on the legs and waist, the
+    /// model striking controller on the right arm.
     WholeBody {
         settings: Box<WholeBodySettings>,
         legs: PathBuf,

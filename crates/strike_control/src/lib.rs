@@ -75,9 +75,10 @@ pub struct StrikeSettings {
     pub return_time: f64,
     /// Fraction of the diagonal inertia feed-forward `I_jj q̈_ref` applied.
     pub inertia_feedforward: f64,
-    /// Move the waist (yaw, roll, pitch) in the swing. False holds it at the
-    /// ready pose: on legs the waist's swing yaws and tips the pelvis, and
-    /// the whole-body controller leaves the waist to the locomotion policy.
+    /// Move the waist (yaw, roll, pitch) in the swing. False leaves it to
+    /// someone else: the IK does not move it and the arm is planned from its
+    /// measured angles (on legs the waist's swing yaws and tips the pelvis,
+    /// and the whole-body controller gives the waist to the locomotion policy).
     pub use_waist: bool,
     /// `unwind_after` into the ready phase, an arm joint still farther than
     /// this from the ready pose (rad) returns in joint space instead of

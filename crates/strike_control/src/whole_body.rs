@@ -204,12 +204,12 @@ impl WholeBodySettings {
     }
 }
 
-/// Legs from a locomotion policy, waist and right arm from the striking controller.
+/// Legs and waist from a locomotion policy, the right arm from the striking controller.
 pub struct WholeBody {
     strike: StrikeController,
     legs: LocomotionPolicy,
     settings: WholeBodySettings,
-    /// The legs' (and left arm's) command, held between policy steps.
+    /// The policy's command (legs, waist; the left arm's gains), held between its steps.
     legs_command: JointCommand,
     /// Control ticks per policy step, and the count since the last one.
     policy_every: u32,
