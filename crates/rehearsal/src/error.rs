@@ -18,6 +18,8 @@ pub enum RehearsalError {
     #[error(transparent)]
     Control(#[from] policy_runtime::ControlError),
     #[error(transparent)]
+    Policy(#[from] policy_runtime::PolicyError),
+    #[error(transparent)]
     Predictor(#[from] ball_model::PredictorError),
     #[error(transparent)]
     Predict(#[from] ball_model::PredictError),
@@ -33,6 +35,9 @@ pub enum RehearsalError {
     /// A setting out of its range.
     #[error("{0}")]
     Settings(String),
+    /// [`crate::Session::advance_ball`] called again on a ball that is over.
+    #[error("ball {0} is over; serve the next one")]
+    BallOver(usize),
     /// A peer process did not answer or a signal stopped the wait.
     #[error("{0}")]
     Peer(String),

@@ -149,6 +149,47 @@ pub enum RallyOpponent {
 const BALL_TIMEOUT: f64 = 3.0;
 /// Time between balls for the robot to settle, s.
 const BETWEEN_BALLS: f64 = 0.6;
+/// Longest a ball takes from its serve to the end of the settling, s.
+pub(crate) const EPISODE_S: f64 = BALL_TIMEOUT + BETWEEN_BALLS;
+
+/// A ball being played step by step ([`Session::start_ball`]).
+pub struct BallInPlay {
+    serve: Serve,
+    launched_at: f64,
+    /// Our referee (its verdict ends the flight; after it, it sees the
+    /// contacts of the settling robot and ignores them).
+    referee: Referee,
+    stage: Stage,
+}
+
+impl BallInPlay {
+    /// The serve.
+    pub fn serve(&self) -> &Serve {
+        &self.serve
+    }
+
+    /// The referee's verdict, once there is one (the robot may still be settling).
+    pub fn verdict(&self) -> Option<(Outcome, VerdictReason)> {
+        match &self.stage {
+            Stage::Flight => None,
+            Stage::Settle {
+                outcome, reason, ..
+            } => Some((*outcome, *reason)),
+            Stage::Over => None,
+        }
+    }
+}
+
+enum Stage {
+    Flight,
+    Settle {
+        since: f64,
+        outcome: Outcome,
+        reason: VerdictReason,
+        prediction: Box<Option<TrajectoryEval>>,
+    },
+    Over,
+}
 
 /// One ball of the session.
 #[derive(Debug, Clone, Serialize)]
@@ -234,6 +275,10 @@ pub struct Session {
     predictions: Vec<(f64, f64, [f64; 3])>,
     planner: PlannerConfig,
     rival: Option<Rival>,
+    /// Sent to the robot instead of the agents' command while set (a
+    /// learner acting in a training environment; the agents' command is
+    /// still computed, it is the teacher's label).
+    command_override: Option<JointCommand>,
 }
 
 /// The MCAP log of a session: every topic the processes would publish, and
@@ -330,6 +375,7 @@ impl Session {
             predictions: Vec::new(),
             planner,
             rival: None,
+            command_override: None,
         })
     }
 
@@ -421,16 +467,24 @@ impl Session {
             self.tasks.update_base_target();
             let state = self.sim.robot_state();
             self.agents.control(now, &state, &mut self.command)?;
+            let sent = self.command_override.as_ref().unwrap_or(&self.command);
             if let Some(log) = &mut self.log {
-                log.control(now, &state, &self.command)?;
+                log.control(now, &state, sent)?;
             }
-            self.sim.set_command(&self.command)?;
+            self.sim.set_command(sent)?;
             self.sim.set_base_target(self.tasks.base_target());
             if let Some(rival) = &mut self.rival {
                 rival.control(now, &mut self.sim)?;
             }
         }
         Ok(contacts)
+    }
+
+    /// Forgets the last ball's plan, racket error and predictions.
+    fn new_ball(&mut self) {
+        self.plan = None;
+        self.strike_error = None;
+        self.predictions.clear();
     }
 
     /// Follows the ball now in play to our referee's verdict; every contact
@@ -440,9 +494,7 @@ impl Session {
         mut opponent: Option<&mut Opponent>,
     ) -> Result<(Outcome, VerdictReason)> {
         let mut referee = Referee::new();
-        self.plan = None;
-        self.strike_error = None;
-        self.predictions.clear();
+        self.new_ball();
         let start = self.sim.time();
         while referee.verdict().is_none() && self.sim.time() - start < BALL_TIMEOUT {
             for c in self.step(&mut referee)? {
@@ -537,22 +589,98 @@ impl Session {
         }
     }
 
-    /// Plays one serve to its verdict.
+    /// Plays one serve to its verdict and lets the robot settle.
     pub fn play(&mut self, serve: &Serve) -> Result<BallResult> {
-        self.sim.launch_spinning(&serve.launch, &serve.spin)?;
-        let launched_at = self.sim.time();
-        let (outcome, reason) = self.follow_to_verdict(None)?;
-        let prediction = self.score_predictions(serve, launched_at)?;
-        self.note(
-            "ball",
-            &format!("ball {} {}: {reason}", serve.index, outcome.as_str()),
-        )?;
-        self.sim.remove_ball();
-        let settle = self.sim.time();
-        let mut idle = Referee::new();
-        while self.sim.time() - settle < BETWEEN_BALLS {
-            self.step(&mut idle)?;
+        let mut ball = self.start_ball(serve)?;
+        loop {
+            if let Some(result) = self.advance_ball(&mut ball, u64::MAX)? {
+                return Ok(result);
+            }
         }
+    }
+
+    /// Serves `serve`; [`Session::advance_ball`] plays it.
+    pub fn start_ball(&mut self, serve: &Serve) -> Result<BallInPlay> {
+        self.sim.launch_spinning(&serve.launch, &serve.spin)?;
+        self.new_ball();
+        Ok(BallInPlay {
+            serve: *serve,
+            launched_at: self.sim.time(),
+            referee: Referee::new(),
+            stage: Stage::Flight,
+        })
+    }
+
+    /// Plays `ball` on, one physics step at a time, until the simulator has
+    /// made `until_step` steps or the ball is over: to the referee's verdict,
+    /// then [`BETWEEN_BALLS`] for the robot to settle (and to be put back on
+    /// its feet if it fell). Returns the ball's result once it is over.
+    pub fn advance_ball(
+        &mut self,
+        ball: &mut BallInPlay,
+        until_step: u64,
+    ) -> Result<Option<BallResult>> {
+        loop {
+            match ball.stage {
+                Stage::Flight => {
+                    let start = ball.launched_at;
+                    let over =
+                        ball.referee.verdict().is_some() || self.sim.time() - start >= BALL_TIMEOUT;
+                    if over {
+                        let (outcome, reason) = ball
+                            .referee
+                            .verdict()
+                            .unwrap_or_else(|| ball.referee.time_up());
+                        let prediction = self.score_predictions(&ball.serve, start)?;
+                        self.note(
+                            "ball",
+                            &format!("ball {} {}: {reason}", ball.serve.index, outcome.as_str()),
+                        )?;
+                        self.sim.remove_ball();
+                        ball.stage = Stage::Settle {
+                            since: self.sim.time(),
+                            outcome,
+                            reason,
+                            prediction: Box::new(prediction),
+                        };
+                        continue;
+                    }
+                }
+                Stage::Settle { since, .. } if self.sim.time() - since >= BETWEEN_BALLS => {
+                    let Stage::Settle {
+                        outcome,
+                        reason,
+                        prediction,
+                        ..
+                    } = std::mem::replace(&mut ball.stage, Stage::Over)
+                    else {
+                        unreachable!("matched above")
+                    };
+                    return Ok(Some(self.ball_result(
+                        &ball.serve,
+                        outcome,
+                        reason,
+                        *prediction,
+                    )?));
+                }
+                Stage::Settle { .. } => {}
+                Stage::Over => return Err(RehearsalError::BallOver(ball.serve.index)),
+            }
+            if self.sim.steps() >= until_step {
+                return Ok(None);
+            }
+            self.step(&mut ball.referee)?;
+        }
+    }
+
+    /// The result of a ball that is over (after it settled).
+    fn ball_result(
+        &mut self,
+        serve: &Serve,
+        outcome: Outcome,
+        reason: VerdictReason,
+        prediction: Option<TrajectoryEval>,
+    ) -> Result<BallResult> {
         let stood_s = self.recover()?;
         let swing = self.plan.map(|p| p.swing());
         let (pos_err, vel_err, base_err) = self
@@ -641,6 +769,37 @@ impl Session {
     pub fn sim(&self) -> &Sim {
         &self.sim
     }
+
+    /// Sends `command` to the robot from now on, at every control tick,
+    /// instead of the agents' (`None`: the agents' latest, now, and theirs
+    /// again from then on).
+    pub fn set_command_override(&mut self, command: Option<JointCommand>) -> Result<()> {
+        self.command_override = command;
+        let sent = self.command_override.as_ref().unwrap_or(&self.command);
+        self.sim.set_command(sent)?;
+        Ok(())
+    }
+
+    /// The agents' latest joint command (computed even while overridden).
+    pub fn agents_command(&self) -> &JointCommand {
+        &self.command
+    }
+
+    /// The task the controller follows at `now`, from the strike commands so far.
+    pub fn task(&self, now: f64) -> policy_runtime::TaskCommand {
+        let mut tasks = self.tasks;
+        tasks.task(now)
+    }
+
+    /// The racket face normal of this ball's last plan (zero before one).
+    pub fn plan_normal(&self) -> [f64; 3] {
+        self.plan.map_or([0.0; 3], |p| p.racket_normal)
+    }
+
+    /// The control period's physics steps.
+    pub fn control_every(&self) -> u64 {
+        self.control_every
+    }
 }
 
 /// What a protocol session plays: the seed of the serves and the mocap
@@ -684,7 +843,7 @@ pub struct Rehearsal {
 
 /// The simulator configuration, the first `balls` protocol serves and a
 /// session of `agents` on the built-in G1, all from `seed`.
-fn seeded_session(
+pub(crate) fn seeded_session(
     protocol: &Protocol,
     agents: Box<dyn Agents>,
     log: Option<&Path>,
