@@ -155,10 +155,7 @@ impl PolicyRunner {
         let m = policy.metadata();
         let order = *policy.joint_order();
         let default_q: [f64; NUM_JOINTS] = std::array::from_fn(|i| m.default_joint_pos[i]);
-        let mut builder = ObservationBuilder::new(config, order, default_q);
-        if let Some(layout) = policy.observation_layout()? {
-            builder = builder.with_layout(layout);
-        }
+        let builder = ObservationBuilder::for_metadata(config, m)?;
         if policy.mlp().input_dim() != builder.actor_dim() {
             return Err(PolicyError::Metadata {
                 origin: m.source.clone(),

@@ -243,6 +243,13 @@ pub fn read_sidecar(path: &Path) -> Result<String, PolicyError> {
     })
 }
 
+/// A policy's stiffness above this many times the joint's effort limit
+/// (N·m/rad per N·m) is taken for a unit or ordering mistake. The model
+/// striking controller, which policies are distilled from, runs the right
+/// shoulder at 440 N·m/rad on a 25 N·m joint (17.6x); BeyondMimic's gains
+/// are below 1x. (The limits a real robot may take are the safety layer's.)
+pub const MAX_STIFFNESS_PER_EFFORT: f64 = 20.0;
+
 impl PolicyMetadata {
     /// Checks the metadata against the G1 model and `action_dim`, and returns
     /// the policy's joint order (policy index → SDK joint).
@@ -290,10 +297,10 @@ impl PolicyMetadata {
                 self.default_joint_pos[i],
                 self.action_scale[i],
             );
-            if !(kp.is_finite() && kp >= 0.0 && kp <= 10.0 * spec.effort) {
+            if !(kp.is_finite() && kp >= 0.0 && kp <= MAX_STIFFNESS_PER_EFFORT * spec.effort) {
                 return bad(format!(
                     "`{name}`: stiffness {kp} N·m/rad is not in [0, {}]",
-                    10.0 * spec.effort
+                    MAX_STIFFNESS_PER_EFFORT * spec.effort
                 ));
             }
             if !(kd.is_finite() && kd >= 0.0 && kd <= spec.effort) {

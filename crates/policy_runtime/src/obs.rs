@@ -178,6 +178,24 @@ impl ObservationBuilder {
         }
     }
 
+    /// The builder a policy with `metadata` is given its observations by:
+    /// its joint order and default pose, and its layout (HITTER's actor
+    /// observation unless the metadata gives one). The deployed runtime
+    /// ([`crate::PolicyRunner`]) and the training environment both build
+    /// theirs here, so they cannot disagree.
+    pub fn for_metadata(
+        config: ObsConfig,
+        metadata: &crate::PolicyMetadata,
+    ) -> Result<Self, PolicyError> {
+        let order = metadata.validate(NUM_JOINTS)?;
+        let default_q: [f64; NUM_JOINTS] = std::array::from_fn(|i| metadata.default_joint_pos[i]);
+        let mut builder = Self::new(config, order, default_q);
+        if let Some(specs) = metadata.observation.as_deref() {
+            builder = builder.with_layout(ObsLayout::from_specs(specs, &metadata.source)?);
+        }
+        Ok(builder)
+    }
+
     /// A builder for another actor layout (a locomotion policy's).
     pub fn with_layout(mut self, layout: ObsLayout) -> Self {
         self.layout = layout;
