@@ -36,6 +36,8 @@ pub fn configurations(data: &[u8]) {
             let _ = policy_runtime::ObsLayout::from_specs(specs, "fuzz");
         }
     }
+    // Training reward weights (`StrikeVecEnv(rewards=...)`): parsed and validated.
+    let _ = rehearsal::training::RewardWeights::from_toml_str(&text);
 }
 
 /// ONNX policies; a policy that loads takes one step.

@@ -7,6 +7,7 @@
 mod ball;
 mod plan;
 mod policy;
+mod train;
 mod util;
 
 use pyo3::prelude::*;
@@ -28,6 +29,7 @@ fn _hitter_rs(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(policy::actor_observation_batch, m)?)?;
     m.add_function(wrap_pyfunction!(policy::critic_observation_batch, m)?)?;
     m.add_function(wrap_pyfunction!(policy::sample_commands, m)?)?;
+    m.add_class::<train::PyStrikeEnvBatch>()?;
     m.add("ACTOR_DIM", policy_runtime::ACTOR_DIM)?;
     Ok(())
 }

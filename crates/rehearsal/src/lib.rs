@@ -10,11 +10,12 @@
 mod error;
 mod lockstep;
 mod session;
+pub mod training;
 pub mod walk;
 
 pub use error::{RehearsalError, Result};
 pub use lockstep::{Remote, RemoteSettings};
 pub use session::{
-    run_protocol, run_rally, session_planner, Agents, BallResult, InProcess, Protocol, RallyEnd,
-    RallyOpponent, RallyReport, Rehearsal, Session, SessionReport,
+    run_protocol, run_rally, session_planner, Agents, BallInPlay, BallResult, InProcess, Protocol,
+    RallyEnd, RallyOpponent, RallyReport, Rehearsal, Session, SessionReport,
 };

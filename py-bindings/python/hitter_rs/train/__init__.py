@@ -1,0 +1,16 @@
+"""Training HITTER's whole-body policy on hitter-rs's own simulator.
+
+- :class:`StrikeVecEnv`: N simulated worlds of HITTER's strike MDP stepped in
+  Rust on threads (GIL released), with Gymnasium's vector-env API.
+- :mod:`hitter_rs.train.distill`: DAgger distillation of the model striking
+  controller into HITTER's 104 -> [512, 256, 128] -> 29 ELU actor (JAX + optax).
+- :mod:`hitter_rs.train.export`: the actor as ONNX with the ``metadata_props``
+  Isaac Lab / BeyondMimic write, loaded by ``hitter sim --controller`` as is.
+
+Command line: ``python -m hitter_rs.train distill --output DIR [--minutes M]``.
+Install what it needs with ``pip install './py-bindings[train]'`` (CPU only).
+"""
+
+from .env import StrikeVecEnv  # noqa: F401
+
+__all__ = ["StrikeVecEnv"]

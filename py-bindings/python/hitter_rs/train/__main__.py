@@ -1,0 +1,35 @@
+"""``python -m hitter_rs.train distill --output DIR [--minutes M] [--envs N] [--seed S]``"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    p = argparse.ArgumentParser(prog="python -m hitter_rs.train", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+    d = sub.add_parser("distill", help="DAgger distillation of the model striking controller")
+    d.add_argument("--output", required=True, help="folder for policy.onnx, metrics.csv, curve.png, train.json")
+    d.add_argument("--minutes", type=float, default=20.0, help="wall-clock budget (default 20)")
+    d.add_argument("--envs", type=int, default=16, help="simulated worlds (default 16)")
+    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--iterations", type=int, default=None, help="stop after this many iterations instead")
+    a = p.parse_args(argv)
+    if a.command == "distill":
+        from .distill import DistillSettings, run
+
+        if a.minutes <= 0 or a.envs <= 0:
+            p.error("--minutes and --envs must be positive")
+        rows = run(a.output, DistillSettings(minutes=a.minutes, envs=a.envs, seed=a.seed, iterations=a.iterations),
+                   argv=["python", "-m", "hitter_rs.train", *argv])
+        last = rows[-1]
+        print(f"wrote {a.output}/policy.onnx: {last['samples']} samples in {last['wall_s']:.0f} s, "
+              f"loss {last['loss']:.4g}, student returns {last['student_return_rate']:.1%} "
+              f"(last {last['student_episodes']} student-only balls)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,158 @@
+"""The training side: the batched environment, DAgger, the export and its
+round trip through the runtime (`hitter policy info`, `hitter policy run`
+against onnxruntime, `hitter sim --controller`)."""
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import onnxruntime as ort
+import pytest
+
+jax = pytest.importorskip("jax", reason="the training extra (pip install './py-bindings[train]') is not installed")
+
+from hitter_rs.train import StrikeVecEnv  # noqa: E402
+from hitter_rs.train.distill import DistillSettings, RunningStats, dagger, init_mlp  # noqa: E402
+from hitter_rs.train.export import write_onnx  # noqa: E402
+
+
+class LinearTeacher:
+    """A stand-in environment whose teacher is a known linear map a* = K o:
+    observations are random (they do not depend on the actions), so what
+    DAgger must learn is exactly K."""
+
+    def __init__(self, n=8, obs_dim=12, act_dim=5, seed=0):
+        self.rng = np.random.default_rng(seed)
+        self.K = self.rng.normal(0, 1, (act_dim, obs_dim)).astype(np.float32)
+        self.scale = self.rng.uniform(0.2, 5.0, obs_dim).astype(np.float32)
+        self.shift = self.rng.normal(0, 3.0, obs_dim).astype(np.float32)
+        self.n, self.obs_dim = n, obs_dim
+
+    def _obs(self):
+        o = self.rng.normal(0, 1, (self.n, self.obs_dim)).astype(np.float32) * self.scale + self.shift
+        self.o = o
+        return o, {"teacher_action": o @ self.K.T, "outcome": np.zeros(self.n, np.uint8)}
+
+    def reset(self):
+        return self._obs()
+
+    def step(self, actions, expert):
+        assert actions.shape == (self.n, self.K.shape[0])
+        o, info = self._obs()
+        done = np.zeros(self.n, bool)
+        return o, np.zeros(self.n), done, done, info
+
+
+def forward(layers, mean, std, x):
+    x = (x - mean) / std
+    for w, b in layers[:-1]:
+        x = x @ w.T + b
+        x = np.where(x > 0, x, np.expm1(x))
+    w, b = layers[-1]
+    return x @ w.T + b
+
+
+def test_dagger_learns_a_known_linear_teacher():
+    env = LinearTeacher()
+    s = DistillSettings(iterations=300, steps=4, updates=4, batch=256, hidden=(64, 64), lr=3e-3, lr_final=3e-4,
+                        capacity=20_000, seed=1)
+    layers, mean, std, rows = dagger(env, s)
+    x = env.rng.normal(0, 1, (2000, env.obs_dim)).astype(np.float32) * env.scale + env.shift
+    want = x @ env.K.T
+    got = forward(layers, mean, std, x)
+    rel = np.sqrt(np.mean((got - want) ** 2)) / np.sqrt(np.mean(want**2))
+    print(f"relative RMS error on fresh inputs: {rel:.4f}; loss {rows[0]['loss']:.3g} -> {rows[-1]['loss']:.3g}")
+    assert rel < 0.05
+    assert rows[-1]["loss"] < 0.01 * rows[0]["loss"]
+    # The normaliser saw the inputs' true statistics.
+    np.testing.assert_allclose(mean, env.shift, atol=0.1 * env.scale.max())
+
+
+def test_running_stats_match_numpy():
+    x = np.random.default_rng(3).normal(2.0, 3.0, (1000, 4))
+    s = RunningStats(4)
+    for chunk in np.array_split(x, 7):
+        s.update(chunk)
+    np.testing.assert_allclose(s.mean, x.mean(0), rtol=1e-12)
+    np.testing.assert_allclose(s.std, x.std(0), rtol=1e-10)
+
+
+def test_the_environment_steps_and_refuses_bad_actions():
+    env = StrikeVecEnv(2, seed=3)
+    obs, info = env.reset()
+    assert obs.shape == (2, 104) and obs.dtype == np.float32
+    assert info["critic_obs"].shape == (2, env.critic_dim)
+    assert info["teacher_action"].shape == (2, 29)
+    assert info["reward_terms"].shape == (2, len(env.reward_names))
+    outcomes, rewards = [], []
+    for _ in range(400):
+        obs, reward, term, trunc, info = env.step(np.zeros((2, 29), np.float32), expert=np.ones(2, bool))
+        rewards.append(reward)
+        outcomes += [int(o) for o in info["outcome"][term | trunc]]
+        if len(outcomes) >= 2:
+            break
+    assert len(outcomes) >= 2 and 3 in outcomes, outcomes  # the teacher returns balls
+    assert np.isfinite(np.concatenate(rewards)).all()
+    with pytest.raises(ValueError, match=r"actions must be \(2, 29\)"):
+        env.step(np.zeros((3, 29), np.float32))
+    bad = np.zeros((2, 29), np.float32)
+    bad[1, 4] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(bad)
+    with pytest.raises(ValueError, match="num_envs"):
+        StrikeVecEnv(0)
+    with pytest.raises(ValueError, match="base"):
+        StrikeVecEnv(1, base="floating")
+    with pytest.raises(ValueError, match="racket_poz"):
+        StrikeVecEnv(1, rewards="racket_poz = 1.0")
+
+
+def test_export_round_trip_through_the_runtime(hitter, tmp_path):
+    """An exported actor: `hitter policy info` reads its metadata back as the
+    environment wrote it, and `hitter policy run` on the environment's own
+    observations gives onnxruntime's actions."""
+    env = StrikeVecEnv(1, seed=4)
+    obs, _ = env.reset()
+    rows = [obs[0]]
+    for _ in range(60):
+        obs, *_ = env.step(np.zeros((1, 29), np.float32), expert=np.ones(1, bool))
+        rows.append(obs[0])
+    obs = np.stack(rows)
+    rng = np.random.default_rng(5)
+    layers = init_mlp(rng, (104, 512, 256, 128, 29))
+    layers[-1] = (rng.normal(0, 0.05, layers[-1][0].shape).astype(np.float32), layers[-1][1])
+    meta = env.student_metadata()
+    path = write_onnx(tmp_path / "policy.onnx", layers, obs.mean(0), obs.std(0) + 0.1, meta)
+    info = hitter("policy", "info", path).stdout
+    assert "observation_names = base_ang_vel,projected_gravity" in info, info
+    for key in ("joint_names", "joint_stiffness", "default_joint_pos", "action_scale"):
+        assert f"{key} = {meta[key][:40]}" in info, (key, info)
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    ref = np.stack([sess.run(None, {"obs": o[None, :]})[0][0] for o in obs])
+    np.savetxt(tmp_path / "obs.csv", obs, delimiter=",", fmt="%.9g")
+    hitter("policy", "run", "--model", path, "--obs", tmp_path / "obs.csv", "--output", tmp_path / "act.csv")
+    got = np.loadtxt(tmp_path / "act.csv", delimiter=",", ndmin=2)
+    np.testing.assert_allclose(got, ref, rtol=1e-5, atol=3e-6)
+
+
+def test_distill_command_writes_a_policy_the_simulator_plays(hitter, tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "hitter_rs.train", "distill", "--output", str(out),
+                           "--iterations", "3", "--envs", "2", "--seed", "7"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "wrote" in proc.stdout
+    for name in ("policy.onnx", "metrics.csv", "curve.png", "train.json"):
+        assert (out / name).is_file(), name
+    rows = list(csv.DictReader(open(out / "metrics.csv")))
+    assert len(rows) == 3 and int(rows[-1]["samples"]) == 3 * 32 * 2
+    record = json.loads((out / "train.json").read_text())
+    assert record["settings"]["seed"] == 7 and record["command"][-1] == "7"
+    sim = hitter("sim", "--controller", out / "policy.onnx", "--balls", "2", "--json")
+    report = json.loads(sim.stdout)
+    assert report["controller"] == "mlp" and report["balls"] == 2
+    # An untrained policy with bad arguments is refused before any work.
+    bad = subprocess.run([sys.executable, "-m", "hitter_rs.train", "distill", "--output", str(out), "--envs", "0"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "--envs" in bad.stderr
