@@ -7,7 +7,7 @@ Measures `hitter_rs.train.StrikeVecEnv` (50 Hz steps: 10 physics steps of 2 ms,
 the planner on every 360 Hz mocap frame, the teacher at 250 Hz, observations)
 with one world on one thread and with two worlds on two threads, and MuJoCo
 stepping the project's URDF (`g1_29dof_hitter.urdf`) at 2 ms with explicit PD
-holding the ready pose, pelvis welded (as the kinematic base: no legs
+at the teacher's gains and g1_model's armature holding the ready pose, pelvis welded (as the kinematic base: no legs
 dynamics) and free on a floor, one thread. Prints one JSON object; the ratio
 is our physics steps per second per core over MuJoCo's.
 """
@@ -15,6 +15,7 @@ is our physics steps per second per core over MuJoCo's.
 import argparse
 import json
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -44,6 +45,11 @@ def bench_env(worlds, seconds, expert):
 def bench_mujoco(seconds, floating):
     import mujoco
 
+    sys.path.insert(0, str(ROOT / "crates/g1_sim/benches"))
+    from mujoco_walk import armature
+
+    from hitter_rs.train import StrikeVecEnv
+
     spec = mujoco.MjSpec.from_file(str(URDF))
     spec.option.timestep = 0.002
     if floating:
@@ -53,22 +59,31 @@ def bench_mujoco(seconds, floating):
         for g in spec.geoms:
             if g is not floor:
                 g.contype, g.conaffinity = 1, 0
+    # The teacher's gains and g1_model's rotor armature, joint by joint (SDK order).
+    meta = StrikeVecEnv.student_metadata()
+    names = meta["joint_names"].split(",")
+    for i, name in enumerate(names):
+        spec.joint(name).armature = armature(i)
     model = spec.compile()
     data = mujoco.MjData(model)
-    names = [model.joint(i).name for i in range(model.njnt) if model.jnt_type[i] == mujoco.mjtJoint.mjJNT_HINGE]
     qadr = np.array([model.jnt_qposadr[model.joint(n).id] for n in names])
     vadr = np.array([model.jnt_dofadr[model.joint(n).id] for n in names])
     if floating:
         data.qpos[2] = 0.8
-    q0 = data.qpos[qadr].copy()
-    kp, kd = 100.0, 3.0
+    q0 = np.array([float(v) for v in meta["default_joint_pos"].split(",")])
+    data.qpos[qadr] = q0
+    kp = np.array([float(v) for v in meta["joint_stiffness"].split(",")])
+    kd = np.array([float(v) for v in meta["joint_damping"].split(",")])
     steps, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
         for _ in range(100):
             data.qfrc_applied[vadr] = kp * (q0 - data.qpos[qadr]) - kd * data.qvel[vadr]
             mujoco.mj_step(model, data)
         steps += 100
-    return steps / (time.perf_counter() - start), mujoco.__version__
+    rate = steps / (time.perf_counter() - start)
+    if not np.isfinite(data.qpos).all() or data.time < 0.5 * steps * 0.002:
+        raise RuntimeError("MuJoCo went unstable (it resets on NaN): the numbers would mean nothing")
+    return rate, mujoco.__version__
 
 
 def main():
