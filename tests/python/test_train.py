@@ -156,3 +156,37 @@ def test_distill_command_writes_a_policy_the_simulator_plays(hitter, tmp_path):
     bad = subprocess.run([sys.executable, "-m", "hitter_rs.train", "distill", "--output", str(out), "--envs", "0"],
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "--envs" in bad.stderr
+
+
+def test_ppo_starts_from_the_distilled_actor_exactly(hitter, tmp_path):
+    """`ppo` with the actor frozen (all iterations critic warm-up) writes the
+    actor it started from: the normaliser folded into the first layer, the
+    same actions as the original file under onnxruntime; with the actor
+    training it runs, writes its curve, and the result still plays."""
+    init = tmp_path / "init.onnx"
+    rng = np.random.default_rng(8)
+    layers = init_mlp(rng, (104, 64, 64, 29))
+    layers[-1] = (rng.normal(0, 0.1, layers[-1][0].shape).astype(np.float32), layers[-1][1])
+    mean, std = rng.normal(0, 1, 104), rng.uniform(0.5, 2.0, 104)
+    write_onnx(init, layers, mean, std, StrikeVecEnv.student_metadata())
+    frozen, trained = tmp_path / "frozen", tmp_path / "trained"
+    for out, warmup in ((frozen, 2), (trained, 1)):
+        proc = subprocess.run([sys.executable, "-m", "hitter_rs.train", "ppo", "--init", str(init), "--output", str(out),
+                               "--iterations", "2", "--envs", "2", "--warmup", str(warmup)], capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+        for name in ("policy.onnx", "metrics.csv", "curve.png", "train.json"):
+            assert (out / name).is_file(), name
+    obs = rng.normal(0, 1, (50, 104)).astype(np.float32) * std.astype(np.float32) + mean.astype(np.float32)
+
+    def actions(path):
+        sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        return np.stack([sess.run(None, {"obs": o[None, :]})[0][0] for o in obs])
+
+    np.testing.assert_allclose(actions(frozen / "policy.onnx"), actions(init), rtol=1e-4, atol=1e-5)
+    rows = list(csv.DictReader(open(trained / "metrics.csv")))
+    assert [r["actor_training"] for r in rows] == ["0", "1"]
+    report = json.loads(hitter("sim", "--controller", trained / "policy.onnx", "--balls", "1", "--json").stdout)
+    assert report["balls"] == 1
+    same = subprocess.run([sys.executable, "-m", "hitter_rs.train", "ppo", "--init", str(frozen / "policy.onnx"),
+                           "--output", str(frozen)], capture_output=True, text=True)
+    assert same.returncode == 2 and "overwrite" in same.stderr

@@ -1,8 +1,10 @@
-"""``python -m hitter_rs.train distill --output DIR [--minutes M] [--envs N] [--seed S]``"""
+"""``python -m hitter_rs.train distill --output DIR [--minutes M] [--envs N] [--seed S]``
+``python -m hitter_rs.train ppo --init DIR/policy.onnx --output DIR2 [--iterations N]``"""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 
@@ -16,7 +18,27 @@ def main(argv=None):
     d.add_argument("--envs", type=int, default=16, help="simulated worlds (default 16)")
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--iterations", type=int, default=None, help="stop after this many iterations instead")
+    f = sub.add_parser("ppo", help="PPO fine-tuning (skrl, JAX) of a distilled policy")
+    f.add_argument("--init", required=True, help="the policy.onnx to start from (written by distill)")
+    f.add_argument("--output", required=True, help="folder for policy.onnx, metrics.csv, curve.png, train.json")
+    f.add_argument("--iterations", type=int, default=50, help="PPO iterations (default 50)")
+    f.add_argument("--envs", type=int, default=16, help="simulated worlds (default 16)")
+    f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--warmup", type=int, default=10, help="critic-only iterations first (default 10)")
     a = p.parse_args(argv)
+    if a.command == "ppo":
+        from .ppo import PpoSettings, run as run_ppo
+
+        if a.iterations <= 0 or a.envs <= 0 or a.warmup < 0:
+            p.error("--iterations and --envs must be positive, --warmup at least 0")
+        if os.path.abspath(os.path.join(a.output, "policy.onnx")) == os.path.abspath(a.init):
+            p.error("--output would overwrite --init: choose another folder")
+        rows = run_ppo(a.init, a.output, PpoSettings(iterations=a.iterations, envs=a.envs, seed=a.seed, warmup=a.warmup),
+                       argv=["python", "-m", "hitter_rs.train", *argv])
+        last = rows[-1]
+        print(f"wrote {a.output}/policy.onnx: {a.iterations} iterations, {last['samples']} samples in "
+              f"{last['wall_s']:.0f} s, last iteration's mean reward {last['reward_mean']:.4f}, "
+              f"returns {last['return_rate']:.1%}")
     if a.command == "distill":
         from .distill import DistillSettings, run
 

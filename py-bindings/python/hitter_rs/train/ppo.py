@@ -1,0 +1,292 @@
+"""PPO fine-tuning of a distilled actor with skrl (JAX backend), asymmetric:
+the actor sees HITTER's 104-float observation, the critic the 208-float
+critic observation. The actor starts from a ``policy.onnx`` (its normaliser
+folded into the first layer, so the network is exactly the file's); the
+critic starts fresh and is given ``warmup`` iterations of value-only updates
+before the actor may move."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass
+class PpoSettings:
+    iterations: int = 50
+    envs: int = 16
+    seed: int = 0
+    #: steps per world per iteration (skrl's rollouts)
+    rollouts: int = 32
+    learning_epochs: int = 4
+    mini_batches: int = 4
+    policy_lr: float = 3e-5
+    value_lr: float = 1e-3
+    #: initial exploration noise, raw action units. The distilled actor leans
+    #: on its previous action (an input), so white noise compounds: returns of
+    #: the distilled actor, measured over ~40 balls: 66% without noise, 44% at
+    #: 0.01, none at 0.03.
+    init_std: float = 0.005
+    #: iterations of value-only updates before the actor is trained
+    warmup: int = 10
+    discount: float = 0.99
+    gae_lambda: float = 0.95
+
+
+def read_actor(path):
+    """The Gemm/Elu actor of an exported ``policy.onnx``, normaliser folded:
+    ``[(W (out, in), b), ...]`` computing the same function on raw observations."""
+    import onnx
+    from onnx import numpy_helper
+
+    model = onnx.load(str(path))
+    init = {t.name: numpy_helper.to_array(t).astype(np.float64) for t in model.graph.initializer}
+    ops = [n.op_type for n in model.graph.node]
+    if ops[:2] != ["Sub", "Div"] or "Gemm" not in ops:
+        raise ValueError(f"{path}: not an actor exported by hitter_rs.train (nodes {ops})")
+    mean, std = init["obs_mean"], init["obs_std"]
+    layers, k = [], 0
+    while f"w{k}" in init:
+        layers.append((init[f"w{k}"], init[f"b{k}"]))
+        k += 1
+    w0, b0 = layers[0]
+    layers[0] = (w0 / std, b0 - (w0 / std) @ mean)
+    meta = {p.key: p.value for p in model.metadata_props}
+    return [(w.astype(np.float32), b.astype(np.float32)) for w, b in layers], meta
+
+
+class _Hold:
+    """A learning-rate "scheduler" that changes nothing (skrl then passes the
+    agent's current rate to every update, which the loop sets)."""
+
+    def __init__(self, **_):
+        pass
+
+    def __call__(self, timestep):
+        return 1.0
+
+
+def _models(obs_space, state_space, act_space, hidden, init_std):
+    import flax.linen as nn
+    import jax.numpy as jnp
+    from skrl.models.jax import DeterministicMixin, GaussianMixin, Model
+
+    class Actor(GaussianMixin, Model):
+        def __init__(self, observation_space=None, state_space=None, action_space=None, device=None, **kwargs):
+            Model.__init__(self, observation_space=observation_space, state_space=state_space,
+                           action_space=action_space, device=device, **kwargs)
+            GaussianMixin.__init__(self, clip_actions=False, clip_log_std=True, min_log_std=-5, max_log_std=0.5)
+
+        @nn.compact
+        def __call__(self, inputs, role):
+            x = inputs["observations"]
+            for i, h in enumerate(hidden):
+                x = nn.elu(nn.Dense(h, name=f"l{i}")(x))
+            x = nn.Dense(act_space.shape[0], name=f"l{len(hidden)}")(x)
+            log_std = self.param("log_std", lambda _: jnp.full(act_space.shape[0], np.log(init_std)))
+            return x, {"log_std": log_std}
+
+    class Critic(DeterministicMixin, Model):
+        def __init__(self, observation_space=None, state_space=None, action_space=None, device=None, **kwargs):
+            Model.__init__(self, observation_space=observation_space, state_space=state_space,
+                           action_space=action_space, device=device, **kwargs)
+            DeterministicMixin.__init__(self)
+
+        @nn.compact
+        def __call__(self, inputs, role):
+            x = inputs["states"]
+            for h in hidden:
+                x = nn.elu(nn.Dense(h)(x))
+            return nn.Dense(1)(x), {}
+
+    spaces = dict(observation_space=obs_space, state_space=state_space, action_space=act_space)
+    return Actor(**spaces), Critic(**spaces)
+
+
+class _SkrlEnv:
+    """StrikeVecEnv as skrl's JAX wrapper expects it (observations, critic
+    states, rewards as (N, 1)), recording what each iteration earned."""
+
+    def __init__(self, env):
+        import gymnasium
+        import jax
+
+        self.env, self.num_envs, self.num_agents = env, env.num_envs, 1
+        self.device = jax.devices()[0]
+        self.observation_space = gymnasium.spaces.Box(-np.inf, np.inf, (env.actor_dim,), np.float32)
+        self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (env.critic_dim,), np.float32)
+        self.action_space = gymnasium.spaces.Box(-np.inf, np.inf, (29,), np.float32)
+        self._state = None
+        self.rewards, self.outcomes = [], []
+
+    def reset(self):
+        obs, info = self.env.reset()
+        self._state = info["critic_obs"]
+        return obs, {}
+
+    def step(self, actions):
+        obs, reward, term, trunc, info = self.env.step(np.asarray(actions, dtype=np.float32))
+        self._state = info["critic_obs"]
+        self.rewards.append(reward)
+        self.outcomes += [int(o) for o in info["outcome"][term | trunc]]
+        col = lambda a: a.reshape(-1, 1)  # noqa: E731
+        return obs, col(reward.astype(np.float32)), col(term), col(trunc), {}
+
+    def state(self):
+        return self._state
+
+    def render(self, *a, **k):
+        return None
+
+    def close(self):
+        pass
+
+
+def _set_actor(policy, layers):
+    import jax.numpy as jnp
+
+    params = policy.state_dict.params
+    inner = dict(params["params"])
+    for i, (w, b) in enumerate(layers):
+        inner[f"l{i}"] = {"kernel": jnp.asarray(w.T), "bias": jnp.asarray(b)}
+    policy.state_dict = policy.state_dict.replace(params={**params, "params": inner})
+
+
+def _actor_layers(policy, n):
+    p = policy.state_dict.params["params"]
+    return [(np.asarray(p[f"l{i}"]["kernel"]).T.copy(), np.asarray(p[f"l{i}"]["bias"])) for i in range(n)]
+
+
+def run(init, output, settings: PpoSettings, argv=None):
+    """``python -m hitter_rs.train ppo``: fine-tunes ``init`` and writes
+    ``policy.onnx``, ``metrics.csv``, ``curve.png``, ``train.json``."""
+    import jax
+    from skrl import config as skrl_config
+    from skrl.agents.jax.ppo import PPO, PPO_CFG
+    from skrl.memories.jax import RandomMemory
+    from skrl.resources.preprocessors.jax import RunningStandardScaler
+    from tqdm import tqdm
+
+    from .distill import plot_curve, write_metrics
+    from .env import StrikeVecEnv
+    from .export import atomic_write, write_onnx
+
+    skrl_config.jax.key = jax.random.PRNGKey(settings.seed)
+    layers, meta = read_actor(init)
+    hidden = tuple(w.shape[0] for w, _ in layers[:-1])
+    os.makedirs(output, exist_ok=True)
+    env = _SkrlEnv(StrikeVecEnv(settings.envs, seed=settings.seed))
+    policy, value = _models(env.observation_space, env.state_space, env.action_space, hidden, settings.init_std)
+    for m, role in ((policy, "policy"), (value, "value")):
+        m.init_state_dict(role=role)
+    _set_actor(policy, layers)
+    cfg = PPO_CFG(
+        rollouts=settings.rollouts,
+        learning_epochs=settings.learning_epochs,
+        mini_batches=settings.mini_batches,
+        discount_factor=settings.discount,
+        gae_lambda=settings.gae_lambda,
+        # The actor's rate is passed at every update (a scheduler that holds
+        # it): 0 during the critic's warm-up, then settings.policy_lr.
+        learning_rate=(0.0, settings.value_lr),
+        learning_rate_scheduler=(_Hold, None),
+        learning_rate_scheduler_kwargs=({}, {}),
+        state_preprocessor=RunningStandardScaler,
+        state_preprocessor_kwargs={"size": env.state_space},
+        value_preprocessor=RunningStandardScaler,
+        value_preprocessor_kwargs={"size": 1},
+        entropy_loss_scale=0.0,
+    )
+    cfg.experiment.write_interval = 0
+    cfg.experiment.checkpoint_interval = 0
+    cfg.experiment.directory = os.path.join(output, "skrl")
+    memory = RandomMemory(memory_size=settings.rollouts, num_envs=settings.envs)
+    agent = PPO(models={"policy": policy, "value": value}, memory=memory, observation_space=env.observation_space,
+                state_space=env.state_space, action_space=env.action_space, cfg=cfg)
+    agent.init()
+    obs, _ = env.reset()
+    states = env.state()
+    rows, started = [], time.monotonic()
+    total = settings.iterations * settings.rollouts
+    bar = tqdm(total=settings.iterations, unit="it", desc="ppo", file=sys.stderr)
+    for t in range(total):
+        it = t // settings.rollouts
+        if t % settings.rollouts == 0 and it == settings.warmup:
+            # The critic has learnt the values of the start; now the actor may move.
+            agent.policy_learning_rate = settings.policy_lr
+        agent.pre_interaction(timestep=t, timesteps=total)
+        actions, _ = agent.act(obs, states, timestep=t, timesteps=total)
+        next_obs, reward, term, trunc, infos = env.step(actions)
+        next_states = env.state()
+        agent.record_transition(observations=obs, states=states, actions=actions, rewards=reward,
+                                next_observations=next_obs, next_states=next_states, terminated=term,
+                                truncated=trunc, infos=infos, timestep=t, timesteps=total)
+        agent.post_interaction(timestep=t, timesteps=total)
+        obs, states = next_obs, next_states
+        if (t + 1) % settings.rollouts == 0:
+            r = np.concatenate(env.rewards)
+            outs = env.outcomes
+            rows.append({
+                "iteration": it + 1,
+                "wall_s": round(time.monotonic() - started, 2),
+                "samples": (t + 1) * settings.envs,
+                "reward_mean": float(r.mean()),
+                "episodes": len(outs),
+                "return_rate": float(np.mean([o == 3 for o in outs])) if outs else float("nan"),
+                "actor_training": int(it >= settings.warmup),
+                "loss": float("nan"),
+                "student_return_rate": float(np.mean([o == 3 for o in outs])) if outs else float("nan"),
+                "beta": 0.0,
+            })
+            env.rewards, env.outcomes = [], []
+            bar.update(1)
+            bar.set_postfix(reward=f"{rows[-1]['reward_mean']:.3f}", ret=f"{rows[-1]['return_rate']:.2f}")
+    bar.close()
+    out_meta = {k: v for k, v in meta.items() if k != "hitter_training"}
+    out_meta["hitter_training"] = json.dumps({"method": "ppo", "init": os.fspath(init), "seed": settings.seed,
+                                              "iterations": settings.iterations})
+    n_in = layers[0][0].shape[1]
+    write_onnx(os.path.join(output, "policy.onnx"), _actor_layers(policy, len(layers)), np.zeros(n_in), np.ones(n_in),
+               out_meta)
+    write_metrics(os.path.join(output, "metrics.csv"), rows)
+    _plot_rewards(os.path.join(output, "curve.png"), rows, f"PPO from {os.path.basename(os.fspath(init))}, "
+                                                           f"{settings.envs} worlds, seed {settings.seed}")
+    record = {"command": argv, "init": os.fspath(init), "settings": asdict(settings), "final": rows[-1]}
+    atomic_write(os.path.join(output, "train.json"), json.dumps(record, indent=2).encode())
+    return rows
+
+
+def _plot_rewards(path, rows, title):
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .export import atomic_write
+
+    it = [r["iteration"] for r in rows]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(it, [r["reward_mean"] for r in rows], color="tab:blue", label="mean reward per step")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("reward", color="tab:blue")
+    ax2 = ax.twinx()
+    ax2.plot(it, [r["return_rate"] for r in rows], color="tab:red", label="returns (balls ending in the iteration)")
+    ax2.set_ylim(0, 1.02)
+    warm = [r["iteration"] for r in rows if not r["actor_training"]]
+    if warm:
+        ax.axvspan(0, max(warm), color="0.9", label="critic warm-up")
+    handles = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
+    ax2.legend(handles, [h.get_label() for h in handles], loc="lower right", fontsize=8)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write(path, buf.getvalue())
