@@ -190,3 +190,19 @@ def test_ppo_starts_from_the_distilled_actor_exactly(hitter, tmp_path):
     same = subprocess.run([sys.executable, "-m", "hitter_rs.train", "ppo", "--init", str(frozen / "policy.onnx"),
                            "--output", str(frozen)], capture_output=True, text=True)
     assert same.returncode == 2 and "overwrite" in same.stderr
+
+
+def test_bad_inputs_are_one_line_errors(tmp_path):
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "hitter_rs.train", *map(str, args)], capture_output=True, text=True)
+
+    missing = run("ppo", "--init", tmp_path / "none.onnx", "--output", tmp_path / "o", "--iterations", "1")
+    assert missing.returncode == 1 and "none.onnx" in missing.stderr and "Traceback" not in missing.stderr
+    foreign = tmp_path / "foreign.onnx"
+    foreign.write_bytes(b"not an onnx file")
+    bad = run("ppo", "--init", foreign, "--output", tmp_path / "o", "--iterations", "1")
+    assert bad.returncode == 1 and "Traceback" not in bad.stderr, bad.stderr
+    blocked = tmp_path / "file"
+    blocked.write_text("x")
+    out = run("distill", "--output", blocked, "--iterations", "1", "--envs", "1")
+    assert out.returncode == 1 and "Traceback" not in out.stderr, out.stderr

@@ -53,5 +53,15 @@ def main(argv=None):
     return 0
 
 
+def _main():
+    """Errors of the inputs (a missing or foreign --init, an output that cannot
+    be written) end with one line and exit status 1, not a traceback."""
+    try:
+        return main()
+    except (OSError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_main())

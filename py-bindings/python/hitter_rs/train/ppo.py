@@ -44,10 +44,15 @@ def read_actor(path):
     import onnx
     from onnx import numpy_helper
 
-    model = onnx.load(str(path))
+    try:
+        model = onnx.load(str(path))
+    except OSError:
+        raise
+    except Exception as e:  # protobuf's DecodeError and onnx's own: the file is not a model
+        raise ValueError(f"{path}: not an ONNX model ({e})") from None
     init = {t.name: numpy_helper.to_array(t).astype(np.float64) for t in model.graph.initializer}
     ops = [n.op_type for n in model.graph.node]
-    if ops[:2] != ["Sub", "Div"] or "Gemm" not in ops:
+    if ops[:2] != ["Sub", "Div"] or "Gemm" not in ops or "obs_mean" not in init:
         raise ValueError(f"{path}: not an actor exported by hitter_rs.train (nodes {ops})")
     mean, std = init["obs_mean"], init["obs_std"]
     layers, k = [], 0
