@@ -101,20 +101,25 @@ impl RewardWeights {
         Ok(w)
     }
 
+    /// The terms' weights, in [`RewardTerms::NAMES`] order.
+    pub fn weights(&self) -> [f64; 10] {
+        [
+            self.racket_pos,
+            self.racket_vel,
+            self.racket_orient,
+            self.base_pos,
+            self.survival,
+            self.action_rate,
+            self.joint_limits,
+            self.torques,
+            self.returned,
+            self.fell,
+        ]
+    }
+
     fn validate(&self) -> Result<()> {
-        let all = [
-            ("racket_pos", self.racket_pos),
-            ("racket_vel", self.racket_vel),
-            ("racket_orient", self.racket_orient),
-            ("base_pos", self.base_pos),
-            ("survival", self.survival),
-            ("action_rate", self.action_rate),
-            ("joint_limits", self.joint_limits),
-            ("torques", self.torques),
-            ("returned", self.returned),
-            ("fell", self.fell),
-        ];
-        if let Some((name, v)) = all.iter().find(|(_, v)| !v.is_finite()) {
+        let named = RewardTerms::NAMES.iter().zip(self.weights());
+        if let Some((name, v)) = named.into_iter().find(|(_, v)| !v.is_finite()) {
             return Err(RehearsalError::Settings(format!(
                 "reward weight {name} = {v} is not finite"
             )));
@@ -176,19 +181,11 @@ impl RewardTerms {
 
     /// The weighted sum.
     pub fn total(&self, w: &RewardWeights) -> f64 {
-        let weights = [
-            w.racket_pos,
-            w.racket_vel,
-            w.racket_orient,
-            w.base_pos,
-            w.survival,
-            w.action_rate,
-            w.joint_limits,
-            w.torques,
-            w.returned,
-            w.fell,
-        ];
-        self.values().iter().zip(weights).map(|(v, w)| v * w).sum()
+        self.values()
+            .iter()
+            .zip(w.weights())
+            .map(|(v, w)| v * w)
+            .sum()
     }
 }
 
@@ -698,23 +695,7 @@ mod tests {
         assert!((t.torques - 0.25).abs() < 1e-12);
         assert!((t.action_rate - 0.25).abs() < 1e-12);
         let w = RewardWeights::default();
-        let expected: f64 = t
-            .values()
-            .iter()
-            .zip([
-                w.racket_pos,
-                w.racket_vel,
-                w.racket_orient,
-                w.base_pos,
-                w.survival,
-                w.action_rate,
-                w.joint_limits,
-                w.torques,
-                w.returned,
-                w.fell,
-            ])
-            .map(|(v, w)| v * w)
-            .sum();
+        let expected: f64 = (0..10).map(|i| t.values()[i] * w.weights()[i]).sum();
         assert_eq!(t.total(&w), expected);
     }
 
