@@ -33,8 +33,9 @@ struct Out {
 
 enum Job {
     Observe,
-    /// Actions (rows of 29) and which worlds let the teacher act instead.
-    Step(Vec<f32>, Vec<bool>),
+    /// Actions (rows of 29), which worlds let the teacher act instead, and
+    /// the actions the observations show as the previous ones (if not those taken).
+    Step(Vec<f32>, Vec<bool>, Option<Vec<f32>>),
 }
 
 struct Worker {
@@ -72,11 +73,15 @@ fn run_job(envs: &mut [StrikeEnv], job: &Job, dims: (usize, usize)) -> Result<Ou
         let critic = &mut out.critic[i * dims.1..(i + 1) * dims.1];
         match job {
             Job::Observe => env.observe(actor, critic).map_err(|e| e.to_string())?,
-            Job::Step(actions, expert) => {
-                let a: [f32; NUM_JOINTS] = std::array::from_fn(|k| actions[i * NUM_JOINTS + k]);
+            Job::Step(actions, expert, shown) => {
+                let row = |m: &[f32]| -> [f32; NUM_JOINTS] {
+                    std::array::from_fn(|k| m[i * NUM_JOINTS + k])
+                };
+                let a = row(actions);
+                let shown = shown.as_deref().map(row);
                 let taken = (!expert[i]).then_some(&a);
                 let info = env
-                    .step(taken, actor, critic)
+                    .step_observing(taken, shown.as_ref(), actor, critic)
                     .map_err(|e| format!("world {i}: {e}"))?;
                 out.reward[i] = info.reward;
                 out.terms[i * TERMS..(i + 1) * TERMS].copy_from_slice(&info.terms.values());
@@ -301,25 +306,35 @@ impl PyStrikeEnvBatch {
     /// `teacher_action` (the label at the new state), `reward`,
     /// `reward_terms` `(N, 10)`, `done`, `truncated`, `outcome` (0 not over,
     /// 1 missed, 2 hit not returned, 3 returned). Finished worlds serve their
-    /// next ball in the same step.
-    #[pyo3(signature = (actions, expert=None))]
+    /// next ball in the same step. `shown` `(N, 29)`: what the next
+    /// observations show as the previous action instead of `actions` (an
+    /// exploring learner's mean action).
+    #[pyo3(signature = (actions, expert=None, shown=None))]
     fn step<'py>(
         &self,
         py: Python<'py>,
         actions: PyReadonlyArray2<'py, f32>,
         expert: Option<PyReadonlyArray1<'py, bool>>,
+        shown: Option<PyReadonlyArray2<'py, f32>>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        let a = actions.as_array();
-        if a.dim() != (self.n, NUM_JOINTS) {
-            return Err(PyValueError::new_err(format!(
-                "actions must be ({}, {NUM_JOINTS}), got {:?}",
-                self.n,
-                a.dim()
-            )));
-        }
-        if a.iter().any(|v| !v.is_finite()) {
-            return Err(PyValueError::new_err("actions contain NaN or infinity"));
-        }
+        let rows = |m: &PyReadonlyArray2<'py, f32>, name: &str| -> PyResult<Vec<f32>> {
+            let a = m.as_array();
+            if a.dim() != (self.n, NUM_JOINTS) {
+                return Err(PyValueError::new_err(format!(
+                    "{name} must be ({}, {NUM_JOINTS}), got {:?}",
+                    self.n,
+                    a.dim()
+                )));
+            }
+            if a.iter().any(|v| !v.is_finite()) {
+                return Err(PyValueError::new_err(format!(
+                    "{name} contain NaN or infinity"
+                )));
+            }
+            Ok(a.iter().copied().collect())
+        };
+        let flat = rows(&actions, "actions")?;
+        let shown = shown.as_ref().map(|m| rows(m, "shown")).transpose()?;
         let expert: Vec<bool> = match &expert {
             Some(e) if e.len()? != self.n => {
                 return Err(PyValueError::new_err(format!(
@@ -331,14 +346,15 @@ impl PyStrikeEnvBatch {
             Some(e) => e.as_array().iter().copied().collect(),
             None => vec![false; self.n],
         };
-        let flat: Vec<f32> = a.iter().copied().collect();
         let workers = self.worker_sizes()?;
         let mut jobs = Vec::with_capacity(workers.len());
         let mut at = 0;
         for count in workers {
+            let part = |m: &[f32]| m[at * NUM_JOINTS..(at + count) * NUM_JOINTS].to_vec();
             jobs.push(Job::Step(
-                flat[at * NUM_JOINTS..(at + count) * NUM_JOINTS].to_vec(),
+                part(&flat),
                 expert[at..at + count].to_vec(),
+                shown.as_deref().map(part),
             ));
             at += count;
         }

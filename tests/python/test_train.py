@@ -109,6 +109,19 @@ def test_the_environment_steps_and_refuses_bad_actions():
         StrikeVecEnv(1, rewards="racket_poz = 1.0")
 
 
+def test_the_observation_shows_the_action_taken_or_the_one_given():
+    env = StrikeVecEnv(1, seed=6)
+    env.reset()
+    a = np.full((1, 29), 0.1, np.float32)
+    obs, *_ = env.step(a)
+    np.testing.assert_allclose(obs[0, -29:], a[0])  # HITTER's layout ends with the previous action
+    shown = np.full((1, 29), -0.2, np.float32)
+    obs, *_ = env.step(a, shown=shown)
+    np.testing.assert_allclose(obs[0, -29:], shown[0])
+    with pytest.raises(ValueError, match="shown"):
+        env.step(a, shown=np.zeros((2, 29), np.float32))
+
+
 def test_export_round_trip_through_the_runtime(hitter, tmp_path):
     """An exported actor: `hitter policy info` reads its metadata back as the
     environment wrote it, and `hitter policy run` on the environment's own
@@ -183,6 +196,9 @@ def test_ppo_starts_from_the_distilled_actor_exactly(hitter, tmp_path):
         return np.stack([sess.run(None, {"obs": o[None, :]})[0][0] for o in obs])
 
     np.testing.assert_allclose(actions(frozen / "policy.onnx"), actions(init), rtol=1e-4, atol=1e-5)
+    # With the actor training, PPO does move it.
+    moved = np.abs(actions(trained / "policy.onnx") - actions(init)).max()
+    assert moved > 1e-4, f"the trained actor did not change (max action change {moved:.2g})"
     rows = list(csv.DictReader(open(trained / "metrics.csv")))
     assert [r["actor_training"] for r in rows] == ["0", "1"]
     report = json.loads(hitter("sim", "--controller", trained / "policy.onnx", "--balls", "1", "--json").stdout)

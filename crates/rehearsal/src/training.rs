@@ -311,6 +311,9 @@ pub struct StrikeEnv {
     kd: [f64; NUM_JOINTS],
     action: [f32; NUM_JOINTS],
     prev_action: [f32; NUM_JOINTS],
+    /// What the observation shows as the previous action (the one taken,
+    /// unless [`StrikeEnv::step_observing`] says otherwise).
+    shown_action: [f32; NUM_JOINTS],
     /// The teacher's targets at the last step (the critic's reference velocity).
     prev_ref_q: [f64; NUM_JOINTS],
     body_poses: Vec<[f64; 7]>,
@@ -360,6 +363,7 @@ impl StrikeEnv {
             kd,
             action: [0.0; NUM_JOINTS],
             prev_action: [0.0; NUM_JOINTS],
+            shown_action: [0.0; NUM_JOINTS],
             prev_ref_q: default_q,
             body_poses: vec![[0.0; 7]; bodies],
             episode_steps: 0,
@@ -488,6 +492,20 @@ impl StrikeEnv {
         actor: &mut [f32],
         critic: &mut [f32],
     ) -> Result<StepInfo> {
+        self.step_observing(action, None, actor, critic)
+    }
+
+    /// [`StrikeEnv::step`], with the observation's previous-action term set
+    /// to `shown` instead of the action taken: an exploring learner shows
+    /// its mean action, so that its exploration noise does not feed back
+    /// into its own input (a deployed policy sees its own, noise-free action).
+    pub fn step_observing(
+        &mut self,
+        action: Option<&[f32; NUM_JOINTS]>,
+        shown: Option<&[f32; NUM_JOINTS]>,
+        actor: &mut [f32],
+        critic: &mut [f32],
+    ) -> Result<StepInfo> {
         let taken = match action {
             Some(a) => *a,
             None => {
@@ -496,11 +514,16 @@ impl StrikeEnv {
                 a
             }
         };
-        if taken.iter().any(|v| !v.is_finite()) {
+        if taken
+            .iter()
+            .chain(shown.into_iter().flatten())
+            .any(|v| !v.is_finite())
+        {
             return Err(RehearsalError::Settings("a non-finite action".into()));
         }
         self.prev_action = self.action;
         self.action = taken;
+        self.shown_action = *shown.unwrap_or(&taken);
         let command = action.map(|a| self.command_for(a));
         self.session.set_command_override(command)?;
         let every = (STUDENT_DT / self.session.sim().config().dt).round() as u64;
@@ -554,7 +577,8 @@ impl StrikeEnv {
         let now = self.session.sim().time();
         let state = self.session.sim().robot_state();
         let task = self.session.task(now);
-        self.builder.actor(&state, &task, &self.action, actor)?;
+        self.builder
+            .actor(&state, &task, &self.shown_action, actor)?;
         let names = &self.builder.config().critic_bodies;
         for (pose, name) in self.body_poses.iter_mut().zip(names) {
             let p = self
@@ -575,7 +599,7 @@ impl StrikeEnv {
         self.builder.critic(
             &state,
             &task,
-            &self.action,
+            &self.shown_action,
             &CriticExtras {
                 body_poses: &self.body_poses,
                 time_left,

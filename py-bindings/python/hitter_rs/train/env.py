@@ -65,11 +65,15 @@ class StrikeVecEnv(_Base):
         self._last = out
         return out["obs"], self._info(out)
 
-    def step(self, actions, expert=None):
-        """One 50 Hz step; rows where ``expert`` is True let the teacher act."""
+    def step(self, actions, expert=None, shown=None):
+        """One 50 Hz step; rows where ``expert`` is True let the teacher act;
+        ``shown`` (N, 29): what the next observations show as the previous
+        action instead of ``actions`` (an exploring learner's mean action,
+        so that its noise does not feed back into its input)."""
         a = np.ascontiguousarray(actions, dtype=np.float32)
         e = None if expert is None else np.ascontiguousarray(expert, dtype=bool)
-        out = self._batch.step(a, e)
+        s = None if shown is None else np.ascontiguousarray(shown, dtype=np.float32)
+        out = self._batch.step(a, e, s)
         self._last = out
         terminated = out["done"] & ~out["truncated"]
         return out["obs"], out["reward"], terminated, out["truncated"], self._info(out)

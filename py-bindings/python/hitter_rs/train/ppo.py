@@ -25,12 +25,15 @@ class PpoSettings:
     rollouts: int = 32
     learning_epochs: int = 4
     mini_batches: int = 4
-    policy_lr: float = 3e-5
+    #: 3e-5 took the distilled actor from 80% returns to none in 50 iterations
+    policy_lr: float = 1e-6
+    #: an epoch stops when the KL divergence from the rollout's policy exceeds this
+    kl_threshold: float = 0.01
     value_lr: float = 1e-3
-    #: initial exploration noise, raw action units. The distilled actor leans
-    #: on its previous action (an input), so white noise compounds: returns of
-    #: the distilled actor, measured over ~40 balls: 66% without noise, 44% at
-    #: 0.01, none at 0.03.
+    #: initial exploration noise, raw action units. The strike is sensitive to
+    #: joint noise at the teacher's stiff gains: the distilled actor, ~40 balls
+    #: each, returned 66% without noise, 44% at 0.01, none at 0.03 (10% at 0.03
+    #: when the observation shows the mean action, as this loop does).
     init_std: float = 0.005
     #: iterations of value-only updates before the actor is trained
     warmup: int = 10
@@ -134,8 +137,8 @@ class _SkrlEnv:
         self._state = info["critic_obs"]
         return obs, {}
 
-    def step(self, actions):
-        obs, reward, term, trunc, info = self.env.step(np.asarray(actions, dtype=np.float32))
+    def step(self, actions, shown=None):
+        obs, reward, term, trunc, info = self.env.step(np.asarray(actions, dtype=np.float32), shown=shown)
         self._state = info["critic_obs"]
         self.rewards.append(reward)
         self.outcomes += [int(o) for o in info["outcome"][term | trunc]]
@@ -206,6 +209,7 @@ def run(init, output, settings: PpoSettings, argv=None):
         value_preprocessor=RunningStandardScaler,
         value_preprocessor_kwargs={"size": 1},
         entropy_loss_scale=0.0,
+        kl_threshold=settings.kl_threshold,
     )
     cfg.experiment.write_interval = 0
     cfg.experiment.checkpoint_interval = 0
@@ -214,6 +218,9 @@ def run(init, output, settings: PpoSettings, argv=None):
     agent = PPO(models={"policy": policy, "value": value}, memory=memory, observation_space=env.observation_space,
                 state_space=env.state_space, action_space=env.action_space, cfg=cfg)
     agent.init()
+    # Without the training mode skrl's agent acts but never updates (what
+    # skrl's own trainers switch on).
+    agent.enable_training_mode(True)
     obs, _ = env.reset()
     states = env.state()
     rows, started = [], time.monotonic()
@@ -225,8 +232,9 @@ def run(init, output, settings: PpoSettings, argv=None):
             # The critic has learnt the values of the start; now the actor may move.
             agent.policy_learning_rate = settings.policy_lr
         agent.pre_interaction(timestep=t, timesteps=total)
-        actions, _ = agent.act(obs, states, timestep=t, timesteps=total)
-        next_obs, reward, term, trunc, infos = env.step(actions)
+        actions, outputs = agent.act(obs, states, timestep=t, timesteps=total)
+        # The observation shows the mean action, as a deployed actor sees its own.
+        next_obs, reward, term, trunc, infos = env.step(actions, shown=np.asarray(outputs["mean_actions"]))
         next_states = env.state()
         agent.record_transition(observations=obs, states=states, actions=actions, rewards=reward,
                                 next_observations=next_obs, next_states=next_states, terminated=term,
@@ -252,6 +260,7 @@ def run(init, output, settings: PpoSettings, argv=None):
             bar.update(1)
             bar.set_postfix(reward=f"{rows[-1]['reward_mean']:.3f}", ret=f"{rows[-1]['return_rate']:.2f}")
     bar.close()
+    agent.enable_training_mode(False)
     out_meta = {k: v for k, v in meta.items() if k != "hitter_training"}
     out_meta["hitter_training"] = json.dumps({"method": "ppo", "init": os.fspath(init), "seed": settings.seed,
                                               "iterations": settings.iterations})
