@@ -12,7 +12,7 @@
 //!
 //! Observations come from the runtime's own [`ObservationBuilder`], built
 //! from the same [`PolicyMetadata`] a deployed policy carries
-//! ([`StrikeEnv::student_metadata`]), so training and `hitter sim
+//! ([`StrikeEnv::metadata_for`]), so training and `hitter sim
 //! --controller` cannot disagree on a vector. Episodes reset in the same
 //! step (the returned observation is the next ball's first).
 
@@ -349,7 +349,8 @@ impl StrikeEnv {
         let (kp, kd) = teacher_gains(&settings.teacher);
         let config = ObsConfig::default();
         let bodies = config.critic_bodies.len();
-        let builder = ObservationBuilder::for_metadata(config, &Self::student_metadata())?;
+        let metadata = Self::metadata_for(&settings.teacher);
+        let builder = ObservationBuilder::for_metadata(config, &metadata)?;
         let mut env = Self {
             builder,
             settings: settings.clone(),
@@ -388,11 +389,17 @@ impl StrikeEnv {
         Ok((session, serves))
     }
 
-    /// The metadata a policy trained here carries (`metadata_props` of the
-    /// exported ONNX): SDK joint order, the teacher's gains, the ready pose,
-    /// [`ACTION_SCALE`], HITTER's actor observation.
+    /// The metadata a policy trained with the default teacher carries
+    /// (`metadata_props` of the exported ONNX): see [`StrikeEnv::metadata_for`].
     pub fn student_metadata() -> PolicyMetadata {
-        let (kp, kd) = teacher_gains(&StrikeSettings::default());
+        Self::metadata_for(&StrikeSettings::default())
+    }
+
+    /// The metadata a policy trained against `teacher` carries: SDK joint
+    /// order, the teacher's gains, the ready pose, [`ACTION_SCALE`],
+    /// HITTER's actor observation.
+    pub fn metadata_for(teacher: &StrikeSettings) -> PolicyMetadata {
+        let (kp, kd) = teacher_gains(teacher);
         let builder = ObservationBuilder::new(
             ObsConfig::default(),
             g1_model::JointOrder::sdk_order(),
