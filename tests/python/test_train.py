@@ -185,7 +185,8 @@ def test_ppo_starts_from_the_distilled_actor_exactly(hitter, tmp_path):
     frozen, trained = tmp_path / "frozen", tmp_path / "trained"
     for out, warmup in ((frozen, 2), (trained, 1)):
         proc = subprocess.run([sys.executable, "-m", "hitter_rs.train", "ppo", "--init", str(init), "--output", str(out),
-                               "--iterations", "2", "--envs", "2", "--warmup", str(warmup)], capture_output=True, text=True)
+                               "--iterations", "2", "--envs", "2", "--warmup", str(warmup), "--policy-lr", "1e-4"],
+                              capture_output=True, text=True)
         assert proc.returncode == 0, proc.stderr
         for name in ("policy.onnx", "metrics.csv", "curve.png", "train.json"):
             assert (out / name).is_file(), name
@@ -195,10 +196,13 @@ def test_ppo_starts_from_the_distilled_actor_exactly(hitter, tmp_path):
         sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
         return np.stack([sess.run(None, {"obs": o[None, :]})[0][0] for o in obs])
 
-    np.testing.assert_allclose(actions(frozen / "policy.onnx"), actions(init), rtol=1e-4, atol=1e-5)
-    # With the actor training, PPO does move it.
-    moved = np.abs(actions(trained / "policy.onnx") - actions(init)).max()
-    assert moved > 1e-4, f"the trained actor did not change (max action change {moved:.2g})"
+    start = actions(init)
+    np.testing.assert_allclose(actions(frozen / "policy.onnx"), start, rtol=1e-4, atol=1e-5)
+    # With the actor training, PPO does move it: far beyond the fold's rounding.
+    rounding = np.abs(actions(frozen / "policy.onnx") - start).max()
+    moved = np.abs(actions(trained / "policy.onnx") - start).max()
+    print(f"ppo: the trained actor moved {moved:.3g} (the fold rounds by {rounding:.3g})")
+    assert moved > max(100 * rounding, 1e-4), f"the trained actor barely changed ({moved:.2g}; rounding {rounding:.2g})"
     rows = list(csv.DictReader(open(trained / "metrics.csv")))
     assert [r["actor_training"] for r in rows] == ["0", "1"]
     report = json.loads(hitter("sim", "--controller", trained / "policy.onnx", "--balls", "1", "--json").stdout)

@@ -25,15 +25,17 @@ def main(argv=None):
     f.add_argument("--envs", type=int, default=16, help="simulated worlds (default 16)")
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--warmup", type=int, default=10, help="critic-only iterations first (default 10)")
+    f.add_argument("--policy-lr", type=float, default=1e-6, help="the actor's learning rate (default 1e-6)")
     a = p.parse_args(argv)
     if a.command == "ppo":
         from .ppo import PpoSettings, run as run_ppo
 
-        if a.iterations <= 0 or a.envs <= 0 or a.warmup < 0:
-            p.error("--iterations and --envs must be positive, --warmup at least 0")
+        if a.iterations <= 0 or a.envs <= 0 or a.warmup < 0 or not 0 <= a.policy_lr < 1:
+            p.error("--iterations and --envs must be positive, --warmup at least 0, --policy-lr in [0, 1)")
         if os.path.abspath(os.path.join(a.output, "policy.onnx")) == os.path.abspath(a.init):
             p.error("--output would overwrite --init: choose another folder")
-        rows = run_ppo(a.init, a.output, PpoSettings(iterations=a.iterations, envs=a.envs, seed=a.seed, warmup=a.warmup),
+        rows = run_ppo(a.init, a.output, PpoSettings(iterations=a.iterations, envs=a.envs, seed=a.seed, warmup=a.warmup,
+                                                   policy_lr=a.policy_lr),
                        argv=["python", "-m", "hitter_rs.train", *argv])
         last = rows[-1]
         print(f"wrote {a.output}/policy.onnx: {a.iterations} iterations, {last['samples']} samples in "
