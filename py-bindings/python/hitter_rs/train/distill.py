@@ -228,7 +228,7 @@ def plot_curve(path, rows, title):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .export import atomic_write
+    from .export import save_figure
 
     t = [r["wall_s"] / 60 for r in rows]
     fig, ax = plt.subplots(figsize=(7, 4))
@@ -240,16 +240,7 @@ def plot_curve(path, rows, title):
     ax2.plot(t, [r["beta"] for r in rows], color="tab:gray", ls="--", label="beta (teacher share)")
     ax2.set_ylim(0, 1.02)
     ax2.set_ylabel("rate", color="tab:red")
-    handles = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
-    ax2.legend(handles, [h.get_label() for h in handles], loc="center right", fontsize=8)
-    ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    import io
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write(path, buf.getvalue())
+    save_figure(fig, ax, ax2, title, path)
 
 
 def run(output, settings: DistillSettings, argv=None):

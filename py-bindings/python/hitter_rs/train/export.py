@@ -66,3 +66,20 @@ def atomic_write(path, data: bytes):
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def save_figure(fig, ax, ax2, title, path, legend="center right"):
+    """One legend for both y axes, the title, and the figure as a PNG
+    written to a temporary file renamed into place (the figure is closed)."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    handles = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
+    ax2.legend(handles, [h.get_label() for h in handles], loc=legend, fontsize=8)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write(path, buf.getvalue())

@@ -276,14 +276,13 @@ def run(init, output, settings: PpoSettings, argv=None):
 
 
 def _plot_rewards(path, rows, title):
-    import io
-
+    """Reward per step and returns against the iteration (PNG)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .export import atomic_write
+    from .export import save_figure
 
     it = [r["iteration"] for r in rows]
     fig, ax = plt.subplots(figsize=(7, 4))
@@ -296,11 +295,4 @@ def _plot_rewards(path, rows, title):
     warm = [r["iteration"] for r in rows if not r["actor_training"]]
     if warm:
         ax.axvspan(0, max(warm), color="0.9", label="critic warm-up")
-    handles = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
-    ax2.legend(handles, [h.get_label() for h in handles], loc="lower right", fontsize=8)
-    ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write(path, buf.getvalue())
+    save_figure(fig, ax, ax2, title, path, legend="lower right")
