@@ -163,11 +163,6 @@ pub struct BallInPlay {
 }
 
 impl BallInPlay {
-    /// The serve.
-    pub fn serve(&self) -> &Serve {
-        &self.serve
-    }
-
     /// The referee's verdict, once there is one (the robot may still be settling).
     pub fn verdict(&self) -> Option<(Outcome, VerdictReason)> {
         match &self.stage {
@@ -794,11 +789,6 @@ impl Session {
     /// The racket face normal of this ball's last plan (zero before one).
     pub fn plan_normal(&self) -> [f64; 3] {
         self.plan.map_or([0.0; 3], |p| p.racket_normal)
-    }
-
-    /// The control period's physics steps.
-    pub fn control_every(&self) -> u64 {
-        self.control_every
     }
 }
 

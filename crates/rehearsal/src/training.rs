@@ -24,9 +24,11 @@ use g1_model::{JointCommand, RobotState, JOINTS, NUM_JOINTS};
 use g1_sim::game::{LauncherConfig, Outcome, Serve};
 use g1_sim::BaseMode;
 use nodes::ControllerSpec;
-use policy_runtime::{CriticExtras, ObsConfig, ObservationBuilder, PolicyMetadata, TaskCommand};
+use policy_runtime::{
+    ActionMap, CriticExtras, ObsConfig, ObsLayout, ObservationBuilder, PolicyMetadata, TaskCommand,
+};
 use serde::{Deserialize, Serialize};
-use strike_control::{StrikeSettings, ACTIVE};
+use strike_control::StrikeSettings;
 
 /// The student's joint target per unit of raw action, rad.
 pub const ACTION_SCALE: f64 = 0.5;
@@ -307,6 +309,7 @@ pub struct StrikeEnv {
     round: u64,
     builder: ObservationBuilder,
     default_q: [f64; NUM_JOINTS],
+    action_map: ActionMap,
     kp: [f64; NUM_JOINTS],
     kd: [f64; NUM_JOINTS],
     action: [f32; NUM_JOINTS],
@@ -322,18 +325,6 @@ pub struct StrikeEnv {
     verdict_seen: bool,
 }
 
-/// The teacher's PD gains (SDK order): the striking controller's on its
-/// joints, the standby gains elsewhere; the student's are the same.
-pub fn teacher_gains(s: &StrikeSettings) -> ([f64; NUM_JOINTS], [f64; NUM_JOINTS]) {
-    let mut kp = g1_model::STANDBY_KP;
-    let mut kd = g1_model::STANDBY_KD;
-    for (i, &j) in ACTIVE.iter().enumerate() {
-        kp[j] = s.kp[i];
-        kd[j] = s.kd[i];
-    }
-    (kp, kd)
-}
-
 impl StrikeEnv {
     /// World `index` of a batch seeded `settings.seed`.
     pub fn new(settings: &EnvSettings, index: u64) -> Result<Self> {
@@ -346,7 +337,7 @@ impl StrikeEnv {
         let seed = TRAINING_SEED_OFFSET + settings.seed.wrapping_mul(1 << 16) + index;
         let (session, serves) = Self::session(settings, seed)?;
         let default_q = strike_control::ready_pose();
-        let (kp, kd) = teacher_gains(&settings.teacher);
+        let (kp, kd) = settings.teacher.joint_gains();
         let config = ObsConfig::default();
         let bodies = config.critic_bodies.len();
         let metadata = Self::metadata_for(&settings.teacher);
@@ -360,6 +351,11 @@ impl StrikeEnv {
             next_serve: 0,
             round: seed,
             default_q,
+            action_map: ActionMap::new(
+                g1_model::JointOrder::sdk_order(),
+                default_q,
+                [ACTION_SCALE; NUM_JOINTS],
+            ),
             kp,
             kd,
             action: [0.0; NUM_JOINTS],
@@ -399,25 +395,15 @@ impl StrikeEnv {
     /// order, the teacher's gains, the ready pose, [`ACTION_SCALE`],
     /// HITTER's actor observation.
     pub fn metadata_for(teacher: &StrikeSettings) -> PolicyMetadata {
-        let (kp, kd) = teacher_gains(teacher);
-        let builder = ObservationBuilder::new(
-            ObsConfig::default(),
-            g1_model::JointOrder::sdk_order(),
-            strike_control::ready_pose(),
-        );
+        let (kp, kd) = teacher.joint_gains();
+        let terms = ObsLayout::hitter_actor(&ObsConfig::default());
         PolicyMetadata {
             joint_names: g1_model::joint_names().map(String::from).to_vec(),
             joint_stiffness: kp.to_vec(),
             joint_damping: kd.to_vec(),
             default_joint_pos: strike_control::ready_pose().to_vec(),
             action_scale: vec![ACTION_SCALE; NUM_JOINTS],
-            observation_names: Some(
-                builder
-                    .actor_terms()
-                    .iter()
-                    .map(|s| s.to_string())
-                    .collect(),
-            ),
+            observation_names: Some(terms.names().into_iter().map(String::from).collect()),
             observation: None,
             gait_period: None,
             action_clip: None,
@@ -461,18 +447,16 @@ impl StrikeEnv {
         Ok(())
     }
 
-    /// The student's command for raw action `a` (SDK order).
-    pub fn command_for(&self, a: &[f32; NUM_JOINTS]) -> JointCommand {
+    /// The student's command for raw action `a` (SDK order): the runtime's
+    /// own action map, as a deployed policy's (a non-finite action is an error).
+    pub fn command_for(&self, a: &[f32; NUM_JOINTS]) -> Result<JointCommand> {
         let mut cmd = JointCommand {
             kp: self.kp,
             kd: self.kd,
             ..JointCommand::default()
         };
-        for k in 0..NUM_JOINTS {
-            let j = &JOINTS[k];
-            cmd.q[k] = (self.default_q[k] + ACTION_SCALE * a[k] as f64).clamp(j.lower, j.upper);
-        }
-        cmd
+        self.action_map.targets(a, &mut cmd.q)?;
+        Ok(cmd)
     }
 
     /// The teacher's latest command (its own targets, gains and feed-forward).
@@ -531,7 +515,7 @@ impl StrikeEnv {
         self.prev_action = self.action;
         self.action = taken;
         self.shown_action = *shown.unwrap_or(&taken);
-        let command = action.map(|a| self.command_for(a));
+        let command = action.map(|a| self.command_for(a)).transpose()?;
         self.session.set_command_override(command)?;
         let every = (STUDENT_DT / self.session.sim().config().dt).round() as u64;
         let until = (self.session.sim().steps() / every + 1) * every;
@@ -753,7 +737,7 @@ mod tests {
         assert_eq!(m.observation_names.as_ref(), Some(&names));
         assert_eq!(b.actor_dim(), policy_runtime::ACTOR_DIM);
         // The gains are the teacher's, joint by joint.
-        let (kp, kd) = teacher_gains(&StrikeSettings::default());
+        let (kp, kd) = StrikeSettings::default().joint_gains();
         assert_eq!(m.joint_stiffness, kp.to_vec());
         assert_eq!(m.joint_damping, kd.to_vec());
     }

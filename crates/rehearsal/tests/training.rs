@@ -30,7 +30,7 @@ fn the_teacher_returns_balls_and_its_label_is_its_command() {
         // The label, turned back into a command, is the teacher's PD torque
         // at this tick: its target with its feed-forward folded in, at its gains.
         env.teacher_action(&mut label);
-        let command = env.command_for(&label);
+        let command = env.command_for(&label).unwrap();
         let teacher = *env.teacher_command();
         if teacher.kp.iter().all(|&kp| kp > 0.0) {
             checked += 1;

@@ -153,6 +153,18 @@ impl std::fmt::Display for SettingsError {
 impl std::error::Error for SettingsError {}
 
 impl StrikeSettings {
+    /// The PD gains the controller commands, SDK order: `kp`, `kd` on its
+    /// joints ([`ACTIVE`]), the standby gains on the others.
+    pub fn joint_gains(&self) -> ([f64; NUM_JOINTS], [f64; NUM_JOINTS]) {
+        let mut kp = g1_model::STANDBY_KP;
+        let mut kd = g1_model::STANDBY_KD;
+        for (i, &j) in ACTIVE.iter().enumerate() {
+            kp[j] = self.kp[i];
+            kd[j] = self.kd[i];
+        }
+        (kp, kd)
+    }
+
     /// Checks every field: finite everywhere, and in the range the
     /// controller's arithmetic needs. Gains are per second and multiply the
     /// period (`q_ref += q̇ dt`), so each is at most `1 / dt`: beyond that the
@@ -1060,17 +1072,14 @@ impl StrikeController {
         let inertia = self
             .model
             .axis_inertia(state, &self.q_ref, &mut self.scratch);
+        (out.kp, out.kd) = self.settings.joint_gains();
         for j in 0..NUM_JOINTS {
             out.q[j] = ready[j];
-            out.kp[j] = g1_model::STANDBY_KP[j];
-            out.kd[j] = g1_model::STANDBY_KD[j];
             out.tau_ff[j] = if j >= 12 { gravity[j] } else { 0.0 };
         }
         for (i, &j) in ACTIVE.iter().enumerate() {
             let (kp, kd) = (self.settings.kp[i], self.settings.kd[i]);
             out.q[j] = self.q_ref[j] + kd / kp * self.dq_ref[i];
-            out.kp[j] = kp;
-            out.kd[j] = kd;
             out.tau_ff[j] += self.settings.inertia_feedforward * inertia[i] * accel[i];
         }
     }
