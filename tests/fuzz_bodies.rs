@@ -38,6 +38,39 @@ pub fn configurations(data: &[u8]) {
     }
     // Training reward weights (`StrikeVecEnv(rewards=...)`): parsed and validated.
     let _ = rehearsal::training::RewardWeights::from_toml_str(&text);
+    // A mocap calibration (`--calibration`), used on a point.
+    if let Ok(c) = natnet_bridge::Calibration::from_toml_str(&text) {
+        let _ = c.point([1.0, 2.0, 3.0]);
+    }
+    // The robot bridge's safety limits (`--safety`).
+    if let Ok(limits) = toml::from_str::<runtime::safety::SafetyLimits>(&text) {
+        let _ = runtime::safety::Safety::new(limits, 0.004, 0.0, &[0.0; g1_model::NUM_JOINTS]);
+    }
+}
+
+/// What arrives from the network at a deployment: a NatNet FrameOfData in
+/// every supported layout, and a `sport` RPC's JSON parameter.
+pub fn natnet_frame(data: &[u8]) {
+    const VERSIONS: [natnet::Version; 4] = [
+        natnet::Version::new(3, 0, 0, 0),
+        natnet::Version::new(3, 1, 0, 0),
+        natnet::Version::new(4, 0, 0, 0),
+        natnet::Version::V4_1,
+    ];
+    for version in VERSIONS {
+        if let Ok(frame) = natnet_bridge::decode_frame(data, version, 10_000_000) {
+            let mut source = natnet_bridge::MocapSource::new(
+                natnet_bridge::Calibration::default(),
+                Default::default(),
+                "pelvis",
+            );
+            let _ = source.process(&frame);
+        }
+    }
+    let mut request = g1_dds::idl::Request::default();
+    request.header.identity.api_id = g1_dds::idl::sport_api::SET_VELOCITY;
+    request.parameter = String::from_utf8_lossy(data).into_owned();
+    let _ = g1_dds::sport::parse_set_velocity(&request);
 }
 
 /// ONNX policies; a policy that loads takes one step.
@@ -79,11 +112,12 @@ pub fn observations(data: &[u8]) {
 pub type Body = fn(&[u8]);
 
 /// Every body by its target name.
-pub const TARGETS: [(&str, Body); 6] = [
+pub const TARGETS: [(&str, Body); 7] = [
     ("recordings", recordings),
     ("configurations", configurations),
     ("onnx", onnx),
     ("mcap", mcap),
     ("urdf", urdf),
     ("observations", observations),
+    ("natnet_frame", natnet_frame),
 ];

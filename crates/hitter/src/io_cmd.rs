@@ -29,6 +29,14 @@ pub enum NodeCommand {
     /// The striking controller (or a trained policy): `hitter/robot_state`
     /// and `hitter/strike` in, `hitter/joint_cmd` out.
     Controller(ControllerNodeArgs),
+    /// The robot bridge: `rt/lowstate` -> `hitter/robot_state`,
+    /// `hitter/joint_cmd` -> safety layer -> `rt/lowcmd` (or `rt/arm_sdk`
+    /// and `sport` SetVelocity) at 500 Hz.
+    Bridge(crate::robot_cmd::BridgeArgs),
+    /// The NatNet (OptiTrack Motive) client: frames in, the ball picked among
+    /// the unlabeled markers, the base from a named rigid body, in the table
+    /// frame, on `hitter/mocap`.
+    Natnet(crate::robot_cmd::NatNetNodeArgs),
 }
 
 #[derive(Args)]
@@ -115,6 +123,11 @@ pub enum RunCommand {
     /// in lock-step. Prints the report `hitter sim` prints for the same
     /// options, ball for ball.
     Sim(RunSimArgs),
+    /// The whole stack on a real G1 (or `hitter sim serve`): `hitter node
+    /// natnet`, `node planner`, `node controller` (free-running at its
+    /// rate), `node bridge` (DDS, through the safety layer) and, with
+    /// --output, `node recorder`; SIGINT/SIGTERM ramps the robot to damping.
+    Robot(crate::robot_cmd::RunRobotArgs),
 }
 
 #[derive(Args)]
@@ -205,6 +218,9 @@ pub struct ControllerNodeArgs {
     /// simulator).
     #[arg(long, value_name = "HZ", value_parser = crate::finite_f64)]
     rate_hz: Option<f64>,
+    /// Run at this SCHED_FIFO priority (1-99; a warning when not permitted).
+    #[arg(long, value_name = "PRIO")]
+    realtime: Option<i32>,
 }
 
 fn planner_config(path: &Option<PathBuf>) -> Result<PlannerConfig> {
@@ -224,6 +240,8 @@ fn read_rehearsal(path: &Path) -> Result<Rehearsal> {
 pub fn run_node(cmd: NodeCommand) -> Result<()> {
     let bus = BusSettings::from_env();
     match cmd {
+        NodeCommand::Bridge(a) => crate::robot_cmd::bridge_node(&a, &bus)?,
+        NodeCommand::Natnet(a) => crate::robot_cmd::natnet_node(&a, &bus)?,
         NodeCommand::Mocap(a) => {
             let settings = runtime::MocapSourceSettings {
                 from: a.from.clone(),
@@ -274,6 +292,7 @@ pub fn run_node(cmd: NodeCommand) -> Result<()> {
                 bail!("--deadline-ms must be >= 0, got {}", a.deadline_ms);
             }
             let deadline = (a.deadline_ms > 0.0).then_some(a.deadline_ms / 1e3);
+            runtime::realtime::try_realtime("controller", a.realtime);
             let name = spec.name();
             let settings = runtime::ControllerProcessSettings {
                 spec,
@@ -282,8 +301,13 @@ pub fn run_node(cmd: NodeCommand) -> Result<()> {
             };
             let summary = runtime::run_controller(&settings, &bus)?;
             eprintln!(
-                "controller: {name} answered {} control ticks ({} damped, {} overruns)",
-                summary.controlled, summary.damped, summary.overruns
+                "controller: {name} answered {} control ticks ({} damped, {} overruns; \
+                 free-running: latest start {:.2} ms late, longest tick {:.2} ms)",
+                summary.controlled,
+                summary.damped,
+                summary.overruns,
+                summary.max_late * 1e3,
+                summary.max_work * 1e3
             );
         }
     }
@@ -381,6 +405,7 @@ pub fn replay(a: &ReplayArgs) -> Result<ExitCode> {
 pub fn run(a: &RunArgs) -> Result<()> {
     match &a.command {
         Some(RunCommand::Sim(sim)) => run_sim(sim),
+        Some(RunCommand::Robot(robot)) => crate::robot_cmd::run_robot(robot),
         None => run_replay(&a.replay),
     }
 }

@@ -10,6 +10,7 @@ mod bench_cmd;
 mod io_cmd;
 mod plan_cmd;
 mod policy_cmd;
+mod robot_cmd;
 mod sim_cmd;
 
 /// `hitter plan --state`'s exit code when no strike is possible.
@@ -69,6 +70,12 @@ enum Command {
     /// Benchmarks of whole components on this machine.
     #[command(subcommand)]
     Bench(bench_cmd::BenchCommand),
+    /// The Unitree G1 over DDS: check its low state (read-only), damp it.
+    #[command(subcommand)]
+    G1(robot_cmd::G1Command),
+    /// Motion capture over OptiTrack NatNet: check a stream.
+    #[command(subcommand)]
+    Mocap(robot_cmd::MocapCommand),
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -82,6 +89,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Log(cmd) => io_cmd::run_log(cmd).map(|()| ExitCode::SUCCESS),
         Command::Replay(args) => io_cmd::replay(&args),
         Command::Bench(cmd) => bench_cmd::run(cmd).map(|()| ExitCode::SUCCESS),
+        Command::G1(cmd) => robot_cmd::run_g1(cmd).map(|()| ExitCode::SUCCESS),
+        Command::Mocap(cmd) => robot_cmd::run_mocap(cmd).map(|()| ExitCode::SUCCESS),
     }
 }
 

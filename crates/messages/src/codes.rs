@@ -80,6 +80,8 @@ code_enum! {
         Sim = 4 => "sim",
         /// Anything else, and an unknown code.
         Other = 5 => "other",
+        /// The robot bridge (DDS).
+        Bridge = 6 => "bridge",
     }
     unknown = Other;
 }
@@ -88,7 +90,7 @@ impl Role {
     /// A role whose end (a [`BeatState::Finished`] heartbeat) ends the data:
     /// recorded mocap or the simulator.
     pub const fn is_source(self) -> bool {
-        matches!(self, Role::Mocap | Role::Sim)
+        matches!(self, Role::Mocap | Role::Sim | Role::Bridge)
     }
 }
 

@@ -243,6 +243,69 @@ impl StrikeMsg {
     }
 }
 
+/// What the robot bridge sent to the robot after the safety layer (or, in a
+/// dry run, would have sent): one per low-level tick.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend)]
+#[type_name("hitter.RobotCommand.v1")]
+pub struct RobotCommandMsg {
+    /// Time, s (the robot state's clock).
+    pub t: f64,
+    /// Position targets, rad.
+    pub q: [f64; JOINTS],
+    /// Stiffness, N m/rad.
+    pub kp: [f64; JOINTS],
+    /// Damping, N m s/rad.
+    pub kd: [f64; JOINTS],
+    /// Feed-forward torque, N m.
+    pub tau_ff: [f64; JOINTS],
+    /// `rt/arm_sdk` blend weight (1 on `rt/lowcmd`).
+    pub weight: f64,
+    /// The safety layer's mode, a `runtime::safety::SafetyMode` code.
+    pub mode: u8,
+    /// Nothing was sent (`--dry-run`).
+    pub dry_run: bool,
+}
+message!(RobotCommandMsg, "hitter/robot_cmd", "hitter.RobotCommand");
+
+impl Default for RobotCommandMsg {
+    fn default() -> Self {
+        Self {
+            t: 0.0,
+            q: [0.0; JOINTS],
+            kp: [0.0; JOINTS],
+            kd: [0.0; JOINTS],
+            tau_ff: [0.0; JOINTS],
+            weight: 0.0,
+            mode: 0,
+            dry_run: false,
+        }
+    }
+}
+
+/// Something the safety layer did (a limit that acted, the watchdog, a
+/// stop); `runtime::safety::SafetyEvent` reads and prints it.
+#[repr(C)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
+)]
+#[type_name("hitter.SafetyEvent.v1")]
+pub struct SafetyEventMsg {
+    /// Time, s (the robot state's clock).
+    pub t: f64,
+    /// What happened (a `runtime::safety` event code).
+    pub kind: u8,
+    /// Which limit acted (a `runtime::safety::Limit` code), for a limit.
+    pub limit: u8,
+    /// The joint (SDK order), for a limit.
+    pub joint: u8,
+    /// What was asked (a limit), or how long the commands were silent, s (the watchdog).
+    pub wanted: f64,
+    /// What was sent instead.
+    pub sent: f64,
+}
+message!(SafetyEventMsg, "hitter/safety", "hitter.SafetyEvent");
+
 impl Heartbeat {
     /// A heartbeat of this process (`pid` is its own).
     pub fn new(role: Role, state: BeatState, t: f64, seq: u64) -> Self {
@@ -314,6 +377,8 @@ mod tests {
             seq: 9,
         });
         round_trip(BallEstimateMsg::default());
+        round_trip(RobotCommandMsg::default());
+        round_trip(SafetyEventMsg::default());
     }
 
     #[test]

@@ -424,6 +424,12 @@ pub fn event_loop(
     }
 }
 
+/// A SIGINT or SIGTERM arrived (after [`catch_termination_signals`]), for
+/// loops that do not wait on the bus.
+pub fn termination_requested() -> bool {
+    iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
+}
+
 /// Installs the handler through which iceoryx2 sees SIGINT and SIGTERM
 /// ([`Bus::wait`] then returns false), now rather than when the first node is
 /// created: a role signalled while it was still reading its input died with

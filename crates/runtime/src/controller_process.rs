@@ -39,6 +39,10 @@ pub struct ControllerSummary {
     pub damped: u64,
     /// Free-running ticks skipped because an earlier one overran.
     pub overruns: u64,
+    /// Free-running: the latest a tick began after its due time, s.
+    pub max_late: f64,
+    /// Free-running: the longest tick's work (inputs, controller, publish), s.
+    pub max_work: f64,
 }
 
 struct Ports {
@@ -117,7 +121,8 @@ pub fn run_controller(
 fn source_ended(ports: &Ports) -> Result<bool> {
     let mut ended = false;
     while let Some(hb) = ports.beats_in.receive()? {
-        ended |= hb.sender() == Role::Sim && hb.beat_state() == BeatState::Finished;
+        ended |= matches!(hb.sender(), Role::Sim | Role::Bridge)
+            && hb.beat_state() == BeatState::Finished;
     }
     Ok(ended)
 }
@@ -141,7 +146,9 @@ fn free_running(
     let mut latest: Option<RobotStateMsg> = None;
     let mut command = JointCommand::default();
     let mut summary = ControllerSummary::default();
-    while periodic.wait(&mut clock).is_some() {
+    while let Some(tick) = periodic.wait(&mut clock) {
+        let began = std::time::Instant::now();
+        summary.max_late = summary.max_late.max(tick.late.as_secs_f64());
         while let Some(m) = ports.states.receive()? {
             latest = Some(m);
         }
@@ -162,6 +169,7 @@ fn free_running(
         }
         ports.commands.publish(&command_message(m.t, &command))?;
         beats.beat_if_due(m.t)?;
+        summary.max_work = summary.max_work.max(began.elapsed().as_secs_f64());
     }
     summary.overruns = periodic.overruns();
     Ok(summary)

@@ -20,8 +20,10 @@ pub mod heartbeat;
 mod mocap_source;
 pub mod notes;
 mod planner_process;
+pub mod realtime;
 mod recorder;
 pub mod replay;
+pub mod safety;
 mod scene;
 mod supervisor;
 

@@ -6,8 +6,8 @@ use crate::heartbeat::node_name;
 use crate::notes::PLANNER_CONFIG_NOTE;
 use crate::scene::SceneWriter;
 use messages::{
-    BallEstimateMsg, BeatState, Heartbeat, JointCommandMsg, MocapFrame, RobotStateMsg, Role,
-    StrikeMsg,
+    BallEstimateMsg, BeatState, Heartbeat, JointCommandMsg, MocapFrame, RobotCommandMsg,
+    RobotStateMsg, Role, SafetyEventMsg, StrikeMsg,
 };
 use mocap_io::transport::{event_loop, Flow, Subscriber, Wake};
 use mocap_io::{Bus, BusSettings, Recorder};
@@ -40,6 +40,10 @@ struct RecorderPorts {
     robot_states: Subscriber<RobotStateMsg>,
     /// From the controller, when one runs.
     joint_commands: Subscriber<JointCommandMsg>,
+    /// From the robot bridge, when one runs: what went to the robot, and
+    /// what its safety layer did (also written as `safety` notes).
+    robot_commands: Subscriber<RobotCommandMsg>,
+    safety: Subscriber<SafetyEventMsg>,
 }
 
 /// Records until done; returns the message count per topic.
@@ -51,6 +55,8 @@ pub fn run_recorder(s: &RecorderSettings, bus: &BusSettings) -> Result<BTreeMap<
         beats: bus.subscriber()?,
         robot_states: bus.subscriber()?,
         joint_commands: bus.subscriber()?,
+        robot_commands: bus.subscriber()?,
+        safety: bus.subscriber()?,
         frames: bus.subscriber()?, // last, see the planner
     };
     let mut recorder = Recorder::create(&s.output)?;
@@ -68,6 +74,8 @@ pub fn run_recorder(s: &RecorderSettings, bus: &BusSettings) -> Result<BTreeMap<
         (ports.beats.listener(), None),
         (ports.robot_states.listener(), None),
         (ports.joint_commands.listener(), None),
+        (ports.robot_commands.listener(), None),
+        (ports.safety.listener(), None),
     ];
     event_loop(&listeners, Duration::from_millis(20), |wake| {
         let mut step = || -> Result<Flow> {
@@ -158,6 +166,15 @@ impl RecorderState {
             self.last_strike = Some(Instant::now());
             self.strike = Some(s);
         }
+        while let Some(m) = ports.robot_commands.receive()? {
+            recorder.write(&m)?;
+        }
+        while let Some(m) = ports.safety.receive()? {
+            recorder.write(&m)?;
+            if let Some(event) = crate::safety::SafetyEvent::from_message(&m) {
+                recorder.note(m.t, "safety", &event.to_string())?;
+            }
+        }
         while let Some(hb) = ports.beats.receive()? {
             recorder.write(&hb)?;
             self.heartbeat(&hb, recorder)?;
@@ -191,7 +208,7 @@ impl RecorderState {
     ) -> Result<()> {
         let finished = hb.beat_state() == BeatState::Finished;
         match hb.sender() {
-            Role::Mocap | Role::Sim => self.source_done |= hb.ends_the_data(),
+            Role::Mocap | Role::Sim | Role::Bridge => self.source_done |= hb.ends_the_data(),
             Role::Controller => {
                 self.controller_seen = true;
                 self.controller_done = finished;
