@@ -190,6 +190,8 @@ struct BaseFollower {
     pos: Vector3<f64>,
     vel: Vector2<f64>,
     limits: BaseLimits,
+    /// A velocity command (a robot's walking service) instead of the target.
+    commanded: Option<Vector2<f64>>,
 }
 
 impl BaseFollower {
@@ -198,7 +200,14 @@ impl BaseFollower {
     fn step(&mut self, dt: f64) {
         let d = self.target - self.pos.xy();
         let dist = d.norm();
-        let wanted = if dist < 1e-9 {
+        let wanted = if let Some(v) = self.commanded {
+            let speed = v.norm();
+            if speed > self.limits.max_speed {
+                v * (self.limits.max_speed / speed)
+            } else {
+                v
+            }
+        } else if dist < 1e-9 {
             Vector2::zeros()
         } else {
             let speed = self
@@ -583,6 +592,7 @@ impl Robot {
                 pos: base,
                 vel: Vector2::zeros(),
                 limits: config.base_limits,
+                commanded: None,
             },
             command,
             torques: [0.0; NUM_JOINTS],
@@ -615,6 +625,7 @@ impl Robot {
             pos: xyz,
             vel: Vector2::zeros(),
             limits: self.config.base_limits,
+            commanded: None,
         };
         self.last_q = None;
         self.rates = [0.0; NUM_JOINTS];
@@ -663,6 +674,19 @@ impl Robot {
     /// The kinematic pelvis' target (x, y) in the world; ignored in the other modes.
     pub fn set_base_target(&mut self, xy: [f64; 2]) {
         self.follower.target = Vector2::from(xy);
+        self.follower.commanded = None;
+    }
+
+    /// The kinematic pelvis' velocity (x, y) in the world, m/s, as a walking
+    /// service would take it: speed and acceleration limited; it holds
+    /// until the next call (zero stops it). Ignored in the other modes.
+    pub fn set_base_velocity(&mut self, xy: [f64; 2]) {
+        let v = Vector2::from(xy);
+        self.follower.commanded = Some(if v.iter().all(|x| x.is_finite()) {
+            v
+        } else {
+            Vector2::zeros()
+        });
     }
 
     /// Joint angle of actuated joint `j` (SDK order).

@@ -381,6 +381,12 @@ impl Sim {
         self.robot.set_base_target(xy);
     }
 
+    /// Sets the kinematic pelvis' velocity instead of a target: speed and
+    /// acceleration limited, held until the next call.
+    pub fn set_base_velocity(&mut self, xy: [f64; 2]) {
+        self.robot.set_base_velocity(xy);
+    }
+
     /// The robot state (what `hitter/robot_state` carries).
     pub fn robot_state(&self) -> RobotState {
         self.robot.state(&self.world)

@@ -211,6 +211,45 @@ pub enum SimCommand {
     /// mean_velocity ([vx, vy, wz] over the last half, pelvis frame), fell,
     /// fell_at, pelvis_z_min, steps, wall_s, segments.
     Walk(WalkArgs),
+    /// The simulator as a lab, in real time, on the real wire protocols: the
+    /// simulated G1 publishes `rt/lowstate` and obeys `rt/lowcmd`,
+    /// `rt/arm_sdk` and `sport` SetVelocity over DDS; the mocap streams as a
+    /// NatNet server (PORT its command port, PORT+1 its data port; the ball
+    /// as an unlabeled marker, the pelvis as the rigid body `pelvis`, 360
+    /// Hz); the launcher serves HITTER's protocol once `hitter run robot` is
+    /// connected and the referee prints `hitter sim`'s report.
+    Serve(Box<ServeArgs>),
+}
+
+#[derive(Args)]
+pub struct ServeArgs {
+    #[command(flatten)]
+    dds: crate::robot_cmd::DdsArgs,
+    /// Serve NatNet on HOST:PORT (an IPv4 address of this machine).
+    #[arg(long, value_name = "HOST:PORT")]
+    natnet: String,
+    /// Stream to this multicast group instead of to unicast clients.
+    #[arg(long, value_name = "ADDR")]
+    multicast: Option<std::net::Ipv4Addr>,
+    /// The mocap frame to stream in (TOML, as `hitter run robot
+    /// --calibration`); default Motive's Y-up frame centred on the table.
+    #[arg(long, value_name = "T.toml")]
+    calibration: Option<PathBuf>,
+    /// Longest wait for the deploy side to connect, s.
+    #[arg(long, default_value_t = 60.0, value_parser = crate::finite_f64)]
+    connect_timeout: f64,
+    /// Run at this SCHED_FIFO priority (1-99; a warning when not permitted):
+    /// the simulated robot must keep its 500 Hz on a busy machine.
+    #[arg(long, value_name = "PRIO")]
+    realtime: Option<i32>,
+    /// Commands flowing this long before the first serve (the bridge's
+    /// start-up ramp), s.
+    #[arg(long, default_value_t = 3.0, value_parser = crate::finite_f64)]
+    warmup: f64,
+    #[command(flatten)]
+    protocol: ProtocolArgs,
+    #[command(flatten)]
+    report: ReportArgs,
 }
 
 #[derive(Args)]
@@ -402,6 +441,7 @@ pub fn run(args: SimArgs) -> Result<()> {
         Some(SimCommand::Ball(a)) => ball_cmd(&a),
         Some(SimCommand::Rally(a)) => rally_cmd(&a),
         Some(SimCommand::Walk(a)) => walk_cmd(&a),
+        Some(SimCommand::Serve(a)) => serve_cmd(&a),
         None => session_cmd(&args.session),
     }
 }
@@ -498,6 +538,74 @@ pub fn play_and_report(
     a: &ReportArgs,
     log: Option<&std::path::Path>,
 ) -> Result<()> {
+    report_with(protocol, a, |progress| {
+        Ok(rehearsal::run_protocol(protocol, agents, log, progress)?)
+    })
+}
+
+/// `hitter sim serve`.
+fn serve_cmd(a: &ServeArgs) -> Result<()> {
+    // Before anything else: SIGINT/SIGTERM end the session cleanly.
+    mocap_io::transport::catch_termination_signals();
+    runtime::realtime::try_realtime("sim serve", a.realtime);
+    if a.protocol.controller.base != SessionBase::Kinematic {
+        bail!(
+            "sim serve plays the kinematic pelvis (moved by sport SetVelocity): the floating \
+             base over DDS needs the legs' policy on the deploy side, which `hitter run robot` \
+             does not run yet"
+        );
+    }
+    let (address, port) = natnet_bridge::parse_server(&a.natnet)
+        .map(|s| (*s.ip(), s.port()))
+        .with_context(|| format!("--natnet {}", a.natnet))?;
+    let seconds = |name: &str, s: f64| {
+        if (0.0..1e6).contains(&s) {
+            Ok(std::time::Duration::from_secs_f64(s))
+        } else {
+            Err(anyhow::anyhow!("--{name} must be >= 0 s, got {s}"))
+        }
+    };
+    let settings = rehearsal::serve::ServeSettings {
+        protocol: a.protocol.resolve()?.protocol,
+        domain: a.dds.domain,
+        interface: a.dds.interface.clone(),
+        natnet_address: address,
+        natnet_port: port,
+        multicast: a.multicast,
+        calibration: crate::robot_cmd::calibration(&a.calibration)?,
+        connect_timeout: seconds("connect-timeout", a.connect_timeout)?,
+        warmup: seconds("warmup", a.warmup)?,
+    };
+    let mut counts = None;
+    report_with(&settings.protocol, &a.report, |progress| {
+        let (report, c) = rehearsal::serve::serve(&settings, progress)?;
+        counts = Some(c);
+        Ok(report)
+    })?;
+    if let Some(c) = counts {
+        eprintln!(
+            "sim serve: {} low states sent; received {} rt/lowcmd, {} rt/arm_sdk, {} sport \
+             calls ({} bad CRC, {} wrong mode_machine dropped); {} NatNet frames; {} ticks late",
+            c.robot.states_sent,
+            c.robot.low_cmds,
+            c.robot.arm_sdk_cmds,
+            c.robot.sport_calls,
+            c.robot.crc_errors,
+            c.robot.wrong_machine,
+            c.mocap_frames,
+            c.late_ticks
+        );
+    }
+    Ok(())
+}
+
+/// Plays a protocol with `run` (given the per-ball progress callback) and
+/// prints its report as `hitter sim` does.
+fn report_with(
+    protocol: &rehearsal::Protocol,
+    a: &ReportArgs,
+    run: impl FnOnce(&mut dyn FnMut(&rehearsal::BallResult)) -> Result<rehearsal::SessionReport>,
+) -> Result<()> {
     if let Some(p) = &a.plot {
         figures::Format::of(p).context("--plot")?;
         runtime::files::check_writable(p).context("--plot")?;
@@ -511,7 +619,7 @@ pub fn play_and_report(
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     let mut returns = 0;
-    let report = rehearsal::run_protocol(protocol, agents, log, |r| {
+    let report = run(&mut |r: &rehearsal::BallResult| {
         returns += (r.outcome == g1_sim::game::Outcome::Returned) as usize;
         bar.set_message(format!("{returns} returned"));
         bar.inc(1);

@@ -5,10 +5,12 @@
 //! or a second G1 ([`run_rally`]), with the planner and the controller in
 //! this process ([`InProcess`]) or in other processes in lock-step
 //! ([`Remote`], the simulator side of `hitter run sim`), and the reports
-//! (`hitter sim`'s JSON).
+//! (`hitter sim`'s JSON); and the simulator standing in for a lab on the
+//! real wire protocols, DDS and NatNet ([`serve`], `hitter sim serve`).
 
 mod error;
 mod lockstep;
+pub mod serve;
 mod session;
 pub mod training;
 pub mod walk;

@@ -51,6 +51,13 @@ pub trait Agents {
     fn finish(&mut self) -> Result<()> {
         Ok(())
     }
+    /// A velocity (x, y, world frame, m/s) for the kinematic pelvis when
+    /// the agents walk the base themselves (a robot's walking service, as
+    /// `hitter sim serve` takes it over DDS); `None` (the default) moves it
+    /// to the planner's base target.
+    fn base_velocity(&mut self, _now: f64) -> Option<[f64; 2]> {
+        None
+    }
 }
 
 /// Planner and controller in this process: the same nodes the planner and
@@ -467,7 +474,10 @@ impl Session {
                 log.control(now, &state, sent)?;
             }
             self.sim.set_command(sent)?;
-            self.sim.set_base_target(self.tasks.base_target());
+            match self.agents.base_velocity(now) {
+                Some(v) => self.sim.set_base_velocity(v),
+                None => self.sim.set_base_target(self.tasks.base_target()),
+            }
             if let Some(rival) = &mut self.rival {
                 rival.control(now, &mut self.sim)?;
             }

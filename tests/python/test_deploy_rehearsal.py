@@ -1,0 +1,82 @@
+"""A deployment rehearsed on loopback: `hitter run robot` (NatNet client,
+planner, controller, DDS bridge, recorder) against `hitter sim serve` (the G1 on
+DDS, the mocap as a NatNet server), every byte through DDS and NatNet; and
+`hitter mocap check` as a second client of the same stream.
+
+Waits are on lines the programs print, with generous deadlines; no timing
+asserts. The 26-ball figures of issue 19 come from scripts/deploy-rehearsal
+(docs/deploy.md), not from this short test."""
+
+import json
+import signal
+import socket
+
+from conftest import hitter_bin
+from standin_fixture import dds_domain  # noqa: F401
+from test_g1_safety import Proc
+from test_mcap_logs import check_log
+
+DEADLINE = 120.0  # s
+
+
+def free_port_pair():
+    """A port P with P and P+1 free on 127.0.0.1 (NatNet's command and data ports)."""
+    for _ in range(50):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as a:
+            a.bind(("127.0.0.1", 0))
+            port = a.getsockname()[1]
+            try:
+                with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as b:
+                    b.bind(("127.0.0.1", port + 1))
+                    return port
+            except OSError:
+                continue
+    raise RuntimeError("no free port pair")
+
+
+def test_run_robot_plays_sim_serve_over_dds_and_natnet(hitter, dds_domain, tmp_path):
+    port = free_port_pair()
+    wire = ["--domain", dds_domain, "--interface", "lo", "--natnet", f"127.0.0.1:{port}"]
+    serve = Proc(["sim", "serve", *wire, "--seed", "1", "--balls", "2", "--json"], None)
+    robot = None
+    try:
+        serve.wait_for("waiting for `hitter run robot`", DEADLINE)
+        log = tmp_path / "run.mcap"
+        robot = Proc(["run", "robot", *wire, "--arm-sdk", "--json", "--output", log,
+                      "--no-realtime", "--ipc-root", tmp_path / "ipc"], None)
+        robot.wait_for("start-up ramp done", DEADLINE)
+        check = hitter("mocap", "check", "--natnet", f"127.0.0.1:{port}", "--seconds", "0.5",
+                       "--json")
+        serve.wait_for("protocol done", DEADLINE)
+        robot.p.send_signal(signal.SIGINT)
+        code, robot_out, robot_err = robot.finish(DEADLINE)
+        assert code == 0, "\n".join(robot_err)
+        code, serve_out, serve_err = serve.finish(DEADLINE)
+        assert code == 0, "\n".join(serve_err)
+    finally:
+        for p in (serve, robot):
+            if p is not None:
+                p.stop()
+
+    stream = json.loads(check.stdout)
+    assert stream["frames"] > 0 and stream["rigid_bodies"] == ["pelvis"], stream
+    assert set(stream) == {"frames", "rate_hz", "rigid_bodies", "unlabeled_markers_median",
+                           "ball_frames"}
+
+    report = json.loads(serve_out.strip().splitlines()[-1])
+    reference = json.loads(hitter("sim", "--balls", "2", "--json").stdout)
+    assert set(report) == set(reference), "the report hitter sim prints"
+    assert report["balls"] == 2 and report["controller"] == "wire"
+    assert report["hits"] >= 1, report["results"]
+
+    bridge = json.loads(next(line for line in robot_out.splitlines() if '"latency"' in line))
+    assert bridge["sent"] > 0 and bridge["crc_errors"] == 0 and bridge["safety"]["watchdog"] == 0
+    assert bridge["latency"]["samples"] > 0
+    assert any("damping ramp done" in line for line in robot_err)
+
+    counts = check_log(log)  # the official mcap reader, CRCs and JSON Schemas
+    for topic in ("hitter/mocap", "hitter/strike", "hitter/robot_state", "hitter/joint_cmd",
+                  "hitter/robot_cmd", "hitter/safety"):
+        assert counts.get(topic, 0) > 0, (topic, counts)
+    assert any(line.startswith("note\tsafety\tstart-up ramp done")
+               for line in hitter("log", "info", log).stdout.splitlines())
