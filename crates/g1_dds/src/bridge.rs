@@ -22,14 +22,14 @@ use crate::idl::{LowCmd, LowState, Request, ARM_SDK_TOPIC, LOW_CMD_TOPIC};
 use crate::sport::{set_velocity, BaseFollow};
 use g1_model::{JointCommand, RobotState};
 use messages::{
-    BeatState, Heartbeat, JointCommandMsg, MocapFrame, RobotCommandMsg, RobotStateMsg, Role,
-    SafetyEventMsg, StrikeMsg,
+    BeatState, JointCommandMsg, MocapFrame, RobotCommandMsg, RobotStateMsg, Role, SafetyEventMsg,
+    StrikeMsg,
 };
 use mocap_io::transport::{Publisher, Subscriber};
 use mocap_io::{Bus, BusSettings};
 use nodes::convert::{command_from_message, state_from_message};
 use nodes::TaskTracker;
-use runtime::safety::{Safety, SafetyCounts, SafetyEvent, SafetyLimits, SafetyMode};
+use runtime::safety::{ramp_fraction, Safety, SafetyCounts, SafetyEvent, SafetyLimits, SafetyMode};
 use runtime::{node_name, Beats, BusClock, Clock, Periodic};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -240,11 +240,10 @@ pub fn run_bridge(s: &BridgeSettings, bus: &BusSettings) -> Result<BridgeSummary
         },
         topic
     );
-    let mut bridge = Bridge::new(s, low, clock.now().as_secs_f64(), &robot)?;
-    let result = bridge.run(s, &bus, &ports, &mut robot, &mut beats, clock, run_for);
+    let mut bridge = Bridge::new(s, low, clock.now().as_secs_f64())?;
+    let result = bridge.run(s, &ports, &mut robot, &mut beats, clock, run_for);
     let t = bridge.state_time(bridge.now);
     beats.beat(BeatState::Finished, t)?;
-    let _ = Heartbeat::default();
     result?;
     Ok(bridge.summary())
 }
@@ -279,6 +278,7 @@ struct Bridge {
     safety: Safety,
     probe: LatencyProbe,
     out: JointCommand,
+    events: Vec<SafetyEvent>,
     now: f64,
     started: f64,
     stop_at: Option<f64>,
@@ -290,11 +290,10 @@ struct Bridge {
 }
 
 impl Bridge {
-    fn new(s: &BridgeSettings, low: LowState, now: f64, robot: &RobotPorts) -> Result<Self> {
+    fn new(s: &BridgeSettings, low: LowState, now: f64) -> Result<Self> {
         let q = crate::convert::joint_angles(&low);
         let safety = Safety::new(s.safety, s.control_period, now, &q)
             .map_err(|e| DdsError::Settings(e.to_string()))?;
-        let _ = robot;
         Ok(Self {
             inputs: Inputs {
                 low,
@@ -310,6 +309,7 @@ impl Bridge {
             safety,
             probe: LatencyProbe::new(),
             out: JointCommand::default(),
+            events: Vec::with_capacity(4 * g1_model::NUM_JOINTS),
             now,
             started: now,
             stop_at: None,
@@ -333,7 +333,6 @@ impl Bridge {
     fn run(
         &mut self,
         s: &BridgeSettings,
-        bus: &Bus,
         ports: &BusPorts,
         robot: &mut RobotPorts,
         beats: &mut Beats,
@@ -363,18 +362,16 @@ impl Bridge {
             }
         }
         self.overruns = periodic.overruns();
-        let _ = bus;
         Ok(())
     }
 
     fn stop(&mut self, now: f64, ports: &BusPorts) -> Result<()> {
         self.stop_at = Some(now);
-        let mut events = Vec::new();
+        let mut events = std::mem::take(&mut self.events);
         self.safety.request_stop(now, &mut |e| events.push(e));
-        for e in events {
-            self.event(e, ports)?;
-        }
-        Ok(())
+        let published = events.drain(..).try_for_each(|e| self.event(e, ports));
+        self.events = events;
+        published
     }
 
     fn event(&self, e: SafetyEvent, ports: &BusPorts) -> Result<()> {
@@ -404,12 +401,12 @@ impl Bridge {
         inputs.crc_errors += undecodable + bad_crc;
         let silent = now - inputs.low_at;
         if silent > s.safety.state_timeout_s {
-            let e = DdsError::StateSilent {
+            // Logged like every safety event; the error ends the run.
+            self.event(SafetyEvent::StateSilent { silent_s: silent }, ports)?;
+            return Err(DdsError::StateSilent {
                 silent_ms: silent * 1e3,
                 limit_ms: s.safety.state_timeout_s * 1e3,
-            };
-            eprintln!("safety: {e}");
-            return Err(e);
+            });
         }
         while let Some(f) = ports.frames.receive()? {
             self.probe.frame(f.frame, now);
@@ -476,7 +473,8 @@ impl Bridge {
             ports.states.publish(&state_msg)?;
         }
         let state: RobotState = state_from_message(&state_msg);
-        let mut events = Vec::new();
+        // The event buffer is the bridge's (reserved at start): a tick allocates nothing.
+        let mut events = std::mem::take(&mut self.events);
         let mode = self.safety.tick(
             self.now,
             &state,
@@ -484,9 +482,9 @@ impl Bridge {
             &mut self.out,
             &mut |e| events.push(e),
         );
-        for e in events {
-            self.event(e, ports)?;
-        }
+        let published = events.drain(..).try_for_each(|e| self.event(e, ports));
+        self.events = events;
+        published?;
         let weight = self.arm_weight(s, mode);
         let mode_machine = self.inputs.low.mode_machine;
         let cmd = match s.mode {
@@ -518,13 +516,7 @@ impl Bridge {
     /// `rt/arm_sdk`'s blend weight: in over the start-up ramp, out over the
     /// stop ramp (the joints go back to Unitree's controller).
     fn arm_weight(&self, s: &BridgeSettings, mode: SafetyMode) -> f64 {
-        let fraction = |since: f64, over: f64| {
-            if over > 0.0 {
-                ((self.now - since) / over).clamp(0.0, 1.0)
-            } else {
-                1.0
-            }
-        };
+        let fraction = |since: f64, over: f64| ramp_fraction(self.now - since, over);
         match (mode, self.stop_at) {
             (SafetyMode::Stopped, _) => 0.0,
             (_, Some(at)) => 1.0 - fraction(at, s.safety.stop_ramp_s),

@@ -4,7 +4,7 @@ use crate::convert::joint_angles;
 use crate::dds::{drain, write, Link};
 use crate::error::{DdsError, Result};
 use crate::idl::{LowCmd, LowState, LOW_CMD_TOPIC};
-use g1_model::{NUM_JOINTS, STANDBY_KD};
+use g1_model::NUM_JOINTS;
 use serde::Serialize;
 use std::time::{Duration, Instant};
 
@@ -111,20 +111,12 @@ pub fn check(domain: u16, interface: &str, seconds: f64) -> Result<CheckReport> 
 }
 
 /// The damping command for a measured pose: every joint enabled with kp 0,
-/// the standby damping, the measured q as target, dq 0, tau 0.
+/// the standby damping, the measured q as target, dq 0, tau 0 (the safety
+/// layer's damping, sealed).
 pub fn damping_cmd(q: &[f64; NUM_JOINTS], mode_machine: u8) -> LowCmd {
-    let mut cmd = LowCmd {
-        mode_machine,
-        ..LowCmd::default()
-    };
-    for j in 0..NUM_JOINTS {
-        let m = &mut cmd.motor_cmd[j];
-        m.mode = 1;
-        m.q = q[j] as f32;
-        m.kd = STANDBY_KD[j] as f32;
-    }
-    cmd.seal();
-    cmd
+    let mut command = g1_model::JointCommand::default();
+    runtime::safety::damping(q, &mut command);
+    crate::convert::low_cmd(&command, mode_machine)
 }
 
 /// What `hitter g1 damp` did.

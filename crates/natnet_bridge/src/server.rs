@@ -395,6 +395,11 @@ fn serve_commands(socket: &UdpSocket, replies: &Replies, shared: &Shared) {
             continue;
         };
         let _ = socket.send_to(&reply, source);
+        // A client gets frames only after its SERVERINFO: a frame before it
+        // would reach a client that does not know the version yet.
+        if MessageHeader::parse(&buffer[..len]).is_ok_and(|h| h.message_id == NAT_CONNECT) {
+            register(shared, source);
+        }
     }
 }
 
@@ -407,10 +412,7 @@ fn answer(
 ) -> Option<Vec<u8>> {
     let header = MessageHeader::parse(datagram).ok()?;
     match header.message_id {
-        NAT_CONNECT => {
-            register(shared, source);
-            Some(replies.server_info.clone())
-        }
+        NAT_CONNECT => Some(replies.server_info.clone()),
         NAT_REQUEST_MODELDEF => Some(replies.model_def.clone()),
         NAT_KEEPALIVE => {
             touch(shared, source);

@@ -81,7 +81,6 @@ struct Wire {
     _link: Link,
     robot: RobotSide,
     natnet: NatNetServer,
-    calibration: Calibration,
     inverse: nalgebra::Isometry3<f64>,
     /// Wall time of capture time 0.
     epoch: Instant,
@@ -133,7 +132,6 @@ impl Wire {
             _link: link,
             robot,
             natnet,
-            calibration: s.calibration,
             inverse: table_from_mocap.inverse(),
             epoch: Instant::now(),
             offset: 0.0,
@@ -272,7 +270,6 @@ impl Agents for Wire {
     }
 
     fn reset(&mut self, _t: f64, state: &RobotState) -> Result<()> {
-        let _ = self.calibration;
         self.warm_up(state)
     }
 

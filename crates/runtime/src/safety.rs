@@ -124,6 +124,8 @@ pub enum SafetyEvent {
     MocapSilent { silent_s: f64 },
     /// Mocap frames flow again.
     MocapBack,
+    /// The robot's state is older than the limit: nothing more is sent.
+    StateSilent { silent_s: f64 },
 }
 
 impl std::fmt::Display for SafetyEvent {
@@ -162,6 +164,11 @@ impl std::fmt::Display for SafetyEvent {
                 silent_s * 1e3
             ),
             SafetyEvent::MocapBack => write!(f, "mocap frames again"),
+            SafetyEvent::StateSilent { silent_s } => write!(
+                f,
+                "rt/lowstate silent for {:.0} ms: stopped sending commands",
+                silent_s * 1e3
+            ),
         }
     }
 }
@@ -331,11 +338,7 @@ impl Safety {
         have_command: bool,
         events: &mut impl FnMut(SafetyEvent),
     ) {
-        let s = if self.limits.ramp_s > 0.0 {
-            ((now - self.mode_since) / self.limits.ramp_s).clamp(0.0, 1.0)
-        } else {
-            1.0
-        };
+        let s = ramp_fraction(now - self.mode_since, self.limits.ramp_s);
         for j in 0..NUM_JOINTS {
             let ready = JOINTS[j].default_q;
             out.q[j] = self.ramp_from[j] + s * (ready - self.ramp_from[j]);
@@ -356,11 +359,7 @@ impl Safety {
         out: &mut JointCommand,
         events: &mut impl FnMut(SafetyEvent),
     ) {
-        let s = if self.limits.stop_ramp_s > 0.0 {
-            ((now - self.mode_since) / self.limits.stop_ramp_s).clamp(0.0, 1.0)
-        } else {
-            1.0
-        };
+        let s = ramp_fraction(now - self.mode_since, self.limits.stop_ramp_s);
         let from = self.stop_from;
         out.q = from.q;
         out.kp = from.kp.map(|k| (1.0 - s) * k);
@@ -478,6 +477,16 @@ impl Safety {
     }
 }
 
+/// How far along a ramp of `duration` s is after `elapsed` s, in [0, 1]
+/// (a ramp of no duration is over at once).
+pub fn ramp_fraction(elapsed: f64, duration: f64) -> f64 {
+    if duration > 0.0 {
+        (elapsed / duration).clamp(0.0, 1.0)
+    } else {
+        1.0
+    }
+}
+
 /// kp 0, the standby damping, the measured pose as target.
 pub fn damping(q: &[f64; NUM_JOINTS], out: &mut JointCommand) {
     for j in 0..NUM_JOINTS {
@@ -519,6 +528,10 @@ impl SafetyEvent {
                 m.wanted = silent_s;
             }
             SafetyEvent::MocapBack => m.kind = 6,
+            SafetyEvent::StateSilent { silent_s } => {
+                m.kind = 7;
+                m.wanted = silent_s;
+            }
         }
         m
     }
@@ -539,6 +552,7 @@ impl SafetyEvent {
             4 => SafetyEvent::Stopped,
             5 => SafetyEvent::MocapSilent { silent_s: m.wanted },
             6 => SafetyEvent::MocapBack,
+            7 => SafetyEvent::StateSilent { silent_s: m.wanted },
             _ => return None,
         })
     }
@@ -690,6 +704,7 @@ mod tests {
             SafetyEvent::Stopped,
             SafetyEvent::MocapSilent { silent_s: 0.2 },
             SafetyEvent::MocapBack,
+            SafetyEvent::StateSilent { silent_s: 0.051 },
         ];
         for e in events {
             assert_eq!(SafetyEvent::from_message(&e.message(1.0)), Some(e));
