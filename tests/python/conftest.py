@@ -49,3 +49,22 @@ def policy():
             pytest.fail(f"HITTER_REQUIRE_POLICY=1 but {p} is missing (scripts/fetch-policy fetches it)")
         pytest.skip(f"{p} not found: run scripts/fetch-policy")
     return p
+
+
+def free_port_pair() -> int:
+    """A UDP port P with P and P+1 free on 127.0.0.1 (NatNet's command and data ports)."""
+    import socket
+
+    for _ in range(50):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as a:
+            a.bind(("127.0.0.1", 0))
+            port = a.getsockname()[1]
+            if port >= 65535:
+                continue
+            try:
+                with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as b:
+                    b.bind(("127.0.0.1", port + 1))
+                    return port
+            except OSError:
+                continue
+    raise RuntimeError("no free port pair on 127.0.0.1")

@@ -9,29 +9,13 @@ asserts. The 26-ball figures of issue 19 come from scripts/deploy-rehearsal
 
 import json
 import signal
-import socket
 
-from conftest import hitter_bin
+from conftest import free_port_pair
 from standin_fixture import dds_domain  # noqa: F401
 from test_g1_safety import Proc
 from test_mcap_logs import check_log
 
 DEADLINE = 120.0  # s
-
-
-def free_port_pair():
-    """A port P with P and P+1 free on 127.0.0.1 (NatNet's command and data ports)."""
-    for _ in range(50):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as a:
-            a.bind(("127.0.0.1", 0))
-            port = a.getsockname()[1]
-            try:
-                with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as b:
-                    b.bind(("127.0.0.1", port + 1))
-                    return port
-            except OSError:
-                continue
-    raise RuntimeError("no free port pair")
 
 
 def test_run_robot_plays_sim_serve_over_dds_and_natnet(hitter, dds_domain, tmp_path):

@@ -23,14 +23,13 @@ without the `natnet` package unless HITTER_REQUIRE_NATNET_PEER=1, where it fails
 import math
 import os
 import signal
-import socket
 import subprocess
 import threading
 import time
 
 import pytest
 
-from conftest import hitter_bin
+from conftest import free_port_pair, hitter_bin
 from standin_fixture import dds_domain  # noqa: F401 (a fixture)
 
 READY_DEADLINE = 120.0  # s, for the "waiting for" line (a debug build on a busy machine)
@@ -54,23 +53,6 @@ def natnet_client_class():
         pytest.skip(msg)
     assert hasattr(natnet, "NatNetClient"), f"{natnet.__file__} is not python-natnet-client"
     return natnet.NatNetClient
-
-
-def free_port_pair():
-    """A port P with P and P+1 free on 127.0.0.1 (NatNet's command and data ports)."""
-    for _ in range(50):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as a:
-            a.bind(("127.0.0.1", 0))
-            port = a.getsockname()[1]
-            if port >= 65535:
-                continue
-            try:
-                with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as b:
-                    b.bind(("127.0.0.1", port + 1))
-                    return port
-            except OSError:
-                continue
-    raise RuntimeError("no free port pair on 127.0.0.1")
 
 
 class Serve:
