@@ -62,5 +62,8 @@ def test_run_robot_plays_sim_serve_over_dds_and_natnet(hitter, dds_domain, tmp_p
     for topic in ("hitter/mocap", "hitter/strike", "hitter/robot_state", "hitter/joint_cmd",
                   "hitter/robot_cmd", "hitter/safety"):
         assert counts.get(topic, 0) > 0, (topic, counts)
-    assert any(line.startswith("note\tsafety\tstart-up ramp done")
-               for line in hitter("log", "info", log).stdout.splitlines())
+    notes = [line for line in hitter("log", "info", log).stdout.splitlines()
+             if line.startswith("note\tsafety\t")]
+    # The start, and the stop after SIGINT: the recorder waits for the bridge's ramp.
+    assert any("start-up ramp done" in line for line in notes), notes
+    assert any("damping ramp done" in line for line in notes), notes

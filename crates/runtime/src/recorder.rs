@@ -93,6 +93,11 @@ pub fn run_recorder(s: &RecorderSettings, bus: &BusSettings) -> Result<BTreeMap<
             Flow::Stop
         })
     })?;
+    if failure.is_none() {
+        if let Err(e) = record_the_bridge_stopping(&mut state, &ports, &mut recorder, &mut scene) {
+            failure = Some(e);
+        }
+    }
     if scene.rollout_errors > 0 {
         let text = format!(
             "{} scene frames without a predicted path (non-finite estimate)",
@@ -105,6 +110,23 @@ pub fn run_recorder(s: &RecorderSettings, bus: &BusSettings) -> Result<BTreeMap<
         Some(e) => Err(e),
         None => Ok(counts),
     }
+}
+
+/// After a signal the robot bridge still ramps the robot to damping: its
+/// safety events and commands belong in the log, so a recorder that saw a
+/// bridge keeps draining until the bridge says it finished (at most 3 s).
+fn record_the_bridge_stopping(
+    state: &mut RecorderState,
+    ports: &RecorderPorts,
+    recorder: &mut Recorder<impl Write + Seek>,
+    scene: &mut SceneWriter,
+) -> Result<()> {
+    let until = Instant::now() + Duration::from_secs(3);
+    while state.bridge_seen && !state.bridge_done && Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(5));
+        state.drain(ports, recorder, scene)?;
+    }
+    Ok(())
 }
 
 #[derive(Default)]
@@ -121,6 +143,8 @@ struct RecorderState {
     planner_seen: bool,
     controller_done: bool,
     controller_seen: bool,
+    bridge_seen: bool,
+    bridge_done: bool,
 }
 
 fn since(t: Option<Instant>) -> Duration {
@@ -208,7 +232,12 @@ impl RecorderState {
     ) -> Result<()> {
         let finished = hb.beat_state() == BeatState::Finished;
         match hb.sender() {
-            Role::Mocap | Role::Sim | Role::Bridge => self.source_done |= hb.ends_the_data(),
+            Role::Mocap | Role::Sim => self.source_done |= hb.ends_the_data(),
+            Role::Bridge => {
+                self.bridge_seen = true;
+                self.bridge_done = finished;
+                self.source_done |= hb.ends_the_data();
+            }
             Role::Controller => {
                 self.controller_seen = true;
                 self.controller_done = finished;
