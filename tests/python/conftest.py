@@ -1,6 +1,10 @@
 import os
 import pathlib
+import signal
+import socket
 import subprocess
+import threading
+import time
 
 import pytest
 
@@ -53,8 +57,6 @@ def policy():
 
 def free_port_pair() -> int:
     """A UDP port P with P and P+1 free on 127.0.0.1 (NatNet's command and data ports)."""
-    import socket
-
     for _ in range(50):
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as a:
             a.bind(("127.0.0.1", 0))
@@ -68,3 +70,75 @@ def free_port_pair() -> int:
             except OSError:
                 continue
     raise RuntimeError("no free port pair on 127.0.0.1")
+
+
+class Proc:
+    """A hitter process (`args` after the binary) whose stderr lines are
+    collected by a thread as they come, so tests wait on a line appearing."""
+
+    def __init__(self, args, env=None):
+        self.p = subprocess.Popen([str(hitter_bin()), *map(str, args)], env=env, text=True,
+                                  stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE)
+        self.lines = []
+        self._cond = threading.Condition()
+        self._eof = False
+        threading.Thread(target=self._read, daemon=True).start()
+
+    def _read(self):
+        for line in self.p.stderr:
+            with self._cond:
+                self.lines.append(line.rstrip("\n"))
+                self._cond.notify_all()
+        with self._cond:
+            self._eof = True
+            self._cond.notify_all()
+
+    def stderr(self):
+        with self._cond:
+            return "\n".join(self.lines)
+
+    def wait_for(self, text, deadline=60.0):
+        """Waits until a stderr line contains `text`; returns it."""
+        end = time.monotonic() + deadline
+        with self._cond:
+            while True:
+                for line in self.lines:
+                    if text in line:
+                        return line
+                left = end - time.monotonic()
+                if self._eof or left <= 0:
+                    break
+                self._cond.wait(left)
+        raise AssertionError(f"no stderr line with {text!r} within {deadline} s (exit code "
+                             f"{self.p.poll()}); stderr so far:\n{self.stderr()}")
+
+    def finish(self, timeout=60.0):
+        """Waits for the exit; returns (code, stdout, every stderr line)."""
+        # stdout read by a thread: a process that never ends fails by the
+        # timeout instead of blocking the test.
+        result = {}
+        reader = threading.Thread(target=lambda: result.setdefault("out", self.p.stdout.read()),
+                                  daemon=True)
+        reader.start()
+        self.p.wait(timeout=timeout)
+        reader.join(timeout=timeout)
+        with self._cond:
+            self._cond.wait_for(lambda: self._eof, timeout=timeout)
+            lines = list(self.lines)
+        return self.p.returncode, result.get("out", ""), lines
+
+    def interrupt(self, deadline=60.0):
+        """SIGINT, then waits for the exit; kills after `deadline`. Returns (code, killed)."""
+        if self.p.poll() is None:
+            self.p.send_signal(signal.SIGINT)
+        try:
+            return self.p.wait(timeout=deadline), False
+        except subprocess.TimeoutExpired:
+            self.p.kill()
+            return self.p.wait(), True
+
+    def stop(self):
+        if self.p.poll() is None:
+            self.p.kill()
+            self.p.wait()

@@ -10,9 +10,8 @@ asserts. The 26-ball figures of issue 19 come from scripts/deploy-rehearsal
 import json
 import signal
 
-from conftest import free_port_pair
+from conftest import Proc, free_port_pair
 from standin_fixture import dds_domain  # noqa: F401
-from test_g1_safety import Proc
 from test_mcap_logs import check_log
 
 DEADLINE = 120.0  # s

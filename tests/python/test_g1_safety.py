@@ -9,79 +9,15 @@ watchdog is a unit test of runtime::safety, on its own clock)."""
 
 import json
 import os
-import queue
 import signal
-import subprocess
-import threading
 import time
 
 import pytest
 
-from conftest import hitter_bin
+from conftest import Proc
 from standin_fixture import StandIn, dds_domain  # noqa: F401
 
 DEADLINE = 60.0  # s, for any condition to come true
-
-
-class Proc:
-    """A hitter process whose stderr lines are collected as they come."""
-
-    def __init__(self, args, env):
-        self.p = subprocess.Popen([str(hitter_bin()), *map(str, args)], env=env, text=True,
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-        self.lines = []
-        self._q = queue.Queue()
-        threading.Thread(target=self._read, daemon=True).start()
-
-    def _read(self):
-        for line in self.p.stderr:
-            self._q.put(line.rstrip("\n"))
-        self._q.put(None)
-
-    def wait_for(self, text, deadline=DEADLINE):
-        """Waits until a stderr line contains `text`; returns it."""
-        end = time.monotonic() + deadline
-        for line in self.lines:
-            if text in line:
-                return line
-        while time.monotonic() < end:
-            try:
-                line = self._q.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            if line is None:
-                break
-            self.lines.append(line)
-            if text in line:
-                return line
-        raise AssertionError(f"no line with {text!r} within {deadline} s; stderr so far:\n"
-                             + "\n".join(self.lines))
-
-    def finish(self, timeout=DEADLINE):
-        """Waits for the exit; returns (code, stdout, all stderr lines)."""
-        # stdout only: the reader thread owns stderr. A thread reads it so a
-        # process that never ends fails by the timeout instead of blocking.
-        result = {}
-        reader = threading.Thread(target=lambda: result.setdefault("out", self.p.stdout.read()),
-                                  daemon=True)
-        reader.start()
-        self.p.wait(timeout=timeout)
-        reader.join(timeout=timeout)
-        out = result.get("out", "")
-        while True:
-            try:
-                line = self._q.get(timeout=5)
-            except queue.Empty:
-                break
-            if line is None:
-                break
-            self.lines.append(line)
-        return self.p.returncode, out, self.lines
-
-    def stop(self):
-        if self.p.poll() is None:
-            self.p.kill()
-            self.p.wait()
 
 
 def bridge(domain, *extra):

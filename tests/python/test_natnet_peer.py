@@ -22,14 +22,12 @@ without the `natnet` package unless HITTER_REQUIRE_NATNET_PEER=1, where it fails
 
 import math
 import os
-import signal
-import subprocess
 import threading
 import time
 
 import pytest
 
-from conftest import free_port_pair, hitter_bin
+from conftest import Proc, free_port_pair
 from standin_fixture import dds_domain  # noqa: F401 (a fixture)
 
 READY_DEADLINE = 120.0  # s, for the "waiting for" line (a debug build on a busy machine)
@@ -53,55 +51,6 @@ def natnet_client_class():
         pytest.skip(msg)
     assert hasattr(natnet, "NatNetClient"), f"{natnet.__file__} is not python-natnet-client"
     return natnet.NatNetClient
-
-
-class Serve:
-    """`hitter sim serve`, its stderr read by a thread."""
-
-    def __init__(self, args):
-        self.p = subprocess.Popen([str(hitter_bin()), "sim", "serve", *map(str, args)],
-                                  stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                  stderr=subprocess.PIPE, text=True)
-        self.lines = []
-        self.cond = threading.Condition()
-        self.eof = False
-        threading.Thread(target=self._read, daemon=True).start()
-
-    def _read(self):
-        for line in self.p.stderr:
-            with self.cond:
-                self.lines.append(line.rstrip("\n"))
-                self.cond.notify_all()
-        with self.cond:
-            self.eof = True
-            self.cond.notify_all()
-
-    def stderr(self):
-        with self.cond:
-            return "\n".join(self.lines)
-
-    def wait_for(self, text, deadline):
-        end = time.monotonic() + deadline
-        with self.cond:
-            while True:
-                if any(text in line for line in self.lines):
-                    return
-                left = end - time.monotonic()
-                if self.eof or left <= 0:
-                    break
-                self.cond.wait(left)
-        raise AssertionError(f"no stderr line with {text!r} within {deadline} s "
-                             f"(exit code {self.p.poll()}); stderr:\n{self.stderr()}")
-
-    def stop(self, deadline):
-        """SIGINT, then waits for the exit; kills after `deadline`. Returns (code, killed)."""
-        if self.p.poll() is None:
-            self.p.send_signal(signal.SIGINT)
-        try:
-            return self.p.wait(timeout=deadline), False
-        except subprocess.TimeoutExpired:
-            self.p.kill()
-            return self.p.wait(), True
 
 
 def wait_until(cond, predicate, deadline):
@@ -130,7 +79,7 @@ def rotate(q_xyzw, v):
 def test_natnet_package_client_receives_sim_serve_stream(dds_domain, capsys):
     NatNetClient = natnet_client_class()
     port = free_port_pair()
-    serve = Serve(["--domain", dds_domain, "--interface", "lo", "--natnet", f"127.0.0.1:{port}",
+    serve = Proc(["sim", "serve", "--domain", dds_domain, "--interface", "lo", "--natnet", f"127.0.0.1:{port}",
                    "--connect-timeout", "60"])
     client = None
     try:
@@ -172,7 +121,7 @@ def test_natnet_package_client_receives_sim_serve_stream(dds_domain, capsys):
     finally:
         if client is not None:
             client.shutdown()  # before the server goes: no keep-alives into a closed port
-        code, killed = serve.stop(STOP_DEADLINE)
+        code, killed = serve.interrupt(STOP_DEADLINE)
 
     assert not killed, f"sim serve still running {STOP_DEADLINE} s after SIGINT; " \
                        f"stderr:\n{serve.stderr()}"

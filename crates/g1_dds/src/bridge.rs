@@ -14,11 +14,11 @@
 //! Robot states are stamped on the mocap clock (the newest frame's time plus
 //! the time since it arrived), the clock the planner's strike times use.
 
-use crate::check::{positive_duration, LOW_LEVEL_PERIOD};
+use crate::check::{positive_duration, StateListener, LOW_LEVEL_PERIOD};
 use crate::convert::{arm_sdk_cmd, low_cmd, state_message};
-use crate::dds::{drain, write, Link, Reader, Writer};
+use crate::dds::{write, Link, Writer};
 use crate::error::{DdsError, Result};
-use crate::idl::{LowCmd, LowState, Request, ARM_SDK_TOPIC, LOW_CMD_TOPIC};
+use crate::idl::{LowCmd, LowState, Request, ARM_SDK_TOPIC, LOW_CMD_TOPIC, SPORT_REQUEST_TOPIC};
 use crate::sport::{set_velocity, BaseFollow};
 use g1_model::{JointCommand, RobotState};
 use messages::{
@@ -78,11 +78,10 @@ impl LatencyStats {
             return None;
         }
         samples.sort_by(f64::total_cmp);
-        let at = |p: f64| samples[((samples.len() - 1) as f64 * p).round() as usize] * 1e3;
         Some(Self {
             samples: samples.len(),
-            median_ms: at(0.5),
-            p99_ms: at(0.99),
+            median_ms: runtime::bench::quantile(samples, 0.5) * 1e3,
+            p99_ms: runtime::bench::quantile(samples, 0.99) * 1e3,
         })
     }
 }
@@ -119,7 +118,7 @@ struct BusPorts {
 
 /// The robot's side of the bridge.
 struct RobotPorts {
-    states: Reader<LowState>,
+    states: StateListener,
     commands: Option<Writer<LowCmd>>,
     sport: Option<Writer<Request>>,
     topic: &'static str,
@@ -134,8 +133,6 @@ struct Inputs {
     mocap_silent: bool,
     command: Option<JointCommand>,
     tasks: Option<TaskTracker>,
-    states: u64,
-    crc_errors: u64,
 }
 
 /// Mocap frames in flight toward a command, for the latency figure.
@@ -205,7 +202,7 @@ pub fn run_bridge(s: &BridgeSettings, bus: &BusSettings) -> Result<BridgeSummary
         BridgeMode::ArmSdk => ARM_SDK_TOPIC,
     };
     let mut robot = RobotPorts {
-        states: link.low_state_reader()?,
+        states: StateListener::new(&link)?,
         // A dry run never creates a writer: nothing can reach the robot.
         commands: (!s.dry_run)
             .then(|| link.low_cmd_writer(topic))
@@ -227,7 +224,7 @@ pub fn run_bridge(s: &BridgeSettings, bus: &BusSettings) -> Result<BridgeSummary
     let mut beats = Beats::open(&bus, Role::Bridge)?;
     beats.beat(BeatState::Running, 0.0)?;
     let clock = BusClock::new(&bus);
-    let low = first_state(&link, &mut robot.states, &clock)?;
+    let low = robot.states.first(&link, BRIDGE_FIRST_STATE_TIMEOUT)?;
     eprintln!(
         "bridge: rt/lowstate on domain {} via {} (mode_machine {}); {} {}",
         s.domain,
@@ -245,31 +242,7 @@ pub fn run_bridge(s: &BridgeSettings, bus: &BusSettings) -> Result<BridgeSummary
     let t = bridge.state_time(bridge.now);
     beats.beat(BeatState::Finished, t)?;
     result?;
-    Ok(bridge.summary())
-}
-
-fn first_state(link: &Link, reader: &mut Reader<LowState>, clock: &BusClock) -> Result<LowState> {
-    let start = clock.now();
-    loop {
-        let mut first = None;
-        let mut bad = 0;
-        drain(reader, &mut bad, |m: LowState| {
-            if m.crc_ok() {
-                first = Some(m);
-            }
-        });
-        if let Some(m) = first {
-            return Ok(m);
-        }
-        if clock.now() - start > BRIDGE_FIRST_STATE_TIMEOUT {
-            return Err(DdsError::NoState {
-                domain: link.domain(),
-                interface: link.interface().into(),
-                seconds: BRIDGE_FIRST_STATE_TIMEOUT.as_secs_f64(),
-            });
-        }
-        std::thread::sleep(std::time::Duration::from_micros(250));
-    }
+    Ok(bridge.summary(s, &robot))
 }
 
 /// The bridge's state between ticks.
@@ -286,7 +259,6 @@ struct Bridge {
     sent: u64,
     ticks: u64,
     overruns: u64,
-    dry_run: bool,
 }
 
 impl Bridge {
@@ -303,8 +275,6 @@ impl Bridge {
                 mocap_silent: false,
                 command: None,
                 tasks: None,
-                states: 1,
-                crc_errors: 0,
             },
             safety,
             probe: LatencyProbe::new(),
@@ -317,7 +287,6 @@ impl Bridge {
             sent: 0,
             ticks: 0,
             overruns: 0,
-            dry_run: s.dry_run,
         })
     }
 
@@ -367,11 +336,23 @@ impl Bridge {
 
     fn stop(&mut self, now: f64, ports: &BusPorts) -> Result<()> {
         self.stop_at = Some(now);
+        self.with_events(ports, |safety, mut push| {
+            safety.request_stop(now, &mut push)
+        })
+    }
+
+    /// Runs `f` on the safety layer and publishes the events it reports.
+    /// The buffer is the bridge's, reserved at start: a tick allocates nothing.
+    fn with_events<R>(
+        &mut self,
+        ports: &BusPorts,
+        f: impl FnOnce(&mut Safety, &mut dyn FnMut(SafetyEvent)) -> R,
+    ) -> Result<R> {
         let mut events = std::mem::take(&mut self.events);
-        self.safety.request_stop(now, &mut |e| events.push(e));
+        let r = f(&mut self.safety, &mut |e| events.push(e));
         let published = events.drain(..).try_for_each(|e| self.event(e, ports));
         self.events = events;
-        published
+        published.map(|()| r)
     }
 
     fn event(&self, e: SafetyEvent, ports: &BusPorts) -> Result<()> {
@@ -385,20 +366,11 @@ impl Bridge {
     fn read(&mut self, s: &BridgeSettings, ports: &BusPorts, robot: &mut RobotPorts) -> Result<()> {
         let now = self.now;
         let inputs = &mut self.inputs;
-        let mut undecodable = 0;
-        let mut bad_crc = 0;
-        inputs.fresh_low = false;
-        drain(&mut robot.states, &mut undecodable, |m: LowState| {
-            if m.crc_ok() {
-                inputs.low = m;
-                inputs.low_at = now;
-                inputs.fresh_low = true;
-                inputs.states += 1;
-            } else {
-                bad_crc += 1;
-            }
-        });
-        inputs.crc_errors += undecodable + bad_crc;
+        inputs.fresh_low = robot.states.poll();
+        if let (true, Some(low)) = (inputs.fresh_low, robot.states.latest) {
+            inputs.low = low;
+            inputs.low_at = now;
+        }
         let silent = now - inputs.low_at;
         if silent > s.safety.state_timeout_s {
             // Logged like every safety event; the error ends the run.
@@ -473,18 +445,12 @@ impl Bridge {
             ports.states.publish(&state_msg)?;
         }
         let state: RobotState = state_from_message(&state_msg);
-        // The event buffer is the bridge's (reserved at start): a tick allocates nothing.
-        let mut events = std::mem::take(&mut self.events);
-        let mode = self.safety.tick(
-            self.now,
-            &state,
-            self.inputs.command.as_ref(),
-            &mut self.out,
-            &mut |e| events.push(e),
-        );
-        let published = events.drain(..).try_for_each(|e| self.event(e, ports));
-        self.events = events;
-        published?;
+        let (now, wanted) = (self.now, self.inputs.command);
+        let mut out = self.out;
+        let mode = self.with_events(ports, |safety, mut push| {
+            safety.tick(now, &state, wanted.as_ref(), &mut out, &mut push)
+        })?;
+        self.out = out;
         let weight = self.arm_weight(s, mode);
         let mode_machine = self.inputs.low.mode_machine;
         let cmd = match s.mode {
@@ -505,10 +471,10 @@ impl Bridge {
             tau_ff: self.out.tau_ff,
             weight,
             mode: mode.code(),
-            dry_run: self.dry_run,
+            dry_run: s.dry_run,
         })?;
         if s.mode == BridgeMode::ArmSdk {
-            self.walk(s, robot, &state_msg, mode)?;
+            self.walk(s, robot, &state, state_msg.base_valid, mode)?;
         }
         Ok(())
     }
@@ -531,7 +497,8 @@ impl Bridge {
         &mut self,
         s: &BridgeSettings,
         robot: &RobotPorts,
-        state: &RobotStateMsg,
+        state: &RobotState,
+        base_valid: bool,
         mode: SafetyMode,
     ) -> Result<()> {
         if self.now < self.next_sport {
@@ -542,11 +509,9 @@ impl Bridge {
             return Ok(());
         };
         tasks.update_base_target();
-        let moving = mode == SafetyMode::Control && !self.inputs.mocap_silent && state.base_valid;
+        let moving = mode == SafetyMode::Control && !self.inputs.mocap_silent && base_valid;
         let velocity = if moving {
-            let q = &state.base_quat_wxyz;
-            let yaw =
-                (2.0 * (q[0] * q[3] + q[1] * q[2])).atan2(1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]));
+            let yaw = state.base_rotation().euler_angles().2;
             s.base.velocity(
                 [state.base_pos[0], state.base_pos[1]],
                 yaw,
@@ -560,19 +525,19 @@ impl Bridge {
             write(
                 w,
                 set_velocity(velocity, s.base.duration, id),
-                "rt/api/sport/request",
+                SPORT_REQUEST_TOPIC,
             )?;
         }
         Ok(())
     }
 
-    fn summary(&mut self) -> BridgeSummary {
+    fn summary(&mut self, s: &BridgeSettings, robot: &RobotPorts) -> BridgeSummary {
         BridgeSummary {
-            states: self.inputs.states,
-            crc_errors: self.inputs.crc_errors,
+            states: robot.states.messages,
+            crc_errors: robot.states.crc_errors,
             sent: self.sent,
             ticks: self.ticks,
-            dry_run: self.dry_run,
+            dry_run: s.dry_run,
             safety: self.safety.counts(),
             latency: LatencyStats::of(&mut self.probe.samples),
             overruns: self.overruns,

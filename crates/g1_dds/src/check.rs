@@ -32,16 +32,19 @@ pub struct CheckReport {
     pub imu_quat_wxyz: [f64; 4],
 }
 
-/// Counts the valid low states as they arrive.
-struct StateListener {
+/// Counts the valid low states as they arrive (`g1 check`, `g1 damp`, the bridge).
+pub(crate) struct StateListener {
     reader: crate::dds::Reader<LowState>,
-    messages: u64,
-    crc_errors: u64,
-    latest: Option<LowState>,
+    /// Valid states so far.
+    pub(crate) messages: u64,
+    /// States dropped: a wrong CRC, or not decodable.
+    pub(crate) crc_errors: u64,
+    /// The newest valid state.
+    pub(crate) latest: Option<LowState>,
 }
 
 impl StateListener {
-    fn new(link: &Link) -> Result<Self> {
+    pub(crate) fn new(link: &Link) -> Result<Self> {
         Ok(Self {
             reader: link.low_state_reader()?,
             messages: 0,
@@ -51,7 +54,7 @@ impl StateListener {
     }
 
     /// Takes what arrived; true if a valid state did.
-    fn poll(&mut self) -> bool {
+    pub(crate) fn poll(&mut self) -> bool {
         let mut fresh = false;
         let (messages, latest) = (&mut self.messages, &mut self.latest);
         let mut undecodable = 0;
@@ -69,10 +72,10 @@ impl StateListener {
         fresh
     }
 
-    /// Waits for the first valid state.
-    fn first(&mut self, link: &Link) -> Result<LowState> {
+    /// Waits up to `timeout` for the first valid state.
+    pub(crate) fn first(&mut self, link: &Link, timeout: Duration) -> Result<LowState> {
         let start = Instant::now();
-        while start.elapsed() < FIRST_STATE_TIMEOUT {
+        while start.elapsed() < timeout {
             if self.poll() {
                 return Ok(self.latest.expect("a fresh state"));
             }
@@ -81,7 +84,7 @@ impl StateListener {
         Err(DdsError::NoState {
             domain: link.domain(),
             interface: link.interface().into(),
-            seconds: FIRST_STATE_TIMEOUT.as_secs_f64(),
+            seconds: timeout.as_secs_f64(),
         })
     }
 }
@@ -91,7 +94,7 @@ pub fn check(domain: u16, interface: &str, seconds: f64) -> Result<CheckReport> 
     let listen = positive_duration(seconds, "--seconds")?;
     let link = Link::open(domain, interface)?;
     let mut states = StateListener::new(&link)?;
-    states.first(&link)?;
+    states.first(&link, FIRST_STATE_TIMEOUT)?;
     let start = Instant::now();
     let counted_from = states.messages;
     while start.elapsed() < listen {
@@ -135,7 +138,7 @@ pub fn damp(domain: u16, interface: &str, seconds: f64) -> Result<DampReport> {
     let link = Link::open(domain, interface)?;
     let mut states = StateListener::new(&link)?;
     let writer = link.low_cmd_writer(LOW_CMD_TOPIC)?;
-    states.first(&link)?;
+    states.first(&link, FIRST_STATE_TIMEOUT)?;
     let start = Instant::now();
     let mut sent = 0u64;
     while start.elapsed() < duration {

@@ -158,8 +158,10 @@ impl Link {
     }
 }
 
-/// Takes every waiting sample; a sample that does not decode is counted in
-/// `bad` and skipped (a peer with another layout, or a damaged packet).
+/// Takes every waiting sample. A read error (a sample that does not decode:
+/// a peer with another layout, or a damaged packet) is counted in `bad` and
+/// ends this drain, so an error that repeats cannot hold the caller in a
+/// loop; the next call takes the rest.
 pub fn drain<T: DeserializeOwned + 'static>(
     reader: &mut Reader<T>,
     bad: &mut u64,
@@ -169,7 +171,10 @@ pub fn drain<T: DeserializeOwned + 'static>(
         match reader.take_next_sample() {
             Ok(Some(s)) => each(s.into_value()),
             Ok(None) => return,
-            Err(_) => *bad += 1,
+            Err(_) => {
+                *bad += 1;
+                return;
+            }
         }
     }
 }

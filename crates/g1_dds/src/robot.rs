@@ -33,6 +33,13 @@ pub struct RobotCounts {
     pub wrong_machine: u64,
 }
 
+impl RobotCounts {
+    /// Commands accepted, on `rt/lowcmd` and `rt/arm_sdk`.
+    pub fn commands(&self) -> u64 {
+        self.low_cmds + self.arm_sdk_cmds
+    }
+}
+
 /// The robot's DDS endpoints and what it was last told.
 pub struct RobotSide {
     states: Writer<LowState>,

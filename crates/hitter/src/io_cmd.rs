@@ -411,7 +411,7 @@ pub fn run(a: &RunArgs) -> Result<()> {
 }
 
 /// `hitter node <role> args...` as a command.
-fn node(role: &str, args: &[&str]) -> Result<Command> {
+pub(crate) fn node(role: &str, args: &[impl AsRef<std::ffi::OsStr>]) -> Result<Command> {
     let mut command = Command::new(std::env::current_exe()?);
     command.args(["node", role]).args(args);
     Ok(command)

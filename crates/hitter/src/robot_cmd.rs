@@ -1,6 +1,7 @@
 //! `hitter g1 ...`, `hitter node bridge` and `hitter run robot`: the real
 //! robot over DDS (crate `g1_dds`).
 
+use crate::io_cmd::node;
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use g1_dds::bridge::{BridgeMode, BridgeSettings};
@@ -136,12 +137,14 @@ impl BridgeArgs {
             }
             None => SafetyLimits::default(),
         };
+        let control_period = self.control_period_ms * 1e-3;
+        safety.validate(control_period)?;
         Ok(BridgeSettings {
             domain: self.dds.domain,
             interface: self.dds.interface.clone(),
             mode,
             dry_run: self.dry_run,
-            control_period: self.control_period_ms * 1e-3,
+            control_period,
             safety,
             base: Default::default(),
             mocap_timeout: 0.1,
@@ -462,11 +465,4 @@ fn bridge_args(b: &BridgeArgs, control_dt: f64) -> Vec<String> {
         v.extend(["--realtime".into(), p.to_string()]);
     }
     v
-}
-
-/// `hitter node <role> args...` as a command.
-fn node(role: &str, args: &[impl AsRef<std::ffi::OsStr>]) -> Result<std::process::Command> {
-    let mut command = std::process::Command::new(std::env::current_exe()?);
-    command.arg("node").arg(role).args(args);
-    Ok(command)
 }

@@ -133,6 +133,14 @@ impl Calibration {
         self.translation.into()
     }
 
+    /// The transform the other way, table frame to mocap frame (for a
+    /// stand-in server that streams a table-frame simulation as Motive would).
+    #[must_use]
+    pub fn inverse(&self) -> Self {
+        let rotation = self.rotation.inverse();
+        Self::new(rotation, -(rotation * self.translation))
+    }
+
     /// A mocap-frame point in the table frame.
     #[must_use]
     pub fn point(&self, p: [f64; 3]) -> [f64; 3] {
@@ -342,6 +350,26 @@ fn residuals(c: &Calibration, mocap: &[[f64; 3]], table: &[[f64; 3]]) -> (f64, f
 #[cfg(test)]
 mod unordered_tests {
     use super::*;
+
+    #[test]
+    fn the_inverse_undoes_the_transform() {
+        let c = Calibration::new(
+            UnitQuaternion::from_euler_angles(0.3, -0.2, 1.1),
+            Vector3::new(0.5, -1.0, 2.0),
+        );
+        let (p, q) = c.pose([1.0, 2.0, 3.0], [0.6, 0.0, 0.8, 0.0]);
+        let (back_p, back_q) = c.inverse().pose(p, q);
+        for (a, b) in back_p.iter().zip([1.0, 2.0, 3.0]) {
+            assert!((a - b).abs() < 1e-12, "{back_p:?}");
+        }
+        // The same rotation (q and -q are one).
+        let dot: f64 = back_q
+            .iter()
+            .zip([0.6, 0.0, 0.8, 0.0])
+            .map(|(a, b)| a * b)
+            .sum();
+        assert!((dot.abs() - 1.0).abs() < 1e-12, "{back_q:?}");
+    }
 
     #[test]
     fn shuffled_corners_fit_with_the_robot_on_its_side() {

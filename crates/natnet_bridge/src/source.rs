@@ -84,11 +84,10 @@ fn summary(values: impl Iterator<Item = f64>) -> LatencySummary {
         return LatencySummary::default();
     }
     sorted.sort_by(f64::total_cmp);
-    let at = |q: f64| sorted[((sorted.len() - 1) as f64 * q).round() as usize];
     LatencySummary {
         samples: sorted.len(),
-        median_s: at(0.5),
-        p99_s: at(0.99),
+        median_s: runtime::bench::quantile(&sorted, 0.5),
+        p99_s: runtime::bench::quantile(&sorted, 0.99),
     }
 }
 

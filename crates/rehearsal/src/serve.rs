@@ -81,7 +81,8 @@ struct Wire {
     _link: Link,
     robot: RobotSide,
     natnet: NatNetServer,
-    inverse: nalgebra::Isometry3<f64>,
+    /// Table frame to the stream's mocap frame.
+    to_mocap: Calibration,
     /// Wall time of capture time 0.
     epoch: Instant,
     /// Capture time of session time 0.
@@ -107,14 +108,6 @@ impl Wire {
         natnet_settings.multicast = s.multicast;
         let natnet = NatNetServer::start(&natnet_settings)
             .map_err(|e| RehearsalError::Peer(format!("NatNet server: {e}")))?;
-        let r = s.calibration.rotation_wxyz();
-        let rotation = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-            r[0], r[1], r[2], r[3],
-        ));
-        let table_from_mocap = nalgebra::Isometry3::from_parts(
-            nalgebra::Translation3::from(nalgebra::Vector3::from(s.calibration.translation())),
-            rotation,
-        );
         eprintln!(
             "sim serve: the G1 on DDS domain {} via {}, NatNet on {}; waiting for `hitter run \
              robot`",
@@ -132,7 +125,7 @@ impl Wire {
             _link: link,
             robot,
             natnet,
-            inverse: table_from_mocap.inverse(),
+            to_mocap: s.calibration.inverse(),
             epoch: Instant::now(),
             offset: 0.0,
             velocity: None,
@@ -166,21 +159,12 @@ impl Wire {
 
     /// One NatNet frame: the ball (when seen) and the pelvis, in the mocap frame.
     fn stream(&mut self, capture_t: f64, frame: &MocapFrame) -> Result<()> {
-        let ball = self.inverse * nalgebra::Point3::from(frame.ball);
-        let markers = [[ball.x, ball.y, ball.z]];
-        let q = frame.base_quat_wxyz;
-        let pose = self.inverse
-            * nalgebra::Isometry3::from_parts(
-                nalgebra::Translation3::from(nalgebra::Vector3::from(frame.base_pos)),
-                nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                    q[0], q[1], q[2], q[3],
-                )),
-            );
-        let r = pose.rotation;
+        let markers = [self.to_mocap.point(frame.ball)];
+        let (position, orientation_wxyz) = self.to_mocap.pose(frame.base_pos, frame.base_quat_wxyz);
         let body = ServerBody {
             id: PELVIS_ID,
-            position: pose.translation.vector.into(),
-            orientation_wxyz: [r.w, r.i, r.j, r.k],
+            position,
+            orientation_wxyz,
             tracking_valid: frame.base_valid,
         };
         let seen = if frame.ball_valid { &markers[..] } else { &[] };
@@ -203,8 +187,6 @@ impl Wire {
             let [vx, vy, _] = v.velocity;
             self.velocity = Some(([cos * vx - sin * vy, sin * vx + cos * vy], v.duration));
         }
-        self.counts.robot = self.robot.counts();
-        *self.shared.lock().unwrap_or_else(|e| e.into_inner()) = self.counts;
         Ok(())
     }
 
@@ -219,18 +201,20 @@ impl Wire {
         };
         self.epoch = Instant::now();
         let mut commands_since: Option<Instant> = None;
+        // The session's own mocap rate (360 Hz).
+        let frame_period = 1.0 / g1_sim::MocapConfig::default().rate;
         let mut t = 0.0;
         let mut next_frame = 0.0;
         loop {
-            t += 0.002;
+            t += self.control_dt();
             self.pace(t)?;
             self.publish(state)?;
             while next_frame <= t {
                 self.stream(next_frame, &standing)?;
-                next_frame += 1.0 / 360.0;
+                next_frame += frame_period;
             }
             let c = self.robot.counts();
-            let commanded = c.low_cmds + c.arm_sdk_cmds > 0;
+            let commanded = c.commands() > 0;
             let connected = !self.natnet.clients().is_empty();
             if commanded && connected {
                 let since = *commands_since.get_or_insert_with(Instant::now);
@@ -245,7 +229,7 @@ impl Wire {
                     self.connect_timeout.as_secs_f64(),
                     self.natnet.clients().len(),
                     self.natnet.command_addr(),
-                    c.low_cmds + c.arm_sdk_cmds,
+                    c.commands(),
                     self.natnet.command_addr(),
                 )));
             }
@@ -306,6 +290,16 @@ impl Agents for Wire {
             "sim serve: protocol done; the robot stays powered until its commands stop \
              (stop `hitter run robot` now)"
         );
+        let lingered = self.linger();
+        self.counts.robot = self.robot.counts();
+        *self.shared.lock().unwrap_or_else(|e| e.into_inner()) = self.counts;
+        lingered
+    }
+}
+
+impl Wire {
+    /// Publishes the last state until the commands stop for 0.5 s (30 s at most).
+    fn linger(&mut self) -> Result<()> {
         let Some(state) = self.last_state else {
             return Ok(());
         };
@@ -318,8 +312,7 @@ impl Agents for Wire {
                 break;
             }
             self.publish(&state)?;
-            let c = self.robot.counts();
-            let received = c.low_cmds + c.arm_sdk_cmds;
+            let received = self.robot.counts().commands();
             if received != last {
                 quiet_since = Instant::now();
                 last = received;

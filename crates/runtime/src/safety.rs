@@ -50,6 +50,33 @@ pub struct SafetyLimits {
     pub stop_ramp_s: f64,
 }
 
+impl SafetyLimits {
+    /// Every limit in its range, for a controller ticking every
+    /// `control_period` s (checked before anything meets the robot).
+    pub fn validate(&self, control_period: f64) -> Result<(), SafetyError> {
+        let checks = [
+            ("position_margin", self.position_margin, 0.0, 0.5),
+            ("target_rate_scale", self.target_rate_scale, 1e-3, 10.0),
+            ("torque_scale", self.torque_scale, 0.05, 10.0),
+            ("ramp_s", self.ramp_s, 0.0, 60.0),
+            ("watchdog_periods", self.watchdog_periods, 1.0, 1e3),
+            ("state_timeout_s", self.state_timeout_s, 1e-3, 10.0),
+            ("stop_ramp_s", self.stop_ramp_s, 0.0, 60.0),
+            ("control_period", control_period, 1e-4, 1.0),
+        ];
+        for (name, value, lo, hi) in checks {
+            if !(value.is_finite() && (lo..=hi).contains(&value)) {
+                return Err(SafetyError {
+                    name,
+                    value,
+                    why: "out of range",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Default for SafetyLimits {
     fn default() -> Self {
         Self {
@@ -223,25 +250,7 @@ impl Safety {
         now: f64,
         q: &[f64; NUM_JOINTS],
     ) -> Result<Self, SafetyError> {
-        let checks = [
-            ("position_margin", limits.position_margin, 0.0, 0.5),
-            ("target_rate_scale", limits.target_rate_scale, 1e-3, 10.0),
-            ("torque_scale", limits.torque_scale, 0.05, 10.0),
-            ("ramp_s", limits.ramp_s, 0.0, 60.0),
-            ("watchdog_periods", limits.watchdog_periods, 1.0, 1e3),
-            ("state_timeout_s", limits.state_timeout_s, 1e-3, 10.0),
-            ("stop_ramp_s", limits.stop_ramp_s, 0.0, 60.0),
-            ("control_period", control_period, 1e-4, 1.0),
-        ];
-        for (name, value, lo, hi) in checks {
-            if !(value.is_finite() && (lo..=hi).contains(&value)) {
-                return Err(SafetyError {
-                    name,
-                    value,
-                    why: "out of range",
-                });
-            }
-        }
+        limits.validate(control_period)?;
         Ok(Self {
             limits,
             control_period,
@@ -317,10 +326,11 @@ impl Safety {
         }
         match self.mode {
             SafetyMode::Ramp => self.ramp(now, out, wanted.is_some(), events),
-            SafetyMode::Control => {
-                let wanted = wanted.expect("control begins with a command");
-                self.limit(now, state, wanted, out, events);
-            }
+            // Control begins with a command; a caller that loses it damps.
+            SafetyMode::Control => match wanted {
+                Some(wanted) => self.limit(now, state, wanted, out, events),
+                None => damping(&state.q, out),
+            },
             SafetyMode::Damping | SafetyMode::Stopped => damping(&state.q, out),
             SafetyMode::Stopping => self.stop_ramp(now, state, out, events),
         }
