@@ -17,10 +17,25 @@
 //! post-bounce samples never mix), and balls that are not in flight (held,
 //! rolling, on the floor), which are flagged by [`EstimateQuality::in_flight`].
 //!
-//! After a bounce, until the new buffer has `post_bounce_samples` samples, the
-//! estimator keeps reporting the last pre-bounce estimate (its time of validity
-//! stays before the bounce, and its source says so) so that a predictor can carry
-//! it through the bounce with the bounce model.
+//! After a bounce the estimator keeps reporting the last pre-bounce estimate
+//! (its time of validity stays before the bounce, and its source says so) so
+//! that a predictor can carry it through the bounce with the bounce model, for
+//! as long as the post-bounce samples agree with that. At the bounce the held
+//! state is flown to the table contact (ball centre at the radius, descending;
+//! with the held spin in the spin model) and through the model's bounce. On
+//! every later sample the post-bounce samples `p_i` are compared with that
+//! carried flight, the quadratic `p̂ = p_c + v_c τ + ½ a(v_c) τ²` from the
+//! contact: `χ² = Σ |p_i − p̂(t_i)|² / σ²`, less the part of it a change of the
+//! held state within its uncertainty (the pre-bounce fit's covariance of
+//! position and velocity) explains. The fresh fit replaces the held estimate,
+//! for good until the next bounce, once it has `min_samples` and either its own
+//! `χ²` is lower than the carried flight's by more than
+//! `carried_rejection_chi2` (a likelihood-ratio test rejects the carried
+//! flight) or it has `post_bounce_samples`. `σ` is the pre-bounce window's
+//! measured noise, within [¼, 1] × `noise_sigma`. So a bounce the model
+//! predicts (in simulation) keeps the held estimate up to
+//! `post_bounce_samples`, and a real one it gets wrong hands over at
+//! `min_samples` or soon after.
 //!
 //! Spin: the part of the fitted acceleration that drag and gravity leave
 //! unexplained is, in the spin model, the Magnus term `k_m (ω × v)`, linear in
@@ -45,12 +60,13 @@
 //! [`Estimator::push`] allocates nothing and never returns NaN.
 
 use crate::dynamics::{
-    acceleration, decayed_spin, magnus_acceleration, spin_bounce_velocity, BallModel, BallState,
+    acceleration, bounce_velocity, decayed_spin, magnus_acceleration, spin_bounce_velocity,
+    BallModel, BallState, Integrator,
 };
 use crate::fit::{Prior, PriorMixture, QuadraticFit as Fit};
 use crate::params::{BallParams, ParamsError, Table};
 use crate::trajectory::Sample;
-use nalgebra::Vector3;
+use nalgebra::{Matrix2x3, Matrix3, Matrix6, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 /// Settings of the [`Estimator`]. Every field has a documented default.
@@ -71,16 +87,31 @@ pub struct EstimatorSettings {
     pub window_span: Option<f64>,
     /// Samples needed before a fresh fit is reported. Default 6.
     pub min_samples: usize,
-    /// Report the last pre-bounce estimate after a bounce until the new fit is
-    /// ready (see the module docs). Default true.
+    /// Report the last pre-bounce estimate after a bounce until the
+    /// post-bounce fit replaces it (see the module docs). Default true.
     pub hold_through_bounce: bool,
-    /// Samples a post-bounce fit needs before it replaces the held pre-bounce
-    /// estimate (at least `min_samples`). Default 10; 6 in
-    /// [`EstimatorSettings::spin`], whose friction bounce is the less certain
-    /// prediction (on every recording 6 beats 10 with the spin model; with the
-    /// no-spin model it gains ≤ 1 mm there and shortens the simulated rallies,
-    /// where the model bounce is exact; README).
+    /// Samples after which a post-bounce fit replaces the held pre-bounce
+    /// estimate whatever the evidence (at least `min_samples`; earlier, from
+    /// `min_samples` on, when the samples reject the held estimate's flight,
+    /// see `carried_rejection_chi2` and the module docs). Default 10: with a
+    /// fixed 6, simulated rallies, where the model bounce is exact, got
+    /// shorter (README), and with the evidence rule the recordings do as well
+    /// as with 6. 6 in [`EstimatorSettings::spin`], whose friction bounce is
+    /// the less certain prediction: on every recording 6 beats 10 with the
+    /// spin model, and with the evidence rule 8 and 10 still lose 0.3–0.8 mm
+    /// at 0.2 s on SpinDOE (its post-bounce fit already leans on the carried
+    /// spin through `accel_prior_narrow_sigma`).
     pub post_bounce_samples: usize,
+    /// The likelihood-ratio statistic above which the post-bounce samples
+    /// reject the held estimate's flight carried through the bounce, and the
+    /// fresh fit replaces it from `min_samples` on, before
+    /// `post_bounce_samples` (see the module docs and
+    /// [`CARRIED_REJECTION_CHI2`] for the choice). `None`: the fixed count
+    /// `post_bounce_samples`. Default 20 ([`CARRIED_REJECTION_CHI2`]); unused
+    /// by [`EstimatorSettings::spin`], whose `post_bounce_samples` is
+    /// `min_samples`, and by [`EstimatorSettings::hitter_baseline`], which
+    /// holds nothing.
+    pub carried_rejection_chi2: Option<f64>,
     /// A longer gap between samples restarts the fit, s. Default 0.1.
     pub max_gap: f64,
     /// Largest distance of a sample from the fit's extrapolation, m. Default 0.05.
@@ -129,6 +160,7 @@ impl Default for EstimatorSettings {
             min_samples: 6,
             hold_through_bounce: true,
             post_bounce_samples: 10,
+            carried_rejection_chi2: Some(CARRIED_REJECTION_CHI2),
             max_gap: 0.1,
             outlier_gate: 0.05,
             outlier_run: 3,
@@ -230,7 +262,7 @@ pub enum EstimateSource {
     /// The current window's fit, evaluated at its latest sample.
     Fit,
     /// The last estimate before a detected bounce, held until the post-bounce
-    /// fit has enough samples.
+    /// fit replaces it (see the module docs for when).
     HeldBeforeBounce,
 }
 
@@ -352,6 +384,88 @@ impl Ring {
     }
 }
 
+/// Steps of the flight of the held estimate to the table contact, and their
+/// length, s: at most 0.5 s of flight.
+const CARRY_STEPS: usize = 250;
+const CARRY_DT: f64 = 0.002;
+/// Halvings of the step that crosses the table (2 ms / 2³⁰, well below 1 ns).
+const CARRY_BISECTIONS: usize = 30;
+/// Changes of the held position (m) and velocity (m/s) whose carried flights
+/// give the carried flight's derivatives by the held state (it is smooth in it).
+const CARRY_DP: f64 = 1e-4;
+const CARRY_DV: f64 = 1e-3;
+
+/// Default of [`EstimatorSettings::carried_rejection_chi2`].
+///
+/// If the model bounce is right, the statistic is about χ² with 6 degrees
+/// of freedom (the held position and velocity; the fresh fit's acceleration
+/// is tied to the model's by its prior): its median at 6 samples on synthetic
+/// shots with the model's bounce (2 mm noise) was 5.4, χ²₆'s is 5.3. 20 is
+/// χ²₆'s 99.7 % quantile, so the up to 4 tests of a bounce (samples 6 to 9 of
+/// the default settings) hand over early on about 1 % of the bounces the
+/// model predicts:
+/// measured, none of 200 synthetic shots at 1 mm noise (the simulator's), 2
+/// at 2 mm (`noise_sigma`); a horizontal restitution 0.1 off hands over at 6
+/// samples on 99 % of them at 1 mm (at 2 mm, 37–39 % at 6 and 83 % by 8). On
+/// the four recordings the hand-over then does as well as a fixed 6 to
+/// 0.1 mm at every horizon; 16.8 (χ²₆'s 99 %) does too but hands over early
+/// on 3.5 % of the synthetic shots; 25 costs TT3D 0.2 mm at 0.1 s.
+///
+/// Without the held state's uncertainty in the test (the plain χ² of the
+/// samples about the carried flight) 42 % of those synthetic shots at 2 mm
+/// hand over early: the held state's own error (≈1 mm, 0.05 m/s at 2 mm
+/// noise) is the size of the noise.
+pub const CARRIED_REJECTION_CHI2: f64 = 20.0;
+
+/// A flight through the table contact: the contact (time, ball centre) and
+/// the velocity and flight acceleration just before and after it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Contact {
+    t: f64,
+    p: Vector3<f64>,
+    v_in: Vector3<f64>,
+    a_in: Vector3<f64>,
+    v_out: Vector3<f64>,
+    a_out: Vector3<f64>,
+}
+
+impl Contact {
+    /// The ball centre at `t`: the quadratic from the contact (before it,
+    /// the incoming one).
+    fn position(&self, t: f64) -> Vector3<f64> {
+        let tau = t - self.t;
+        let (v, a) = if tau >= 0.0 {
+            (self.v_out, self.a_out)
+        } else {
+            (self.v_in, self.a_in)
+        };
+        self.p + v * tau + a * (0.5 * tau * tau)
+    }
+
+    fn is_finite(&self) -> bool {
+        let finite = |v: &Vector3<f64>| v.iter().all(|x| x.is_finite());
+        self.t.is_finite()
+            && finite(&self.p)
+            && finite(&self.v_in)
+            && finite(&self.a_in)
+            && finite(&self.v_out)
+            && finite(&self.a_out)
+    }
+}
+
+/// The held estimate carried through the bounce (see the module docs): its
+/// flight, the flights of the held state with each of its six components
+/// (position, velocity) moved by [`CARRY_DP`] or [`CARRY_DV`], the precision
+/// of that state (the inverse of its covariance per unit noise variance, from
+/// the pre-bounce fit) and the noise `σ` the flight is tested at.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Carried {
+    flight: Contact,
+    moved: [Contact; 6],
+    precision: Matrix6<f64>,
+    sigma: f64,
+}
+
 /// Most outliers remembered for a restart.
 const PENDING_CAP: usize = 8;
 
@@ -370,6 +484,8 @@ pub struct Estimator {
     behind: Option<(f64, u32)>,
     fit: Option<Fit>,
     held: Option<BallEstimate>,
+    /// The held estimate carried through the bounce (see the module docs).
+    carried: Option<Carried>,
     /// Spin carried through the last bounce (see the module docs), rad/s;
     /// `None` in the first flight phase.
     spin_prior: Option<Vector3<f64>>,
@@ -423,6 +539,11 @@ impl Estimator {
         if !(s.min_flight_speed.is_finite() && s.min_flight_speed >= 0.0) {
             return bad("min_flight_speed", "must be finite and >= 0");
         }
+        if s.carried_rejection_chi2
+            .is_some_and(|c| !(c.is_finite() && c >= 0.0))
+        {
+            return bad("carried_rejection_chi2", "must be finite and >= 0");
+        }
         Ok(Self {
             ring: Ring::with_capacity(settings.window),
             settings,
@@ -437,6 +558,7 @@ impl Estimator {
             behind: None,
             fit: None,
             held: None,
+            carried: None,
             spin_prior: None,
             stats: EstimatorStats::default(),
         })
@@ -465,6 +587,7 @@ impl Estimator {
         self.behind = None;
         self.fit = None;
         self.held = None;
+        self.carried = None;
         self.spin_prior = None;
     }
 
@@ -490,19 +613,15 @@ impl Estimator {
     }
 
     /// The current estimate, if any: the window's fit once it has enough
-    /// samples, or the held pre-bounce estimate while a post-bounce fit fills.
+    /// samples, or the held pre-bounce estimate until the post-bounce fit
+    /// replaces it (see the module docs).
     pub fn estimate(&self) -> Option<BallEstimate> {
-        let from_fit = self.fit.and_then(|fit| {
-            let needed = if self.held.is_some() {
-                self.settings
-                    .post_bounce_samples
-                    .max(self.settings.min_samples)
-            } else {
-                self.settings.min_samples
-            };
-            (fit.n >= needed).then(|| self.estimate_from(&fit))
-        });
-        from_fit.or(self.held)
+        if self.held.is_some() {
+            return self.held;
+        }
+        self.fit
+            .filter(|fit| fit.n >= self.settings.min_samples)
+            .map(|fit| self.estimate_from(&fit))
     }
 
     fn estimate_from(&self, fit: &Fit) -> BallEstimate {
@@ -701,6 +820,18 @@ impl Estimator {
                 e.quality.source = EstimateSource::HeldBeforeBounce;
                 e
             });
+        // A new held estimate is carried through this bounce (while the pre-
+        // bounce window is still in the ring); one held from an earlier
+        // bounce keeps the flight carried through that one.
+        let tested = self.settings.carried_rejection_chi2.is_some()
+            && self.settings.post_bounce_samples > self.settings.min_samples;
+        self.carried = match before {
+            Some(held) if tested => self
+                .fit
+                .and_then(|fit| self.carry_through_bounce(&held, &fit)),
+            Some(_) => None,
+            None => self.carried.filter(|_| self.held.is_some()),
+        };
         self.ring.clear();
         self.pending_len = 0;
         self.fit = None;
@@ -739,15 +870,208 @@ impl Estimator {
             }
         }
         self.fit = self.refit();
-        let enough = self.fit.is_some_and(|f| {
-            f.n >= self
-                .settings
-                .post_bounce_samples
-                .max(self.settings.min_samples)
-        });
-        if enough {
+        if self.held.is_some() && self.fit.is_some_and(|f| self.hands_over(&f)) {
             self.held = None;
+            self.carried = None;
         }
+    }
+
+    /// Whether the post-bounce fit `fit` replaces the held estimate (see the
+    /// module docs): it has `min_samples` and either `post_bounce_samples` or
+    /// evidence against the carried flight.
+    fn hands_over(&self, fit: &Fit) -> bool {
+        let s = &self.settings;
+        if fit.n < s.min_samples {
+            return false;
+        }
+        if fit.n >= s.post_bounce_samples.max(s.min_samples) {
+            return true;
+        }
+        match (s.carried_rejection_chi2, &self.carried) {
+            (Some(threshold), Some(carried)) => {
+                self.carried_likelihood_ratio(carried, fit) > threshold
+            }
+            _ => false,
+        }
+    }
+
+    /// `χ²` of the window's samples about the carried flight (marginalised
+    /// over the held state's uncertainty) minus that about the fit, both at
+    /// the carried flight's `σ`: twice the log-likelihood ratio of the fit
+    /// over the carried flight.
+    fn carried_likelihood_ratio(&self, carried: &Carried, fit: &Fit) -> f64 {
+        let steps = [CARRY_DP, CARRY_DP, CARRY_DP, CARRY_DV, CARRY_DV, CARRY_DV];
+        let mut about_carried = 0.0;
+        let mut along = Vector6::zeros();
+        let mut normal = carried.precision;
+        for s in self.ring.iter() {
+            let p = carried.flight.position(s.t);
+            let r = s.p - p;
+            let cols: [Vector3<f64>; 6] =
+                std::array::from_fn(|k| (carried.moved[k].position(s.t) - p) / steps[k]);
+            about_carried += r.norm_squared();
+            for k in 0..6 {
+                along[k] += cols[k].dot(&r);
+                for l in 0..6 {
+                    normal[(k, l)] += cols[k].dot(&cols[l]);
+                }
+            }
+        }
+        // Less the part of the residual that a change of the held state
+        // explains, weighed by its uncertainty: the residual's covariance is
+        // σ² (I + J C Jᵀ) for the held state's covariance σ² C, whose inverse
+        // form (Woodbury) needs only the 6×6 `C⁻¹ + JᵀJ`.
+        if let Some(chol) = normal.cholesky() {
+            about_carried -= along.dot(&chol.solve(&along));
+        }
+        let about_fit = 3.0 * fit.n as f64 * fit.rms * fit.rms;
+        (about_carried - about_fit) / (carried.sigma * carried.sigma)
+    }
+
+    /// The held estimate carried through the bounce (see [`Carried`]); `None`
+    /// when it does not reach the table within [`CARRY_STEPS`] steps. `fit`
+    /// is the fit the held estimate comes from.
+    fn carry_through_bounce(&self, held: &BallEstimate, fit: &Fit) -> Option<Carried> {
+        let flight = self.contact_of(&held.state, &held.spin)?;
+        let mut moved = [flight; 6];
+        for (k, m) in moved.iter_mut().enumerate() {
+            let mut state = held.state;
+            if k < 3 {
+                state.p[k] += CARRY_DP;
+            } else {
+                state.v[k - 3] += CARRY_DV;
+            }
+            *m = self.contact_of(&state, &held.spin)?;
+        }
+        Some(Carried {
+            flight,
+            moved,
+            precision: self.state_precision(fit, held.state.t)?,
+            sigma: self.noise_estimate(fit),
+        })
+    }
+
+    /// The noise `σ` the carried flight is tested at: the RMS residual of a
+    /// plain quadratic fit of the pre-bounce window `fit` was fitted to (no
+    /// prior, whose pull on a spinning ball's acceleration would read as
+    /// noise), scaled for its 9 fitted coefficients, within
+    /// [¼ `noise_sigma`, `noise_sigma`].
+    ///
+    /// Measured because `noise_sigma` (2 mm) is twice the simulator's noise
+    /// and 3–14 times that of the MPI and Vicon recordings, where it would
+    /// let wrong bounces hold (with `noise_sigma` alone TT3D loses 0.5 mm at
+    /// 0.1 s against a fixed 6, and so it does with the measured noise
+    /// floored at `noise_sigma`); at most `noise_sigma` because a noisier
+    /// window (SpinDOE's reach 8 mm) is as often a flight the model does
+    /// not describe, and its weaker test held wrong bounces (uncapped,
+    /// SpinDOE loses 0.7 mm at 0.2 s); at least a quarter of it so that a
+    /// smoothed stream does not make the test a hair trigger.
+    fn noise_estimate(&self, fit: &Fit) -> f64 {
+        let noise = self.settings.noise_sigma;
+        let n = 3.0 * self.ring.len as f64;
+        let rms = Fit::new(self.ring.iter(), fit.t_ref, None)
+            .filter(|_| n > 9.0)
+            .map_or(noise, |plain| plain.rms * (n / (n - 9.0)).sqrt());
+        rms.clamp(0.25 * noise, noise)
+    }
+
+    /// The precision of the position and velocity of the window's fit `fit` at
+    /// `t` (the inverse of their covariance per unit noise variance), ordered
+    /// `(p, v)`; each axis has the same.
+    fn state_precision(&self, fit: &Fit, t: f64) -> Option<Matrix6<f64>> {
+        let mut sums = [0.0f64; 5];
+        for s in self.ring.iter() {
+            let tau = s.t - fit.t_ref;
+            let mut pw = 1.0;
+            for sk in sums.iter_mut() {
+                *sk += pw;
+                pw *= tau;
+            }
+        }
+        let [s0, s1, s2, s3, s4] = sums;
+        let mut normal = Matrix3::new(s0, s1, s2, s1, s2, s3, s2, s3, s4);
+        if let Some(sigma_a) = self.settings.accel_prior_sigma {
+            normal[(2, 2)] += (2.0 * self.settings.noise_sigma / sigma_a).powi(2);
+        }
+        let tau = t - fit.t_ref;
+        let at = Matrix2x3::new(1.0, tau, tau * tau, 0.0, 1.0, 2.0 * tau);
+        let cov = at * normal.try_inverse()? * at.transpose();
+        let pv = cov.try_inverse()?;
+        let mut precision = Matrix6::zeros();
+        for axis in 0..3 {
+            for (i, j) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                precision[(axis + 3 * i, axis + 3 * j)] = pv[(i, j)];
+            }
+        }
+        precision.iter().all(|x| x.is_finite()).then_some(precision)
+    }
+
+    /// `state` (with spin `spin`, used by the spin model) flown to the table
+    /// contact, ball centre at the radius descending, and through the bounce
+    /// model; `None` when it does not reach the table within [`CARRY_STEPS`]
+    /// steps.
+    fn contact_of(&self, state: &BallState, spin: &Vector3<f64>) -> Option<Contact> {
+        let params = &self.params;
+        let with_spin = self.settings.model == BallModel::Spin;
+        let r = params.radius;
+        let step = |s: &BallState, w: &Vector3<f64>, dt: f64| {
+            if with_spin {
+                Integrator::Rk4.step_spin(params, s, w, dt)
+            } else {
+                (Integrator::Rk4.step(params, s, dt), *w)
+            }
+        };
+        let accel = |v: &Vector3<f64>, w: &Vector3<f64>| {
+            let a = acceleration(params, v);
+            if with_spin {
+                a + magnus_acceleration(params, w, v)
+            } else {
+                a
+            }
+        };
+        let mut s = *state;
+        let mut w = if with_spin { *spin } else { Vector3::zeros() };
+        let mut contact = (s.p.z <= r && s.v.z < 0.0).then_some((s, w));
+        for _ in 0..CARRY_STEPS {
+            if contact.is_some() {
+                break;
+            }
+            let (next, w_next) = step(&s, &w, CARRY_DT);
+            if !next.is_finite() {
+                return None;
+            }
+            if next.p.z <= r {
+                // Bisect the step for the contact (the ball falls there, its
+                // height decreases along the step).
+                let (mut lo, mut hi) = (0.0, CARRY_DT);
+                for _ in 0..CARRY_BISECTIONS {
+                    let mid = 0.5 * (lo + hi);
+                    if step(&s, &w, mid).0.p.z > r {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                contact = Some(step(&s, &w, hi));
+            }
+            s = next;
+            w = w_next;
+        }
+        let (c, w_c) = contact?;
+        let (v_out, w_out) = if with_spin {
+            spin_bounce_velocity(params, &c.v, &w_c)
+        } else {
+            (bounce_velocity(params, &c.v), w_c)
+        };
+        let contact = Contact {
+            t: c.t,
+            p: c.p,
+            v_in: c.v,
+            a_in: accel(&c.v, &w_c),
+            v_out,
+            a_out: accel(&v_out, &w_out),
+        };
+        contact.is_finite().then_some(contact)
     }
 
     fn refit(&self) -> Option<Fit> {

@@ -1,6 +1,7 @@
 //! The estimator on synthetic mocap with known truth: recovery of p and v,
 //! bounce handling, and each kind of bad input.
 
+use ball_model::synthetic::{shots, SyntheticSettings};
 use ball_model::{
     BallParams, BallState, EstimateSource, Estimator, EstimatorSettings, Predictor,
     PredictorSettings, SampleEvent, Table,
@@ -408,4 +409,120 @@ fn issue_23_a_forward_time_glitch_is_recovered_from() {
         usable_after_glitch > 150,
         "{usable_after_glitch} usable estimates after the glitch"
     );
+}
+
+/// Per synthetic shot (40, seeded; bounces as `truth` has them, mocap noise
+/// `noise` 1σ, no dropouts or ghosts) of an estimator with `settings` and the
+/// default parameters: the samples of the post-bounce fit when it first
+/// replaces the held pre-bounce estimate after the (last) bounce. Checks
+/// that it never switches back.
+fn post_bounce_hand_overs(truth: BallParams, noise: f64, settings: EstimatorSettings) -> Vec<u32> {
+    let synthetic = SyntheticSettings {
+        noise,
+        dropout: 0.0,
+        ghost: 0.0,
+        seed: 11,
+        ..Default::default()
+    };
+    let flights = shots(&truth, &synthetic).unwrap();
+    flights
+        .iter()
+        .map(|flight| {
+            let mut est =
+                Estimator::new(settings, BallParams::default(), Table::default()).unwrap();
+            let mut handed_over = None;
+            for s in &flight.samples {
+                let u = est.push(s.t, s.p.into());
+                if u.event == SampleEvent::Bounce {
+                    // A noisy 3-sample fit can see a second bounce: count from it.
+                    handed_over = None;
+                }
+                let Some(e) = u.estimate.filter(|_| est.stats().bounces > 0) else {
+                    continue;
+                };
+                match (e.quality.source, handed_over) {
+                    (EstimateSource::Fit, None) => handed_over = Some(e.quality.samples),
+                    (EstimateSource::HeldBeforeBounce, Some(n)) => {
+                        panic!("{}: back to the held estimate after {n}", flight.name)
+                    }
+                    _ => {}
+                }
+            }
+            handed_over.unwrap_or_else(|| panic!("{}: no post-bounce fit", flight.name))
+        })
+        .collect()
+}
+
+/// How many of `hand_overs` are at most `n` samples.
+fn by(hand_overs: &[u32], n: u32) -> usize {
+    hand_overs.iter().filter(|&&k| k <= n).count()
+}
+
+/// A bounce the model predicts exactly, mocap noise at `noise_sigma` (and at
+/// the simulator's 1 mm): the post-bounce samples never reject the held
+/// estimate's carried flight, and it is kept until `post_bounce_samples`.
+#[test]
+fn a_bounce_the_model_predicts_keeps_the_held_estimate_until_post_bounce_samples() {
+    let settings = EstimatorSettings::default();
+    let full = settings.post_bounce_samples as u32;
+    for noise in [settings.noise_sigma, 0.001] {
+        let hand_overs = post_bounce_hand_overs(BallParams::default(), noise, settings);
+        eprintln!("noise {noise}: hand-overs {hand_overs:?}");
+        assert!(hand_overs.iter().all(|&n| n >= full - 1 && n <= full + 1));
+        // The statistic's false alarms are about 1 % of the bounces.
+        assert!(
+            by(&hand_overs, full - 1) <= 1,
+            "noise {noise}: {} of 40 early",
+            by(&hand_overs, full - 1)
+        );
+    }
+}
+
+/// A bounce the model gets wrong (the true horizontal restitution 0.1 above
+/// or below the model's), noise at `noise_sigma`: the fresh fit takes over at
+/// `min_samples` or soon after, where the fixed count waits for
+/// `post_bounce_samples`; at 1 mm noise nearly always at `min_samples`.
+#[test]
+fn a_bounce_the_model_gets_wrong_hands_over_to_the_fresh_fit_early() {
+    let settings = EstimatorSettings::default();
+    let (min, full) = (
+        settings.min_samples as u32,
+        settings.post_bounce_samples as u32,
+    );
+    let fixed = EstimatorSettings {
+        carried_rejection_chi2: None,
+        ..settings
+    };
+    let model = BallParams::default();
+    for dh in [0.1, -0.1] {
+        let truth = BallParams {
+            restitution_h: model.restitution_h + dh,
+            ..model
+        };
+        let noisy = post_bounce_hand_overs(truth, settings.noise_sigma, settings);
+        let mean = noisy.iter().sum::<u32>() as f64 / noisy.len() as f64;
+        eprintln!("Ch {dh:+}, 2 mm: hand-overs {noisy:?}, mean {mean:.2}");
+        assert!(noisy.iter().all(|&n| n >= min));
+        assert!(mean < 0.5 * (min + full) as f64, "mean hand-over {mean:.2}");
+        assert!(
+            by(&noisy, min + 1) >= 20,
+            "{} of 40 by {}",
+            by(&noisy, min + 1),
+            min + 1
+        );
+        let clean = post_bounce_hand_overs(truth, 0.001, settings);
+        eprintln!("Ch {dh:+}, 1 mm: hand-overs {clean:?}");
+        assert!(by(&clean, min) >= 38, "{} of 40 at {min}", by(&clean, min));
+        // Without the evidence rule: the fixed count.
+        let waited = post_bounce_hand_overs(truth, settings.noise_sigma, fixed);
+        assert!(waited.iter().all(|&n| n >= full - 1), "{waited:?}");
+    }
+    // HITTER's baseline holds nothing: the fit at `min_samples`.
+    let baseline = EstimatorSettings::hitter_baseline();
+    let truth = BallParams {
+        restitution_h: model.restitution_h + 0.1,
+        ..model
+    };
+    let plain = post_bounce_hand_overs(truth, settings.noise_sigma, baseline);
+    assert!(plain.iter().all(|&n| n <= min), "{plain:?}");
 }
