@@ -94,7 +94,10 @@ fn the_estimator_never_emits_nan() {
 /// (data set, max median position error m, max median time error s, min coverage) at 0.3 s.
 const ACCURACY: [(&str, f64, f64, f64); 4] = [
     ("tt3d", 0.035, 0.015, 0.85),
-    ("spindoe", 0.080, 0.025, 0.70),
+    // Scored on its own table, without a net (the reader knows): the
+    // frames a net wrongly ended are the hard ones (9.2 cm, 88 %; on a
+    // netted table 7.0 cm, 76 %).
+    ("spindoe", 0.095, 0.025, 0.85),
     ("mpi", 0.030, 0.020, 0.90),
     ("vicon", 0.030, 0.015, 0.65),
 ];
@@ -251,6 +254,9 @@ fn the_spin_model_is_as_accurate_as_no_spin_on_human_play_and_low_spin() {
 /// table without a net: 43% of its balls cross the net line below the net's
 /// top, so its launcher set-up had none. Bounds are today's figures plus a
 /// margin; the issue's targets (4 cm at 0.3 s, 2.5 cm at 0.2 s) are not met.
+/// The default `spin_shrinkage` (2, chosen for human play) costs these
+/// heavily spinning balls 0.5 cm at 0.2 s (3.20 with 0, the value the
+/// prediction fit chooses for SpinDOE; issue 22).
 #[test]
 fn spin_model_beats_the_no_spin_model_on_spinning_balls() {
     let Some(shared) = shared_dir() else { return };
@@ -274,7 +280,7 @@ fn spin_model_beats_the_no_spin_model_on_spinning_balls() {
         nospin.1
     );
     assert!(
-        spin.0 <= 0.034 && spin.1 <= 0.088 && spin.2 >= 0.80,
+        spin.0 <= 0.040 && spin.1 <= 0.095 && spin.2 >= 0.80,
         "{spin:?}"
     );
 

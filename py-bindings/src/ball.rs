@@ -1,7 +1,7 @@
 //! Ball model bindings.
 
 use crate::util::{matrix, parallel, row, thread_count, vector};
-use ball_model::identify::{identify, IdentifySettings};
+use ball_model::identify_prediction::{fit_recordings, Objective};
 use ball_model::{
     BallEstimate, BallModel, BallParams, BallState, EstimateSource, Estimator, EstimatorSettings,
     Integrator, Predictor, PredictorSettings, Sample, StopReason, Table, Trajectory,
@@ -110,6 +110,11 @@ impl PyBallParams {
     fn spin_parallel_gain(&self) -> f64 {
         self.inner.spin_parallel_gain
     }
+    /// How far a prediction trusts the curvature seen in flight (see the TOML key).
+    #[getter]
+    fn spin_shrinkage(&self) -> f64 {
+        self.inner.spin_shrinkage
+    }
 
     /// Parses TOML text (the `hitter ball fit` format).
     #[staticmethod]
@@ -129,9 +134,11 @@ impl PyBallParams {
         let p = &self.inner;
         format!(
             "BallParams(drag_k={}, restitution_h={}, restitution_v={}, gravity={}, radius={}, racket_restitution={}, \
-             magnus_k={}, spin_decay={}, table_friction={}, spin_inertia_ratio={}, spin_parallel_gain={})",
+             magnus_k={}, spin_decay={}, table_friction={}, spin_inertia_ratio={}, spin_parallel_gain={}, \
+             spin_shrinkage={})",
             p.drag_k, p.restitution_h, p.restitution_v, p.gravity, p.radius, p.racket_restitution,
-            p.magnus_k, p.spin_decay, p.table_friction, p.spin_inertia_ratio, p.spin_parallel_gain
+            p.magnus_k, p.spin_decay, p.table_friction, p.spin_inertia_ratio, p.spin_parallel_gain,
+            p.spin_shrinkage
         )
     }
 
@@ -650,14 +657,33 @@ impl PyEstimatorBatch {
     }
 }
 
-/// Identifies drag_k, restitution_h, restitution_v from trajectories: a list of
-/// `(T, 4)` arrays `[t, x, y, z]` in the table frame. Returns
-/// `(BallParams, report dict)`.
+/// Fits the ball parameters to trajectories, as `hitter ball fit`: a list of
+/// `(T, 4)` arrays `[t, x, y, z]` in the table frame. `objective`
+/// "prediction" (default) chooses the parameters that predict the
+/// trajectories' crossings best (starting from HITTER's regression);
+/// "regression" is HITTER's per-sample regression. `model` "nospin" or
+/// "spin". Returns `(BallParams, report dict)`: the regression's figures
+/// (when it had the data) and, for "prediction", `prediction_frames`,
+/// `prediction_loss`, `prediction_median_error` (m) and `prediction_sigma`
+/// (key name → 1σ).
 #[pyfunction]
+#[pyo3(signature = (trajectories, objective="prediction", model="nospin"))]
 pub fn fit_params<'py>(
     py: Python<'py>,
     trajectories: Vec<PyReadonlyArray2<'py, f64>>,
+    objective: &str,
+    model: &str,
 ) -> PyResult<(PyBallParams, Bound<'py, PyDict>)> {
+    let objective = match objective {
+        "prediction" => Objective::Prediction,
+        "regression" => Objective::Regression,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "unknown objective {other:?}: use \"prediction\" or \"regression\""
+            )))
+        }
+    };
+    let model = parse_model(model)?;
     let trajs: Vec<Trajectory> = trajectories
         .iter()
         .enumerate()
@@ -676,27 +702,40 @@ pub fn fit_params<'py>(
                     .map(|r| Sample::new(r[0], [r[1], r[2], r[3]]))
                     .collect(),
                 spin: None,
+                table: None,
             })
         })
         .collect::<PyResult<_>>()?;
-    let report = py
-        .detach(|| identify(&trajs, &IdentifySettings::default()))
+    let predictor = PredictorSettings {
+        model,
+        ..Default::default()
+    };
+    let estimator = EstimatorSettings::for_model(model);
+    let fit = py
+        .detach(|| fit_recordings(&trajs, model, objective, &predictor, &estimator))
         .map_err(value_err)?;
     let d = PyDict::new(py);
-    d.set_item("status", &report.status)?;
-    d.set_item("drag_rms", report.drag.rms)?;
-    d.set_item("drag_rows", report.drag.rows)?;
-    d.set_item("bounce_h_rms", report.bounce_h.rms)?;
-    d.set_item("bounce_v_rms", report.bounce_v.rms)?;
-    d.set_item("bounces_used", report.bounces_used)?;
-    d.set_item("trajectories_used", report.trajectories_used)?;
-    d.set_item("at_bound", report.at_bound.to_vec())?;
-    Ok((
-        PyBallParams {
-            inner: report.params,
-        },
-        d,
-    ))
+    if let Some(report) = &fit.regression {
+        d.set_item("status", &report.status)?;
+        d.set_item("drag_rms", report.drag.rms)?;
+        d.set_item("drag_rows", report.drag.rows)?;
+        d.set_item("bounce_h_rms", report.bounce_h.rms)?;
+        d.set_item("bounce_v_rms", report.bounce_v.rms)?;
+        d.set_item("bounces_used", report.bounces_used)?;
+        d.set_item("trajectories_used", report.trajectories_used)?;
+        d.set_item("at_bound", report.at_bound.to_vec())?;
+    }
+    if let Some(p) = &fit.prediction {
+        d.set_item("prediction_frames", p.frames)?;
+        d.set_item("prediction_loss", p.loss)?;
+        d.set_item("prediction_median_error", p.median_error)?;
+        let sigma = PyDict::new(py);
+        for k in &p.keys {
+            sigma.set_item(k.key.name(), k.sigma)?;
+        }
+        d.set_item("prediction_sigma", sigma)?;
+    }
+    Ok((PyBallParams { inner: fit.params }, d))
 }
 
 pub fn state_from(v: &[f64; 6]) -> BallState {

@@ -313,8 +313,13 @@ def test_fit_params_recovers_the_model():
             t = (k + 1) * 28e-4
             rows.append([t, *(p + rng.normal(0, 3e-4, 3))])
         trajs.append(np.array(rows))
-    params, report = hitter_rs.fit_params(trajs)
-    assert report["status"] == "Solved" and report["bounces_used"] > 30
-    assert abs(params.drag_k - truth["drag_k"]) < 0.01
-    assert abs(params.restitution_h - truth["ch"]) < 0.04
-    assert abs(params.restitution_v - truth["cv"]) < 0.04
+    for objective in ["prediction", "regression"]:
+        params, report = hitter_rs.fit_params(trajs, objective=objective)
+        assert report["status"] == "Solved" and report["bounces_used"] > 30
+        assert abs(params.drag_k - truth["drag_k"]) < 0.01, objective
+        assert abs(params.restitution_h - truth["ch"]) < 0.04, objective
+        assert abs(params.restitution_v - truth["cv"]) < 0.04, objective
+        assert ("prediction_frames" in report) == (objective == "prediction")
+    assert report["at_bound"] == [False, False, False]
+    with pytest.raises(ValueError, match="objective"):
+        hitter_rs.fit_params(trajs, objective="vibes")

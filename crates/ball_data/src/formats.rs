@@ -1,5 +1,5 @@
 use crate::error::{number, shorten, DataError};
-use ball_model::{Estimator, EstimatorSettings, Sample, SampleEvent, Trajectory};
+use ball_model::{Estimator, EstimatorSettings, Sample, SampleEvent, Table, Trajectory};
 use nalgebra::Vector3;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -202,6 +202,9 @@ pub(crate) fn parse_spindoe(text: &str, path: &Path) -> Result<Trajectory, DataE
     let mut traj = Trajectory {
         name: name(path),
         spin: spindoe_spin(path)?,
+        // The launcher set-up had no net: 43% of its balls cross the net
+        // line below the net's top.
+        table: Some(Table::without_net()),
         ..Default::default()
     };
     for rec in records(&mut rdr, path, 4) {

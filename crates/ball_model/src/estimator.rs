@@ -179,13 +179,15 @@ impl Default for EstimatorSettings {
 }
 
 impl EstimatorSettings {
-    /// HITTER's plain estimator for comparison: 31-sample quadratic fits with
-    /// no prior and no estimate held through the bounce (the robustness
-    /// checks stay on).
+    /// HITTER's plain estimator for comparison: 31-sample quadratic least
+    /// squares with no prior, restarted at each bounce and reported once 8
+    /// samples are in, no estimate held through the bounce (the robustness
+    /// checks stay on: recordings have ghost markers and gaps).
     pub fn hitter_baseline() -> Self {
         Self {
             accel_prior_sigma: None,
             hold_through_bounce: false,
+            min_samples: 8,
             ..Self::default()
         }
     }
@@ -296,6 +298,9 @@ pub struct BallEstimate {
     /// Standard deviation of each component of the spin perpendicular to the
     /// velocity, rad/s (the parallel one is not observed in flight).
     pub spin_sigma: f64,
+    /// Standard deviation of each component of the fitted acceleration at
+    /// `noise_sigma`, m/s² (infinite for a fit that does not determine it).
+    pub accel_sigma: f64,
     /// How much to trust it.
     pub quality: EstimateQuality,
 }
@@ -641,6 +646,7 @@ impl Estimator {
             accel,
             spin,
             spin_sigma,
+            accel_sigma: self.accel_sigma(fit),
             quality: EstimateQuality {
                 samples: fit.n as u32,
                 span: fit.span,
@@ -668,12 +674,17 @@ impl Estimator {
             Some(carried) => along * carried.dot(&along),
             None => along * (self.params.spin_parallel_gain * perpendicular.z),
         };
-        let sigma_a = 2.0 * self.settings.noise_sigma * fit.c2_var.max(0.0).sqrt();
+        let sigma_a = self.accel_sigma(fit);
         let w_mid = perpendicular + parallel;
         (
             decayed_spin(&self.params, &w_mid, t - fit.t_ref),
             sigma_a / (k_m * speed2.sqrt()),
         )
+    }
+
+    /// 1σ of each component of the fit's acceleration (`2 c2`) at the noise level.
+    fn accel_sigma(&self, fit: &Fit) -> f64 {
+        2.0 * self.settings.noise_sigma * fit.c2_var.max(0.0).sqrt()
     }
 
     /// A ball at table-top height with little vertical speed (rolling, held

@@ -69,25 +69,50 @@ pub fn true_crossing(samples: &[Sample], plane_x: f64) -> Option<(f64, [f64; 2])
     })
 }
 
-/// Runs estimator + predictor frame by frame over one trajectory. `None` when
-/// the trajectory never crosses its plane.
+impl PlaneRule {
+    /// The hit plane of a trajectory whose last clean sample is `last`.
+    pub fn plane_x(&self, last: &Sample) -> f64 {
+        match *self {
+            PlaneRule::Fixed(x) => x,
+            PlaneRule::ShortOfLast { margin, limit } => (last.p.x + margin).max(limit),
+        }
+    }
+}
+
+/// A trajectory's hit plane and the recorded crossing of it: `(plane_x,
+/// t_cross, [y, z])`. `None` when it never crosses its plane.
+pub fn scoring_plane(traj: &Trajectory, rule: PlaneRule) -> Option<(f64, f64, [f64; 2])> {
+    let clean = traj.clean_samples();
+    let plane_x = rule.plane_x(clean.last()?);
+    let (t_cross, yz) = true_crossing(&clean, plane_x)?;
+    Some((plane_x, t_cross, yz))
+}
+
+/// The predictor for a trajectory: `predictor` on the recording's own table
+/// when its reader knows one ([`Trajectory::table`]).
+pub fn predictor_for(
+    traj: &Trajectory,
+    predictor: &Predictor,
+) -> Result<Predictor, EstimatorError> {
+    match traj.table {
+        Some(table) if table != *predictor.table() => Ok(predictor.with_table(table)?),
+        _ => Ok(*predictor),
+    }
+}
+
+/// Runs estimator + predictor frame by frame over one trajectory, on the
+/// recording's own table ([`predictor_for`]). `None` when the trajectory
+/// never crosses its plane.
 pub fn evaluate_trajectory(
     traj: &Trajectory,
     predictor: &Predictor,
     estimator_settings: &EstimatorSettings,
     rule: PlaneRule,
 ) -> Result<Option<TrajectoryEval>, EstimatorError> {
-    let clean = traj.clean_samples();
-    let Some(last) = clean.last() else {
+    let Some((plane_x, t_cross, yz)) = scoring_plane(traj, rule) else {
         return Ok(None);
     };
-    let plane_x = match rule {
-        PlaneRule::Fixed(x) => x,
-        PlaneRule::ShortOfLast { margin, limit } => (last.p.x + margin).max(limit),
-    };
-    let Some((t_cross, yz)) = true_crossing(&clean, plane_x) else {
-        return Ok(None);
-    };
+    let predictor = &predictor_for(traj, predictor)?;
     let mut est = Estimator::new(*estimator_settings, *predictor.params(), *predictor.table())?;
     let mut frames = Vec::new();
     for s in traj
@@ -158,7 +183,8 @@ pub struct EvalSummary {
     pub bins: Vec<BinStats>,
 }
 
-fn median(v: &mut [f64]) -> f64 {
+/// The median of `v` (sorting it); NaN when empty.
+pub(crate) fn median(v: &mut [f64]) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }

@@ -20,11 +20,13 @@
 //! println!("crosses x=-1.37 at t={:.3} s, y={:.3} z={:.3}", hit.state.t, hit.state.p.y, hit.state.p.z);
 //! ```
 
+pub mod crossval;
 pub mod dynamics;
 pub mod estimator;
 pub mod evaluation;
 mod fit;
 pub mod identify;
+pub mod identify_prediction;
 pub mod identify_spin;
 pub mod params;
 pub mod predictor;

@@ -80,6 +80,16 @@ pub struct BallParams {
     /// from the bounces of recordings (SpinDOE's launcher: −0.8, TT3D's human
     /// play: 0.1, see the README).
     pub spin_parallel_gain: f64,
+    /// How far a prediction trusts the curvature seen in flight: the spin
+    /// across the flight (spin model) or the unexplained acceleration
+    /// (no-spin model, with `residual_accel_gain`) is carried scaled by
+    /// `max(0, 1 − c σ² / |x|²)`, `σ` the estimate's own 1σ per component.
+    /// 0 carries it whole. Default 2 (the estimate's signal-to-noise: on
+    /// human play the noisy spin of the first frames after a hit cost the
+    /// 0.4–0.5 s predictions 1–2 cm); a property of a set-up (how much spin
+    /// its balls carry against the mocap noise), which `hitter ball fit
+    /// --objective prediction` fits.
+    pub spin_shrinkage: f64,
 }
 
 impl Default for BallParams {
@@ -96,6 +106,21 @@ impl Default for BallParams {
             table_friction: SPIN_DEFAULTS[2],
             spin_inertia_ratio: 2.0 / 3.0,
             spin_parallel_gain: 0.0,
+            spin_shrinkage: 2.0,
+        }
+    }
+}
+
+impl BallParams {
+    /// The parameters HITTER's paper reports for its set-up: `k` = 0.0988 1/m,
+    /// `Ch` = 0.7646, `Cv` = 0.8975 (the other keys are the defaults). The
+    /// plain method of `hitter ball eval --hitter-baseline` predicts with them.
+    pub fn hitter_paper() -> Self {
+        Self {
+            drag_k: 0.0988,
+            restitution_h: 0.7646,
+            restitution_v: 0.8975,
+            ..Self::default()
         }
     }
 }
@@ -196,6 +221,13 @@ impl BallParams {
             g,
             (-5.0..=5.0).contains(&g),
             "must be in [-5, 5]",
+        )?;
+        let c = self.spin_shrinkage;
+        check(
+            "spin_shrinkage",
+            c,
+            (0.0..=50.0).contains(&c),
+            "must be in [0, 50]",
         )
     }
 

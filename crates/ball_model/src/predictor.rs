@@ -308,6 +308,13 @@ impl Predictor {
         })
     }
 
+    /// The same predictor on another table (a recording's own, see
+    /// [`crate::Trajectory::table`]).
+    pub fn with_table(&self, table: Table) -> Result<Self, ParamsError> {
+        table.validate()?;
+        Ok(Self { table, ..*self })
+    }
+
     /// A predictor with default table and settings.
     pub fn with_params(params: BallParams) -> Result<Self, PredictorError> {
         Self::new(params, Table::default(), PredictorSettings::default())
@@ -365,8 +372,22 @@ impl Predictor {
         estimate: &BallEstimate,
         plane_x: f64,
     ) -> Result<Prediction, PredictError> {
+        let v = estimate.state.v;
+        let speed2 = v.norm_squared();
+        let perpendicular = |x: Vector3<f64>| {
+            if speed2 > 0.0 {
+                x - v * (x.dot(&v) / speed2)
+            } else {
+                x
+            }
+        };
         if self.settings.model == BallModel::Spin {
-            return self.predict_to_plane_spin(&estimate.state, &estimate.spin, plane_x);
+            // Only the spin across the flight is seen (and shrunk); the
+            // parallel part is the estimator's prior.
+            let seen = perpendicular(estimate.spin);
+            let shrink = self.shrinkage(&seen, estimate.spin_sigma);
+            let w = estimate.spin - seen * (1.0 - shrink);
+            return self.predict_to_plane_spin(&estimate.state, &w, plane_x);
         }
         let gain = self.settings.residual_accel_gain;
         if gain == 0.0 {
@@ -374,13 +395,26 @@ impl Predictor {
         }
         // Magnus lift is perpendicular to the velocity: keep only that part, the
         // parallel part is drag-model error and noise in the fitted deceleration.
-        let v = estimate.state.v;
-        let mut residual = estimate.accel - acceleration(&self.params, &v);
-        let speed2 = v.norm_squared();
-        if speed2 > 0.0 {
-            residual -= v * (residual.dot(&v) / speed2);
+        let residual = perpendicular(estimate.accel - acceleration(&self.params, &v));
+        let shrink = self.shrinkage(&residual, estimate.accel_sigma);
+        self.predict_to_plane_biased(&estimate.state, plane_x, &(residual * (gain * shrink)))
+    }
+
+    /// The factor `max(0, 1 − c σ² / |x|²)` (`c` =
+    /// [`BallParams::spin_shrinkage`]) by which a curvature term `x` seen
+    /// with 1σ `sigma` per component is carried into a prediction: a term
+    /// the window cannot tell from its noise is not carried to the long
+    /// horizons, one well above it nearly whole.
+    fn shrinkage(&self, x: &Vector3<f64>, sigma: f64) -> f64 {
+        let c = self.params.spin_shrinkage;
+        let x2 = x.norm_squared();
+        if c == 0.0 || !sigma.is_finite() {
+            return 1.0;
         }
-        self.predict_to_plane_biased(&estimate.state, plane_x, &(residual * gain))
+        if x2 <= 0.0 {
+            return 0.0;
+        }
+        (1.0 - c * sigma * sigma / x2).max(0.0)
     }
 
     /// [`Predictor::predict_to_plane`] with a constant extra acceleration

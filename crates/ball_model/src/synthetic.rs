@@ -106,6 +106,7 @@ pub fn shots(
             name: format!("synthetic/{:03}", out.len()),
             samples,
             spin: None,
+            table: None,
         });
     }
     Ok(out)

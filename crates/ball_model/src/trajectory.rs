@@ -1,5 +1,6 @@
 //! Recorded ball trajectories in the table frame.
 
+use crate::params::Table;
 use nalgebra::Vector3;
 
 /// One recorded sample: time (s) and ball centre (m, table frame). NaN marks an
@@ -32,6 +33,10 @@ pub struct Trajectory {
     pub samples: Vec<Sample>,
     /// Measured spin in the table frame, rad/s, when the recording has it.
     pub spin: Option<Vector3<f64>>,
+    /// The table it was recorded on, when its reader knows it differs from
+    /// the standard one (SpinDOE's launcher set-up had no net); `None`: a
+    /// standard table with a net. Evaluation predicts with it.
+    pub table: Option<Table>,
 }
 
 impl Trajectory {

@@ -517,12 +517,15 @@ fn a_bounce_the_model_gets_wrong_hands_over_to_the_fresh_fit_early() {
         let waited = post_bounce_hand_overs(truth, settings.noise_sigma, fixed);
         assert!(waited.iter().all(|&n| n >= full - 1), "{waited:?}");
     }
-    // HITTER's baseline holds nothing: the fit at `min_samples`.
+    // HITTER's baseline holds nothing: its fit from its own `min_samples` (8).
     let baseline = EstimatorSettings::hitter_baseline();
     let truth = BallParams {
         restitution_h: model.restitution_h + 0.1,
         ..model
     };
     let plain = post_bounce_hand_overs(truth, settings.noise_sigma, baseline);
-    assert!(plain.iter().all(|&n| n <= min), "{plain:?}");
+    assert!(
+        plain.iter().all(|&n| n as usize == baseline.min_samples),
+        "{plain:?}"
+    );
 }

@@ -77,3 +77,70 @@ fn too_little_data_is_a_clear_error() {
     let err = identify(&few, &IdentifySettings::default()).unwrap_err();
     assert!(err.to_string().contains("not enough data"), "{err}");
 }
+
+/// The prediction-error fit (`hitter ball fit --objective prediction`) on
+/// the same kind of recordings at a lab's noise (2 mm, 240 Hz, dropouts and
+/// ghost markers) recovers the known parameters at least as well as the
+/// regression, from the shipped defaults, on three seeds.
+#[test]
+fn the_prediction_fit_recovers_known_parameters_at_least_as_well_as_the_regression() {
+    use ball_model::identify_prediction::{identify_for_prediction, FitKey, PredictionFitSettings};
+    use ball_model::{EstimatorSettings, PredictorSettings};
+    let t = truth();
+    let keys = [FitKey::DragK, FitKey::RestitutionH, FitKey::RestitutionV];
+    // Each key's error over a tolerance of the size the regression test
+    // above allows, summed: one figure per method.
+    let score = |p: &BallParams| {
+        (p.drag_k - t.drag_k).abs() / 0.01
+            + (p.restitution_h - t.restitution_h).abs() / 0.03
+            + (p.restitution_v - t.restitution_v).abs() / 0.03
+    };
+    for seed in [3, 5, 8] {
+        let trajs = shots(
+            &t,
+            &SyntheticSettings {
+                shots: 40,
+                rate_hz: 240.0,
+                noise: 0.002,
+                seed,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let regression = identify(&trajs, &IdentifySettings::default())
+            .unwrap()
+            .params;
+        let prediction = identify_for_prediction(
+            &trajs,
+            &[BallParams::default()],
+            &keys,
+            &PredictorSettings::default(),
+            &EstimatorSettings::default(),
+            &PredictionFitSettings::default(),
+        )
+        .unwrap();
+        let p = prediction.params;
+        eprintln!(
+            "seed {seed}: regression k {:.4} Ch {:.4} Cv {:.4} (score {:.2}); prediction k {:.4} Ch {:.4} Cv {:.4} (score {:.2}); {}",
+            regression.drag_k, regression.restitution_h, regression.restitution_v, score(&regression),
+            p.drag_k, p.restitution_h, p.restitution_v, score(&p), prediction
+        );
+        assert!(score(&p) <= score(&regression), "seed {seed}");
+        assert!((p.drag_k - t.drag_k).abs() < 0.01, "drag_k {}", p.drag_k);
+        assert!(
+            (p.restitution_h - t.restitution_h).abs() < 0.03,
+            "Ch {}",
+            p.restitution_h
+        );
+        assert!(
+            (p.restitution_v - t.restitution_v).abs() < 0.03,
+            "Cv {}",
+            p.restitution_v
+        );
+        assert!(prediction
+            .keys
+            .iter()
+            .all(|k| k.sigma.is_finite() && !k.at_bound));
+        assert!(prediction.loss < prediction.start_loss);
+    }
+}

@@ -336,6 +336,7 @@ fn fit_synthetic_shots(mu: f64, gain: f64) -> SpinReport {
             name: format!("shot {}", trajectories.len()),
             samples: spinning_flight(&truth, &start, &w, 0.016, -1.3, &mut rng),
             spin: None,
+            table: None,
         });
     }
     identify_spin(&trajectories, &IdentifySettings::default()).unwrap()

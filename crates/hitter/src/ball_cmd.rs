@@ -2,9 +2,9 @@
 
 use anyhow::{bail, Context, Result};
 use ball_data::Format;
+use ball_model::crossval::{cross_validate, CvError, CvMethod, CvParams};
 use ball_model::evaluation::{evaluate_set, spin_accuracy, PlaneRule};
-use ball_model::identify::{identify, IdentifySettings};
-use ball_model::identify_spin::identify_spin;
+use ball_model::identify_prediction::{fit_recordings, Objective, RecordingFit};
 use ball_model::synthetic::{self, SyntheticSettings};
 use ball_model::{
     BallModel, BallParams, Estimator, EstimatorSettings, Integrator, Predictor, PredictorSettings,
@@ -91,12 +91,13 @@ pub struct ModelArgs {
     /// the prediction until the first bounce; 0 is HITTER's plain model.
     #[arg(long, value_name = "G", default_value_t = PredictorSettings::default().residual_accel_gain, value_parser = crate::finite_f64)]
     residual_accel_gain: f64,
-    /// HITTER's plain method for comparison: forward Euler at 1 ms, plain
-    /// quadratic fits, no held pre-bounce estimate, no spin term.
+    /// HITTER's plain method for comparison: 31-sample quadratic least
+    /// squares restarted at each bounce once 8 samples are in, forward Euler
+    /// at 1 ms, the paper's k 0.0988, Ch 0.7646, Cv 0.8975 (unless --params).
     #[arg(long, conflicts_with_all = ["integrator", "residual_accel_gain", "model"])]
     hitter_baseline: bool,
-    /// The recordings have no net on the table (SpinDOE's launcher set-up:
-    /// 43% of its balls cross the net line below the net's top).
+    /// Score every recording on a table without a net (the readers already
+    /// know SpinDOE's had none; this overrides them).
     #[arg(long)]
     no_net: bool,
 }
@@ -106,10 +107,15 @@ impl ModelArgs {
         match &self.params {
             Some(p) => BallParams::from_toml_file(p)
                 .with_context(|| format!("reading --params {}", p.display())),
+            None if self.hitter_baseline => Ok(BallParams::hitter_paper()),
             None => Ok(BallParams::default()),
         }
     }
-    fn predictor(&self, params: BallParams) -> Result<Predictor> {
+
+    fn predictor_settings(&self) -> PredictorSettings {
+        if self.hitter_baseline {
+            return hitter_plain_predictor();
+        }
         let mut settings = match self.integrator {
             IntegratorArg::Euler => PredictorSettings::euler(),
             IntegratorArg::Rk4 => PredictorSettings {
@@ -119,13 +125,24 @@ impl ModelArgs {
         };
         settings.residual_accel_gain = self.residual_accel_gain;
         settings.model = self.model.ball_model();
-        if self.hitter_baseline {
-            settings = PredictorSettings {
-                residual_accel_gain: 0.0,
-                ..PredictorSettings::euler()
-            };
+        settings
+    }
+
+    fn predictor(&self, params: BallParams) -> Result<Predictor> {
+        Ok(Predictor::new(
+            params,
+            self.table(),
+            self.predictor_settings(),
+        )?)
+    }
+
+    /// With --no-net, every recording is scored on a table without a net.
+    fn apply_table(&self, trajs: &mut [Trajectory]) {
+        if self.no_net {
+            trajs
+                .iter_mut()
+                .for_each(|t| t.table = Some(Table::without_net()));
         }
-        Ok(Predictor::new(params, self.table(), settings)?)
     }
 
     fn table(&self) -> Table {
@@ -177,6 +194,14 @@ pub struct DataArgs {
     seed: u64,
 }
 
+/// HITTER's plain predictor: forward Euler at 1 ms, no residual acceleration.
+fn hitter_plain_predictor() -> PredictorSettings {
+    PredictorSettings {
+        residual_accel_gain: 0.0,
+        ..PredictorSettings::euler()
+    }
+}
+
 fn parse_format(s: &str) -> Result<Format, String> {
     s.parse()
 }
@@ -207,12 +232,25 @@ pub struct FitArgs {
     /// table_friction and spin_parallel_gain.
     #[arg(long, value_enum, default_value = "nospin")]
     model: ModelArg,
+    /// What the parameters are chosen for.
+    #[arg(long, value_enum, default_value = "prediction")]
+    objective: ObjectiveArg,
     /// Where to write the fitted parameters (TOML).
     #[arg(long, value_name = "P.toml")]
     output: PathBuf,
     /// Print the report as JSON.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ObjectiveArg {
+    /// The parameters that predict the training trajectories' crossings
+    /// best, from the estimator's own estimates (robust loss, bounded).
+    Prediction,
+    /// HITTER's per-sample regression: drag from every in-flight sample's
+    /// acceleration, restitution from every bounce's velocity ratio.
+    Regression,
 }
 
 #[derive(Args)]
@@ -235,6 +273,14 @@ pub struct EvalArgs {
     /// Print the summary as JSON instead of a table.
     #[arg(long)]
     json: bool,
+    /// K-fold cross-validation by trajectory: fit on K-1 folds (with
+    /// --objective), score the held-out fold; the fitted parameters, the
+    /// defaults (or --params) and HITTER's plain method side by side.
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(2..=1000))]
+    cv: Option<u32>,
+    /// With --cv: what the per-fold fit chooses the parameters for.
+    #[arg(long, value_enum, default_value = "prediction", requires = "cv")]
+    objective: ObjectiveArg,
 }
 
 pub fn run(cmd: BallCommand) -> Result<()> {
@@ -325,39 +371,67 @@ fn spin(a: SpinArgs) -> Result<()> {
     Ok(())
 }
 
+/// Fits `model`'s parameters to `trajs` for `objective`, predicting as
+/// evaluation does with `predictor` from `estimator`'s estimates.
+fn fit_params(
+    trajs: &[Trajectory],
+    model: ModelArg,
+    objective: ObjectiveArg,
+    predictor: &PredictorSettings,
+    estimator: &EstimatorSettings,
+) -> Result<RecordingFit> {
+    let objective = match objective {
+        ObjectiveArg::Prediction => Objective::Prediction,
+        ObjectiveArg::Regression => Objective::Regression,
+    };
+    Ok(fit_recordings(
+        trajs,
+        model.ball_model(),
+        objective,
+        predictor,
+        estimator,
+    )?)
+}
+
 fn fit(a: FitArgs) -> Result<()> {
     let inputs: Vec<&Path> = a.data.files.iter().map(PathBuf::as_path).collect();
     runtime::files::refuse_input_as_output(&a.output, &inputs)?;
-    let settings = IdentifySettings::default();
-    let trajs = a.data.load(&settings.base)?;
-    let mut report = identify(&trajs, &settings)?;
-    let spin = match a.model {
-        ModelArg::Spin => {
-            let spin_settings = IdentifySettings {
-                base: report.params,
-                ..settings
-            };
-            let spin = identify_spin(&trajs, &spin_settings)?;
-            report.params = spin.apply(&report.params);
-            Some(spin)
-        }
-        ModelArg::Nospin => None,
+    let trajs = a.data.load(&BallParams::default())?;
+    let predictor = PredictorSettings {
+        model: a.model.ball_model(),
+        ..Default::default()
     };
+    let estimator = EstimatorSettings::for_model(a.model.ball_model());
+    let fitted = fit_params(&trajs, a.model, a.objective, &predictor, &estimator)?;
     runtime::files::write_output::<anyhow::Error>(&a.output, &inputs, |out| {
-        Ok(out.write_all(report.params.to_toml_string().as_bytes())?)
+        Ok(out.write_all(fitted.params.to_toml_string().as_bytes())?)
     })?;
     if a.json {
-        let mut v = serde_json::to_value(&report)?;
-        v["params"] = serde_json::to_value(report.params)?;
-        if let Some(spin) = &spin {
+        let mut v = serde_json::json!({ "params": fitted.params });
+        if let Some(r) = &fitted.regression {
+            v["regression"] = serde_json::to_value(r)?;
+        }
+        if let Some(spin) = &fitted.spin {
             v["spin"] = serde_json::to_value(spin)?;
+        }
+        if let Some(p) = &fitted.prediction {
+            v["prediction"] = serde_json::to_value(p)?;
         }
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    print!("{report}");
-    if let Some(s) = &spin {
+    match &fitted.regression {
+        Some(r) if a.objective == ObjectiveArg::Regression => print!("{r}"),
+        Some(r) => print!("regression (the prediction fit's start):\n{r}"),
+        None => {
+            println!("regression: too little data, the prediction fit starts from the defaults")
+        }
+    }
+    if let Some(s) = &fitted.spin {
         print!("{s}");
+    }
+    if let Some(p) = &fitted.prediction {
+        print!("{p}");
     }
     println!("wrote {}", a.output.display());
     Ok(())
@@ -366,12 +440,16 @@ fn fit(a: FitArgs) -> Result<()> {
 fn eval(a: EvalArgs) -> Result<()> {
     let params = a.model.params()?;
     let predictor = a.model.predictor(params)?;
-    let trajs = a.data.load(&params)?;
+    let mut trajs = a.data.load(&params)?;
+    a.model.apply_table(&mut trajs);
     let rule = match a.plane_x {
         // Finite: the flag's value parser is finite_f64.
         Some(x) => PlaneRule::Fixed(x),
         None => PlaneRule::default(),
     };
+    if let Some(k) = a.cv {
+        return eval_cv(&a, &trajs, params, rule, k as usize);
+    }
     let (_, summary) = evaluate_set(&trajs, &predictor, &a.model.estimator_settings(), rule)?;
     let spin = if a.model.model == ModelArg::Spin && trajs.iter().any(|t| t.spin.is_some()) {
         Some(spin_accuracy(
@@ -410,6 +488,108 @@ fn eval(a: EvalArgs) -> Result<()> {
         }
         println!("figure: {}", a.plot.display());
     }
+    Ok(())
+}
+
+/// The tolerances of "no worse than HITTER's plain method": 1 mm, 0.5 ms.
+const NO_WORSE_POSITION_M: f64 = 0.001;
+const NO_WORSE_TIME_S: f64 = 0.0005;
+
+/// `hitter ball eval --cv K`: the fitted parameters, the defaults (or
+/// --params) and HITTER's plain method, each scored on the held-out folds.
+fn eval_cv(
+    a: &EvalArgs,
+    trajs: &[Trajectory],
+    params: BallParams,
+    rule: PlaneRule,
+    k: usize,
+) -> Result<()> {
+    let predictor = a.model.predictor_settings();
+    let estimator = a.model.estimator_settings();
+    let methods = [
+        CvMethod {
+            name: "fitted".into(),
+            params: CvParams::Fitted,
+            predictor,
+            estimator,
+        },
+        CvMethod {
+            name: if a.model.params.is_some() {
+                "params"
+            } else {
+                "defaults"
+            }
+            .into(),
+            params: CvParams::Fixed(params),
+            predictor,
+            estimator,
+        },
+        CvMethod {
+            name: "hitter".into(),
+            params: CvParams::Fixed(BallParams::hitter_paper()),
+            predictor: hitter_plain_predictor(),
+            estimator: EstimatorSettings::hitter_baseline(),
+        },
+    ];
+    let report = cross_validate(trajs, k, rule, &methods, |training| {
+        fit_params(training, a.model.model, a.objective, &predictor, &estimator).map(|f| f.params)
+    })
+    .map_err(|e| match e {
+        CvError::Fit { fold, error } => error.context(format!("fitting fold {fold}")),
+        other => anyhow::anyhow!("{other}"),
+    })?;
+    let fitted = report.method("fitted").expect("a method above");
+    figures::eval_figure(fitted, &a.plot, &source_label(&a.data))
+        .with_context(|| format!("cannot write the figure {}", a.plot.display()))?;
+    let against = |b: &str| {
+        report
+            .compare("fitted", b, NO_WORSE_POSITION_M, NO_WORSE_TIME_S)
+            .expect("methods above")
+    };
+    let (vs_hitter, vs_fixed) = (against("hitter"), against(&methods[1].name));
+    if a.json {
+        let mut v = serde_json::to_value(&report)?;
+        v["fitted_vs_hitter"] = serde_json::to_value(&vs_hitter)?;
+        v["fitted_vs_fixed"] = serde_json::to_value(&vs_fixed)?;
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    print!("{report}");
+    for (name, cmp) in [
+        ("hitter", &vs_hitter),
+        (methods[1].name.as_str(), &vs_fixed),
+    ] {
+        let worse: Vec<String> = cmp
+            .iter()
+            .filter(|c| !c.no_worse)
+            .map(|c| {
+                format!(
+                    "{:.1} s ({:+.2} cm, {:+.1} ms)",
+                    c.t_before,
+                    100.0 * c.position_diff,
+                    1e3 * c.time_diff
+                )
+            })
+            .collect();
+        if worse.is_empty() {
+            println!("fitted vs {name}: no worse at any horizon (1 mm / 0.5 ms tolerance)");
+        } else {
+            println!("fitted vs {name}: worse at {}", worse.join(", "));
+        }
+        let common: Vec<String> = cmp
+            .iter()
+            .map(|c| {
+                format!(
+                    "{:.1} s {:+.2} cm {:+.1} ms",
+                    c.t_before,
+                    100.0 * c.common_position_diff,
+                    1e3 * c.common_time_diff
+                )
+            })
+            .collect();
+        println!("  on the frames both predict: {}", common.join(", "));
+    }
+    println!("figure (fitted): {}", a.plot.display());
     Ok(())
 }
 

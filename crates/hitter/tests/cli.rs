@@ -194,6 +194,146 @@ fn eval_prints_the_table_and_saves_the_figure() {
     assert!(v["coverage"].as_f64().unwrap() > 0.8);
 }
 
+/// `hitter ball eval --cv K`: the fitted parameters, the defaults and
+/// HITTER's plain method on the same held-out folds, and the verdict.
+#[test]
+fn eval_cv_scores_three_methods_on_the_held_out_folds() {
+    let d = setup();
+    let fig = d.path("cv.svg");
+    let out = d.hitter(&[
+        "ball",
+        "eval",
+        "--synthetic",
+        "--cv",
+        "4",
+        "--plot",
+        s(&fig),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    for needle in [
+        "4-fold cross-validation",
+        "fitted ",
+        "defaults ",
+        "hitter ",
+        "fold 3 (30..40)",
+        "fitted vs hitter:",
+        "on the frames both predict",
+    ] {
+        assert!(text.contains(needle), "{needle:?} missing from\n{text}");
+    }
+    assert!(std::fs::read_to_string(&fig).unwrap().starts_with("<svg"));
+    let v = d.hitter_json(&[
+        "ball",
+        "eval",
+        "--synthetic",
+        "--cv",
+        "4",
+        "--json",
+        "--plot",
+        s(&fig),
+    ]);
+    assert_eq!(v["k"], 4);
+    assert_eq!(v["folds"].as_array().unwrap().len(), 4);
+    let names: Vec<&str> = v["methods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["fitted", "defaults", "hitter"]);
+    assert_eq!(v["fitted_vs_hitter"].as_array().unwrap().len(), 5);
+    // Model flights: the fitted model predicts them no worse than HITTER's plain method.
+    assert!(
+        v["fitted_vs_hitter"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|c| c["no_worse"] == true),
+        "{}",
+        v["fitted_vs_hitter"]
+    );
+    // K must split the trajectories; --objective belongs to --cv.
+    assert_fails_with(
+        &d.hitter(&["ball", "eval", "--synthetic", "--cv", "1"]),
+        &["--cv"],
+    );
+    assert_fails_with(
+        &d.hitter(&[
+            "ball",
+            "eval",
+            "--synthetic",
+            "--cv",
+            "41",
+            "--plot",
+            s(&fig),
+        ]),
+        &["cannot split 40 trajectories into 41 folds"],
+    );
+    assert_fails_with(
+        &d.hitter(&["ball", "eval", "--synthetic", "--objective", "regression"]),
+        &["--cv"],
+    );
+}
+
+/// `hitter ball fit --objective`: prediction (the default) reports the
+/// prediction fit after the regression it starts from; regression alone is
+/// HITTER's per-sample fit.
+#[test]
+fn fit_objective_prediction_is_the_default_and_regression_is_kept() {
+    let d = setup();
+    let (p_pred, p_reg) = (d.path("pred.toml"), d.path("reg.toml"));
+    let out = d.hitter(&["ball", "fit", "--synthetic", "--output", s(&p_pred)]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("prediction fit on 40 trajectories"), "{text}");
+    assert!(text.contains("spin_shrinkage"), "{text}");
+    let out = d.hitter(&[
+        "ball",
+        "fit",
+        "--synthetic",
+        "--objective",
+        "regression",
+        "--output",
+        s(&p_reg),
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && !text.contains("prediction fit"),
+        "{text}"
+    );
+    let (pred, reg) = (
+        BallParams::from_toml_file(&p_pred).unwrap(),
+        BallParams::from_toml_file(&p_reg).unwrap(),
+    );
+    // The synthetic shots fly the defaults: both fits land near them.
+    let truth = BallParams::default();
+    for p in [pred, reg] {
+        assert!((p.drag_k - truth.drag_k).abs() < 0.01, "{p:?}");
+        assert!(
+            (p.restitution_h - truth.restitution_h).abs() < 0.03,
+            "{p:?}"
+        );
+    }
+    let v = d.hitter_json(&[
+        "ball",
+        "fit",
+        "--synthetic",
+        "--json",
+        "--output",
+        s(&p_pred),
+    ]);
+    assert!(v["prediction"]["frames"].as_u64().unwrap() > 500, "{v}");
+    assert!(
+        v["regression"]["bounces_used"].as_u64().unwrap() > 30,
+        "{v}"
+    );
+}
+
 fn assert_fails_with(out: &Output, needles: &[&str]) {
     assert!(!out.status.success(), "should fail");
     let err = String::from_utf8_lossy(&out.stderr);
@@ -561,8 +701,10 @@ fn the_spin_planner_returns_spinning_serves_the_no_spin_planner_misses() {
         "spin planner: {} of 10",
         returns(&spin)
     );
+    // The no-spin planner returned 8 until its prediction shrank the
+    // curvature it cannot tell from noise (spin_shrinkage, issue 22): 9.
     assert!(
-        returns(&spin) >= returns(&nospin) + 2,
+        returns(&spin) > returns(&nospin),
         "spin {} vs no-spin {}",
         returns(&spin),
         returns(&nospin)

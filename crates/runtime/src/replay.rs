@@ -253,6 +253,7 @@ fn ball_trajectories(frames: &[MocapFrame]) -> Vec<Trajectory> {
             name: format!("ball {i}"),
             samples,
             spin: None,
+            table: None,
         })
         .collect()
 }
