@@ -154,18 +154,14 @@ fn cv(
             estimator: EstimatorSettings::hitter_baseline(),
         },
     ];
-    let keys = ball_model::identify_prediction::FitKey::for_model(pred.model);
+    // As `hitter ball eval --cv`: the regression's start and the defaults'
+    // (`params` only matters to the FIT path).
+    let _ = params;
     let r = cross_validate(trajs, 5, PlaneRule::default(), &methods, |tr| {
-        ball_model::identify_prediction::identify_for_prediction(
-            tr,
-            &[params],
-            keys,
-            &pred,
-            &est,
-            &Default::default(),
-        )
-        .map(|r| r.params)
-        .map_err(|e| e.to_string())
+        use ball_model::identify_prediction::{fit_recordings, Objective};
+        fit_recordings(tr, pred.model, Objective::Prediction, &pred, &est)
+            .map(|r| r.params)
+            .map_err(|e| e.to_string())
     })
     .unwrap();
     let s = r.method("fitted").unwrap();

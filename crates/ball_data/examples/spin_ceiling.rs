@@ -31,13 +31,15 @@
 
 use ball_model::dynamics::spin_bounce_velocity;
 use ball_model::evaluation::{true_crossing, PlaneRule};
-use ball_model::identify::detect_bounces;
 use ball_model::{
-    BallParams, BallState, Estimator, EstimatorSettings, Predictor, PredictorSettings, Sample,
-    SampleEvent, Table,
+    BallParams, BallState, Estimator, EstimatorSettings, Predictor, PredictorSettings, SampleEvent,
+    Table,
 };
-use nalgebra::{DMatrix, DVector, Vector3};
+use common::measured_bounce;
+use nalgebra::Vector3;
 use std::path::PathBuf;
+
+mod common;
 
 const VARIANTS: [&str; 9] = [
     "estimate",
@@ -50,35 +52,6 @@ const VARIANTS: [&str; 9] = [
     "label w_perp, best w_par",
     "estimate, best w_par",
 ];
-
-/// Velocity at `t` of a per-axis quadratic least-squares fit of `samples`.
-fn fitted_velocity(samples: &[Sample], t: f64) -> Vector3<f64> {
-    let a = DMatrix::from_fn(samples.len(), 3, |i, j| (samples[i].t - t).powi(j as i32));
-    let svd = a.svd(true, true);
-    Vector3::from_fn(|axis, _| {
-        let b = DVector::from_fn(samples.len(), |i, _| samples[i].p[axis]);
-        svd.solve(&b, 1e-12).map_or(f64::NAN, |c| c[1])
-    })
-}
-
-/// The velocity leaving the first recorded bounce (a quadratic fit of up to 40
-/// samples after it), if the recording shows one with at least 10 samples
-/// after it, and the velocity arriving (up to 20 samples before it) if there
-/// are at least 10 before it.
-fn measured_bounce(
-    clean: &[Sample],
-    table: &Table,
-    radius: f64,
-) -> Option<(Option<Vector3<f64>>, Vector3<f64>)> {
-    let cuts = detect_bounces(clean, table, radius);
-    let &b = cuts.first()?;
-    let end = cuts.get(1).copied().unwrap_or(clean.len()).min(b + 41);
-    if end < b + 11 {
-        return None;
-    }
-    let v_in = (b >= 10).then(|| fitted_velocity(&clean[b - b.min(20)..b], clean[b].t));
-    Some((v_in, fitted_velocity(&clean[b + 1..end], clean[b].t)))
-}
 
 /// `w_perp` plus the spin along `v_in` (−800…800 rad/s, 5 rad/s steps) whose
 /// model bounce of `v_in` leaves with the tangential velocity closest to `v_out`'s.

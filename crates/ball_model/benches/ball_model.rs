@@ -71,6 +71,22 @@ fn benches(c: &mut Criterion) {
     });
 
     let s = incoming();
+    // The same stream with the fixed post-bounce hand-over: the price of
+    // the evidence rule (the carried flight and its chi-square after each bounce).
+    c.bench_function("estimator/push (31-sample window, fixed hand-over)", |b| {
+        let settings = ball_model::EstimatorSettings {
+            carried_rejection_chi2: None,
+            ..Default::default()
+        };
+        let mut est = Estimator::new(settings, params, Table::default()).unwrap();
+        let mut feed = Replay::new(&samples);
+        b.iter(|| {
+            let (t, p) = feed.next();
+            let u = est.push(t, p);
+            black_box(u)
+        })
+    });
+
     c.bench_function("predict/rk4 25 ms to plane (1 bounce)", |b| {
         b.iter(|| {
             rk4.predict_to_plane(black_box(&s), black_box(-1.37))
@@ -112,7 +128,7 @@ fn benches(c: &mut Criterion) {
         })
     });
     c.bench_function(
-        "estimator/push with spin (0.25 s window, 91 samples at 360 Hz)",
+        "estimator/push with spin (0.2 s window, 72 samples at 360 Hz)",
         |b| {
             let mut est =
                 Estimator::new(EstimatorSettings::spin(), params, Table::default()).unwrap();

@@ -79,11 +79,16 @@ pub struct EstimatorSettings {
     /// Samples more than this before the latest leave the window, s: the fit
     /// covers a fixed stretch of flight whatever the mocap rate (at most
     /// `window` samples). `None`: the last `window` samples. Default `None`;
-    /// 0.25 s in [`EstimatorSettings::spin`]: the spin estimate is the
+    /// 0.2 s in [`EstimatorSettings::spin`]: the spin estimate is the
     /// curvature of the window, whose noise at a given rate falls as the
     /// span to the power 2.5; 31 samples at 360 Hz span 86 ms and leave
     /// ±150 rad/s on a slow ball, which the spin planner turned into strike
     /// plans jumping by up to a metre (`hitter sim --topspin`, README).
+    /// 0.25 s steadied the spin further but biases the state at the end of
+    /// the window; once the prediction shrinks a noisy spin
+    /// ([`BallParams::spin_shrinkage`]), 0.2 s predicts the held-out folds
+    /// of every recording as well or better (MPI-IS 0.1 s 0.50 → 0.34 cm,
+    /// SpinDOE 0.3 s 6.92 → 6.53 cm; docs/figures.md).
     pub window_span: Option<f64>,
     /// Samples needed before a fresh fit is reported. Default 6.
     pub min_samples: usize,
@@ -136,7 +141,9 @@ pub struct EstimatorSettings {
     /// and one it does not keeps the wide prior. Before the first bounce the
     /// single wide prior (see the module docs). `None`: the single prior
     /// throughout; ignored without `accel_prior_sigma`. Default `None`;
-    /// [`EstimatorSettings::spin`] 0.5.
+    /// [`EstimatorSettings::spin`] 0.75 (with the 0.2 s window; 0.5 held
+    /// MPI-IS's launcher balls to a carried spin that timed their flight
+    /// 1 ms worse at 0.3 s).
     pub accel_prior_narrow_sigma: Option<f64>,
     /// Assumed mocap noise (per axis, 1σ), m; scales the prior. Default 0.002.
     pub noise_sigma: f64,
@@ -202,15 +209,15 @@ impl EstimatorSettings {
     }
 
     /// The default settings with the spin model's prior, a window of the last
-    /// 0.25 s (at most 120 samples, see `window_span`), and the earlier
+    /// 0.2 s (at most 120 samples, see `window_span`), and the earlier
     /// hand-over to the post-bounce fit (see `post_bounce_samples`).
     pub fn spin() -> Self {
         Self {
             model: BallModel::Spin,
             window: 120,
-            window_span: Some(0.25),
+            window_span: Some(0.2),
             post_bounce_samples: 6,
-            accel_prior_narrow_sigma: Some(0.5),
+            accel_prior_narrow_sigma: Some(0.75),
             ..Self::default()
         }
     }

@@ -23,7 +23,7 @@
 
 use crate::dynamics::BallModel;
 use crate::estimator::{BallEstimate, Estimator, EstimatorError, EstimatorSettings};
-use crate::evaluation::{scoring_plane, PlaneRule};
+use crate::evaluation::{median, scoring_plane, PlaneRule};
 use crate::identify::{identify, IdentifyError, IdentifyReport, IdentifySettings};
 use crate::identify_spin::{identify_spin, SpinReport};
 use crate::params::{BallParams, Table};
@@ -278,23 +278,15 @@ fn loss(residuals: &[Option<[f64; 3]>]) -> f64 {
     sum / residuals.len().max(1) as f64
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 /// Median in-plane position error (m) of the frames that reach the plane.
 fn median_position_error(problem: &Problem, residuals: &[Option<[f64; 3]>]) -> f64 {
-    let errors = problem
+    let mut errors = problem
         .frames
         .iter()
         .zip(residuals)
         .filter_map(|(f, r)| r.map(|r| f.scale * r[0].hypot(r[1])))
-        .collect();
-    median(errors)
+        .collect::<Vec<f64>>();
+    median(&mut errors)
 }
 
 /// Chooses the `keys` that predict `trajectories` best (see the module
@@ -388,7 +380,7 @@ fn params_with(base: &BallParams, keys: &[FitKey], x: &[f64]) -> BallParams {
 fn check_settings(s: &PredictionFitSettings, keys: &[FitKey]) -> Result<(), PredictionFitError> {
     let bad = |name, reason| Err(PredictionFitError::Settings { name, reason });
     if keys.is_empty() || keys.len() > MAX_KEYS {
-        return bad("keys", "between one and six keys must be fitted");
+        return bad("keys", "between one and six distinct keys must be fitted");
     }
     if keys.iter().enumerate().any(|(i, k)| keys[..i].contains(k)) {
         return bad("keys", "a key is listed twice");
@@ -803,4 +795,76 @@ pub fn fit_recordings(
         spin,
         prediction,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::{shots, SyntheticSettings};
+
+    fn fit(
+        trajs: &[Trajectory],
+        keys: &[FitKey],
+        settings: &PredictionFitSettings,
+    ) -> Result<PredictionFitReport, PredictionFitError> {
+        identify_for_prediction(
+            trajs,
+            &[BallParams::default()],
+            keys,
+            &PredictorSettings::default(),
+            &EstimatorSettings::default(),
+            settings,
+        )
+    }
+
+    #[test]
+    fn bad_settings_and_too_little_data_are_typed_errors() {
+        let trajs = shots(
+            &BallParams::default(),
+            &SyntheticSettings {
+                shots: 4,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let keys = FitKey::for_model(BallModel::NoSpin);
+        let ok = PredictionFitSettings::default();
+        let bad = [
+            PredictionFitSettings {
+                frame_stride: 0,
+                ..ok
+            },
+            PredictionFitSettings {
+                min_horizon: 0.6,
+                ..ok
+            },
+            PredictionFitSettings {
+                error_scale: [0.0, 0.1],
+                ..ok
+            },
+            PredictionFitSettings { passes: 0, ..ok },
+        ];
+        for s in bad {
+            let e = fit(&trajs, keys, &s).unwrap_err();
+            assert!(matches!(e, PredictionFitError::Settings { .. }), "{e}");
+        }
+        let twice = [FitKey::DragK, FitKey::DragK];
+        assert!(fit(&trajs, &twice, &ok)
+            .unwrap_err()
+            .to_string()
+            .contains("keys"));
+        assert!(fit(&trajs, &[], &ok).is_err());
+        // One short trajectory gives too few frames.
+        let mut one = trajs[..1].to_vec();
+        one[0].samples.truncate(60);
+        let e = fit(&one, keys, &ok).unwrap_err();
+        assert!(matches!(e, PredictionFitError::NotEnoughData(_)), "{e}");
+        // Four shots are enough, and the fit stays within its bounds.
+        let r = fit(&trajs, keys, &ok).unwrap();
+        for k in &r.keys {
+            let [lo, hi] = k.key.bounds();
+            assert!((lo..=hi).contains(&k.value), "{k:?}");
+        }
+        assert!(r.loss <= r.start_loss + 1e-12);
+    }
 }

@@ -29,21 +29,27 @@ fn data() -> Vec<ball_model::Trajectory> {
     shots(&truth(), &settings).unwrap()
 }
 
-#[test]
-fn recovers_known_parameters() {
-    let report = identify(&data(), &IdentifySettings::default()).unwrap();
-    let (p, t) = (report.params, truth());
+/// `drag_k` within 0.01 1/m of the truth, both restitutions within 0.03.
+fn assert_near_truth(p: &BallParams) {
+    let t = truth();
     assert!((p.drag_k - t.drag_k).abs() < 0.01, "drag_k {}", p.drag_k);
+    let near = |a: f64, b: f64| (a - b).abs() < 0.03;
     assert!(
-        (p.restitution_h - t.restitution_h).abs() < 0.03,
+        near(p.restitution_h, t.restitution_h),
         "Ch {}",
         p.restitution_h
     );
     assert!(
-        (p.restitution_v - t.restitution_v).abs() < 0.03,
+        near(p.restitution_v, t.restitution_v),
         "Cv {}",
         p.restitution_v
     );
+}
+
+#[test]
+fn recovers_known_parameters() {
+    let report = identify(&data(), &IdentifySettings::default()).unwrap();
+    assert_near_truth(&report.params);
     assert_eq!(report.bounces_used, 40);
     assert_eq!(report.at_bound, [false; 3]);
     // A 15-sample quadratic over 39 ms with 0.5 mm noise has σ(a) ≈ 2.3 m/s².
@@ -126,17 +132,7 @@ fn the_prediction_fit_recovers_known_parameters_at_least_as_well_as_the_regressi
             p.drag_k, p.restitution_h, p.restitution_v, score(&p), prediction
         );
         assert!(score(&p) <= score(&regression), "seed {seed}");
-        assert!((p.drag_k - t.drag_k).abs() < 0.01, "drag_k {}", p.drag_k);
-        assert!(
-            (p.restitution_h - t.restitution_h).abs() < 0.03,
-            "Ch {}",
-            p.restitution_h
-        );
-        assert!(
-            (p.restitution_v - t.restitution_v).abs() < 0.03,
-            "Cv {}",
-            p.restitution_v
-        );
+        assert_near_truth(&p);
         assert!(prediction
             .keys
             .iter()
