@@ -168,7 +168,8 @@ pub struct HorizonComparison {
     pub no_worse: bool,
     /// The same differences over the frames both predict (a method that
     /// covers more frames also predicts the harder ones, such as those just
-    /// after a bounce, which its own median then includes).
+    /// after a bounce, which its own median then includes). NaN when no
+    /// frame is shared (as [`EvalSummary`]'s medians of an empty bin).
     pub common_frames: usize,
     pub common_position_diff: f64,
     pub common_time_diff: f64,
@@ -202,7 +203,7 @@ impl CvReport {
                 let time_diff = ba.time_median - bb.time_median;
                 let half = ma.summary.bin_half_width;
                 let (n, common_position_diff, common_time_diff) =
-                    common_frame_diff(&ma.evals, &mb.evals, h, half);
+                    common_frame_diff(&ma.evals, &mb.evals, ba.t_before, half);
                 Some(HorizonComparison {
                     t_before: h,
                     position_diff,
@@ -358,6 +359,69 @@ mod tests {
         assert_eq!(scored.len(), trajs.len());
         let pooled = report.method("fitted").unwrap();
         assert_eq!(pooled.trajectories, trajs.len());
+    }
+
+    /// A method on frames 0.1 s (±20 ms) before the crossing: errors
+    /// `pos(i)` m and `time(i)` s on frame i, valid where `valid(i)`.
+    fn method(
+        name: &str,
+        pos: impl Fn(usize) -> f64,
+        time: impl Fn(usize) -> f64,
+        valid: impl Fn(usize) -> bool,
+    ) -> CvMethodResult {
+        use crate::evaluation::FrameResult;
+        let frames: Vec<FrameResult> = (0..40)
+            .map(|i| FrameResult {
+                t: i as f64 * 0.001,
+                time_to_cross: 0.08 + i as f64 * 0.001,
+                valid: valid(i),
+                pos_err: if valid(i) { pos(i) } else { 0.0 },
+                time_err: if valid(i) { time(i) } else { 0.0 },
+            })
+            .collect();
+        let evals = vec![TrajectoryEval {
+            name: "one".into(),
+            plane_x: -1.37,
+            t_cross: 1.0,
+            yz_cross: [0.0, 0.0],
+            frames,
+        }];
+        CvMethodResult {
+            name: name.into(),
+            summary: summarize(&evals, 0, 0.1, 0.025, 1.0),
+            evals,
+        }
+    }
+
+    #[test]
+    fn comparisons_use_each_methods_own_frames_and_the_shared_ones() {
+        // `a` predicts every frame with 1 cm / 1 ms; `b` only the even ones
+        // with 0.5 cm / 2 ms, and the odd frames `a` alone predicts are hard.
+        let a = method(
+            "a",
+            |i| if i % 2 == 1 { 0.03 } else { 0.01 },
+            |_| 0.001,
+            |_| true,
+        );
+        let b = method("b", |_| 0.005, |_| 0.002, |i| i % 2 == 0);
+        let report = CvReport {
+            k: 2,
+            folds: vec![],
+            methods: vec![a, b],
+        };
+        let c = report.compare("a", "b", 0.001, 0.0005).unwrap();
+        let at = c.iter().find(|c| (c.t_before - 0.1).abs() < 1e-9).unwrap();
+        // Own frames: a's median is over hard and easy frames alike.
+        assert!(at.position_diff > 0.004, "{at:?}");
+        assert!(!at.no_worse);
+        // Shared (even) frames: a's 1 cm against b's 0.5 cm, 1 ms against 2.
+        assert_eq!(at.common_frames, 20);
+        assert!((at.common_position_diff - 0.005).abs() < 1e-12, "{at:?}");
+        assert!((at.common_time_diff + 0.001).abs() < 1e-12, "{at:?}");
+        // A horizon without frames: nothing shared.
+        let far = c.iter().find(|c| (c.t_before - 0.5).abs() < 1e-9).unwrap();
+        assert_eq!(far.common_frames, 0);
+        assert!(report.compare("a", "nobody", 0.001, 0.0005).is_none());
     }
 
     #[test]

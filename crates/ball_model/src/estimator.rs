@@ -87,8 +87,9 @@ pub struct EstimatorSettings {
     /// 0.25 s steadied the spin further but biases the state at the end of
     /// the window; once the prediction shrinks a noisy spin
     /// ([`BallParams::spin_shrinkage`]), 0.2 s predicts the held-out folds
-    /// of every recording as well or better (MPI-IS 0.1 s 0.50 → 0.34 cm,
-    /// SpinDOE 0.3 s 6.92 → 6.53 cm; docs/figures.md).
+    /// of every recording as well or better (5-fold cross-validation, fitted
+    /// parameters: MPI-IS 0.1 s 0.50 → 0.33 cm, SpinDOE 0.3 s 6.92 → 6.53
+    /// cm; docs/figures.md).
     pub window_span: Option<f64>,
     /// Samples needed before a fresh fit is reported. Default 6.
     pub min_samples: usize,
@@ -306,7 +307,7 @@ pub struct BallEstimate {
     /// velocity, rad/s (the parallel one is not observed in flight).
     pub spin_sigma: f64,
     /// Standard deviation of each component of the fitted acceleration at
-    /// `noise_sigma`, m/s² (infinite for a fit that does not determine it).
+    /// `noise_sigma`, m/s² (from the fit's covariance, the prior included).
     pub accel_sigma: f64,
     /// How much to trust it.
     pub quality: EstimateQuality,

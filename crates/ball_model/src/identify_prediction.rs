@@ -294,7 +294,8 @@ fn median_position_error(problem: &Problem, residuals: &[Option<[f64; 3]>]) -> f
 /// the regression and one from the defaults find different ones on some
 /// recordings); the best fit wins and keeps its start's other keys. The
 /// report's `start` values are the winning start's, its start loss and
-/// error those of the first start.
+/// error those of the first start (NaN when no frame reaches the plane).
+/// The candidates are compared on the frames of all of them.
 /// Each trajectory is predicted on its own table ([`Trajectory::table`],
 /// the standard one otherwise).
 pub fn identify_for_prediction(
@@ -328,10 +329,22 @@ pub fn identify_for_prediction(
     }
     let iterations = outcomes.iter().map(|o| o.iterations).sum();
     let (first_loss, first_median) = (outcomes[0].start_loss, outcomes[0].start_median);
-    let best = outcomes
-        .into_iter()
-        .min_by(|a, b| a.loss.total_cmp(&b.loss))
+    // Each candidate is scored on every candidate's final frames (frames
+    // taken with different parameters differ a little), so the choice
+    // compares like with like.
+    let mut scores = Vec::with_capacity(outcomes.len());
+    for candidate in &outcomes {
+        let params = candidate.problem.params_at(&candidate.start, &candidate.x);
+        let mut total = 0.0;
+        for o in &outcomes {
+            total += loss(&o.problem.residuals(&params)?);
+        }
+        scores.push(total / outcomes.len() as f64);
+    }
+    let best_index = (0..outcomes.len())
+        .min_by(|&a, &b| scores[a].total_cmp(&scores[b]))
         .expect("starts is not empty");
+    let best = outcomes.swap_remove(best_index);
     let Outcome {
         problem,
         start,
@@ -489,11 +502,9 @@ struct Outcome<'a> {
     x: Vec<f64>,
     sigma: Vec<f64>,
     iterations: usize,
-    /// Loss and median error at the start (first pass's frames) and the
-    /// loss at the solution (last pass's frames).
+    /// Loss and median error at the start (first pass's frames).
     start_loss: f64,
     start_median: f64,
-    loss: f64,
 }
 
 /// Every pass from `start`: frames taken with the current parameters, then
@@ -536,7 +547,6 @@ fn fit_from<'a>(
         problem = Some(p);
     }
     let problem = problem.expect("check_settings: passes >= 1");
-    let loss = loss(&problem.residuals(&problem.params_at(start, &x))?);
     let (start_loss, start_median) = first.expect("at least one pass");
     Ok(Outcome {
         problem,
@@ -547,7 +557,6 @@ fn fit_from<'a>(
         iterations,
         start_loss,
         start_median,
-        loss,
     })
 }
 
@@ -565,11 +574,9 @@ fn levenberg_marquardt(
     let mut current = loss(&r);
     let mut lambda = 1e-3;
     let mut iterations = 0;
-    let mut normal = (DMatrix::zeros(n_keys, n_keys), DVector::zeros(n_keys));
     for _ in 0..max_iterations {
         iterations += 1;
-        normal = normal_equations(problem, base, &x, &r, &bounds)?;
-        let (a, g) = &normal;
+        let (a, g) = &normal_equations(problem, base, &x, &r, &bounds)?;
         let mut accepted = false;
         for _ in 0..10 {
             let mut damped = a.clone();
@@ -600,7 +607,10 @@ fn levenberg_marquardt(
             break;
         }
     }
-    let sigma = covariance_sigma(&normal.0, &r, n_keys);
+    // The covariance at the solution (the loop's last normal equations
+    // were taken one step before it).
+    let (a, _) = normal_equations(problem, base, &x, &r, &bounds)?;
+    let sigma = covariance_sigma(&a, &r, n_keys);
     Ok((x, sigma, iterations))
 }
 
@@ -665,12 +675,20 @@ fn covariance_sigma(a: &DMatrix<f64>, r: &[Option<[f64; 3]>], n_keys: usize) -> 
         })
         .sum::<f64>()
         / dof;
-    match a.clone().try_inverse() {
-        Some(inv) => (0..n_keys)
-            .map(|i| (s2 * inv[(i, i)]).max(0.0).sqrt())
-            .collect(),
-        None => vec![f64::INFINITY; n_keys],
+    // A key the frames do not see (e.g. spin_shrinkage with no curvature
+    // carried) has an infinite σ; the others come from the rest of the matrix.
+    let max_diag = (0..n_keys).map(|i| a[(i, i)]).fold(0.0, f64::max);
+    let seen: Vec<usize> = (0..n_keys)
+        .filter(|&i| a[(i, i)] > 1e-12 * max_diag && a[(i, i)] > 0.0)
+        .collect();
+    let sub = DMatrix::from_fn(seen.len(), seen.len(), |i, j| a[(seen[i], seen[j])]);
+    let mut sigma = vec![f64::INFINITY; n_keys];
+    if let Some(inv) = sub.try_inverse() {
+        for (k, &i) in seen.iter().enumerate() {
+            sigma[i] = (s2 * inv[(k, k)]).max(0.0).sqrt();
+        }
     }
+    sigma
 }
 
 impl std::fmt::Display for PredictionFitReport {
@@ -741,8 +759,9 @@ pub enum RecordingFitError {
 /// What `hitter ball fit` does: the regression (HITTER's equations, and the
 /// spin model's spin keys), then for [`Objective::Prediction`] the
 /// prediction fit of `model`'s keys ([`FitKey::for_model`]) from the
-/// regression's parameters and from the defaults (the better fit wins; the
-/// defaults alone when the regression has too little data), predicting
+/// regression's values and from the defaults' (the better fit wins; the
+/// keys not fitted are the regression's either way; the defaults alone when
+/// the regression has too little data), predicting
 /// with `predictor` from `estimator`'s estimates as evaluation does.
 pub fn fit_recordings(
     trajectories: &[Trajectory],
@@ -773,9 +792,17 @@ pub fn fit_recordings(
     let prediction = match objective {
         Objective::Regression => None,
         Objective::Prediction => {
+            // The second start: the defaults for the fitted keys, the
+            // regression's for the others (the spin model's magnus_k and
+            // spin_parallel_gain).
+            let keys = FitKey::for_model(model);
+            let mut from_defaults = params;
+            for k in keys {
+                k.set(&mut from_defaults, k.get(&settings.base));
+            }
             let mut starts = vec![params];
-            if params != settings.base {
-                starts.push(settings.base);
+            if from_defaults != params {
+                starts.push(from_defaults);
             }
             let report = identify_for_prediction(
                 trajectories,
@@ -865,6 +892,5 @@ mod tests {
             let [lo, hi] = k.key.bounds();
             assert!((lo..=hi).contains(&k.value), "{k:?}");
         }
-        assert!(r.loss <= r.start_loss + 1e-12);
     }
 }

@@ -287,6 +287,13 @@ fn bounce_rows(
 /// taken, s: the horizon at which a predictor carries them through the bounce.
 const BOUNCE_FIT_HORIZON: f64 = 0.3;
 
+/// The spin estimator's window for the bounce fit, s: longer than the live
+/// estimator's 0.2 s. The fit regresses the bounce on the estimated spin, so
+/// the estimate's noise biases it (errors in variables: on synthetic shots
+/// with a true gain of −0.6 the 0.2 s window fitted −0.9, the 0.25 s window
+/// −0.6); offline, the steadier window costs nothing.
+const BOUNCE_FIT_WINDOW_SPAN: f64 = 0.25;
+
 /// The time, spin and velocity of the spin estimator's usable estimates over
 /// `pre` (the samples before a bounce at `t_c`): the last one, and every
 /// earlier one made within [`BOUNCE_FIT_HORIZON`] of the contact.
@@ -296,7 +303,11 @@ fn spin_estimates(
     s: &IdentifySettings,
     t_c: f64,
 ) -> Vec<(f64, Vector3<f64>, Vector3<f64>)> {
-    let Ok(mut est) = Estimator::new(EstimatorSettings::spin(), *params, s.table) else {
+    let settings = EstimatorSettings {
+        window_span: Some(BOUNCE_FIT_WINDOW_SPAN),
+        ..EstimatorSettings::spin()
+    };
+    let Ok(mut est) = Estimator::new(settings, *params, s.table) else {
         return Vec::new();
     };
     let mut out = Vec::new();

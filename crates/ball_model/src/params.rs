@@ -5,8 +5,10 @@
 //! `restitution_v` and optionally `gravity`, `radius`, `racket_restitution`,
 //! and the spin model's `magnus_k`, `spin_decay`, `table_friction`,
 //! `spin_inertia_ratio`, `spin_parallel_gain` (what `hitter ball fit --model
-//! spin` adds; the no-spin model ignores them). Missing keys take the defaults below; unknown keys are
-//! an error.
+//! spin` adds; the no-spin model ignores them), and `spin_shrinkage`, which
+//! both models use (what `hitter ball fit` fits with the prediction
+//! objective). Missing keys take the defaults below; unknown keys are an
+//! error.
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;

@@ -404,14 +404,15 @@ impl Predictor {
     /// [`BallParams::spin_shrinkage`]) by which a curvature term `x` seen
     /// with 1σ `sigma` per component is carried into a prediction: a term
     /// the window cannot tell from its noise is not carried to the long
-    /// horizons, one well above it nearly whole.
+    /// horizons, one well above it nearly whole, one of unknown (non-finite)
+    /// uncertainty not at all.
     fn shrinkage(&self, x: &Vector3<f64>, sigma: f64) -> f64 {
         let c = self.params.spin_shrinkage;
         let x2 = x.norm_squared();
-        if c == 0.0 || !sigma.is_finite() {
+        if c == 0.0 {
             return 1.0;
         }
-        if x2 <= 0.0 {
+        if !sigma.is_finite() || x2 <= 0.0 {
             return 0.0;
         }
         (1.0 - c * sigma * sigma / x2).max(0.0)

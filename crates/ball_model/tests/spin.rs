@@ -66,7 +66,7 @@ proptest! {
         seed in 0u64..1000,
     ) {
         let truth = spin_predictor(0.0005);
-        // The spin settings' 0.25 s window: at 360 Hz and 1 mm the default 31
+        // The spin settings' 0.2 s window: at 360 Hz and 1 mm the default 31
         // samples (86 ms) see the Magnus curvature only to ±70 rad/s.
         let settings = EstimatorSettings {
             noise_sigma: 0.001,
@@ -86,10 +86,11 @@ proptest! {
         // Strong topspin can bring the ball down to the table inside the window.
         prop_assume!(est.stats().bounces == 0);
         let e = last.expect("an estimate after 91 frames");
-        prop_assert!((90..=91).contains(&e.quality.samples), "{:?}", e.quality);
-        prop_assert!(e.quality.span <= 0.25 + 1e-9, "{:?}", e.quality);
+        // The last 0.2 s: frames 18..=90.
+        prop_assert!((72..=73).contains(&e.quality.samples), "{:?}", e.quality);
+        prop_assert!(e.quality.span <= 0.2 + 1e-9, "{:?}", e.quality);
         // "Perpendicular" is to the velocity at the window's mean time.
-        let u = spin_state_at(&truth, &ball, &w, 45.0 / 360.0).1.normalize();
+        let u = spin_state_at(&truth, &ball, &w, 54.0 / 360.0).1.normalize();
         let perp = |x: Vector3<f64>| x - u * x.dot(&u);
         let w_true = perp(ball_model::decayed_spin(&BallParams::default(), &w, e.state.t));
         let err = (perp(e.spin) - w_true).norm();

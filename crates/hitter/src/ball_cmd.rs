@@ -103,11 +103,20 @@ pub struct ModelArgs {
 }
 
 impl ModelArgs {
+    /// The parameters the prediction uses: --params, HITTER's paper's for
+    /// --hitter-baseline, the defaults otherwise.
     fn params(&self) -> Result<BallParams> {
+        match &self.params {
+            None if self.hitter_baseline => Ok(BallParams::hitter_paper()),
+            _ => self.flight_params(),
+        }
+    }
+
+    /// --params or the defaults: what synthetic flights fly.
+    fn flight_params(&self) -> Result<BallParams> {
         match &self.params {
             Some(p) => BallParams::from_toml_file(p)
                 .with_context(|| format!("reading --params {}", p.display())),
-            None if self.hitter_baseline => Ok(BallParams::hitter_paper()),
             None => Ok(BallParams::default()),
         }
     }
@@ -276,7 +285,12 @@ pub struct EvalArgs {
     /// K-fold cross-validation by trajectory: fit on K-1 folds (with
     /// --objective), score the held-out fold; the fitted parameters, the
     /// defaults (or --params) and HITTER's plain method side by side.
-    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(2..=1000))]
+    #[arg(
+        long,
+        value_name = "K",
+        value_parser = clap::value_parser!(u32).range(2..=1000),
+        conflicts_with = "hitter_baseline"
+    )]
     cv: Option<u32>,
     /// With --cv: what the per-fold fit chooses the parameters for.
     #[arg(long, value_enum, default_value = "prediction", requires = "cv")]
@@ -440,7 +454,9 @@ fn fit(a: FitArgs) -> Result<()> {
 fn eval(a: EvalArgs) -> Result<()> {
     let params = a.model.params()?;
     let predictor = a.model.predictor(params)?;
-    let mut trajs = a.data.load(&params)?;
+    // Synthetic flights fly the given (or default) parameters, whichever
+    // method scores them.
+    let mut trajs = a.data.load(&a.model.flight_params()?)?;
     a.model.apply_table(&mut trajs);
     let rule = match a.plane_x {
         // Finite: the flag's value parser is finite_f64.

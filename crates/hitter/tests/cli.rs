@@ -247,15 +247,16 @@ fn eval_cv_scores_three_methods_on_the_held_out_folds() {
         .collect();
     assert_eq!(names, ["fitted", "defaults", "hitter"]);
     assert_eq!(v["fitted_vs_hitter"].as_array().unwrap().len(), 5);
-    // Model flights: the fitted model predicts them no worse than HITTER's plain method.
+    // The synthetic flights fly the defaults, so "defaults" is the truth:
+    // parameters fitted on three folds predict the fourth as well.
     assert!(
-        v["fitted_vs_hitter"]
+        v["fitted_vs_fixed"]
             .as_array()
             .unwrap()
             .iter()
             .all(|c| c["no_worse"] == true),
         "{}",
-        v["fitted_vs_hitter"]
+        v["fitted_vs_fixed"]
     );
     // K must split the trajectories; --objective belongs to --cv.
     assert_fails_with(
@@ -278,6 +279,45 @@ fn eval_cv_scores_three_methods_on_the_held_out_folds() {
         &d.hitter(&["ball", "eval", "--synthetic", "--objective", "regression"]),
         &["--cv"],
     );
+    // The baseline is one of the methods already.
+    assert_fails_with(
+        &d.hitter(&[
+            "ball",
+            "eval",
+            "--synthetic",
+            "--cv",
+            "4",
+            "--hitter-baseline",
+        ]),
+        &["--hitter-baseline"],
+    );
+}
+
+/// `--hitter-baseline` predicts with the paper's parameters unless `--params`.
+#[test]
+fn the_hitter_baseline_predicts_with_the_papers_parameters() {
+    let d = setup();
+    let fig = d.path("f.svg");
+    let defaults = d.write("defaults.toml", &BallParams::default().to_toml_string());
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "ball",
+            "eval",
+            "--synthetic",
+            "--hitter-baseline",
+            "--json",
+            "--plot",
+            s(&fig),
+        ];
+        args.extend_from_slice(extra);
+        d.hitter_json(&args)["bins"][3]["pos_median"]
+            .as_f64()
+            .unwrap()
+    };
+    // The flights fly the defaults (or --params); the baseline predicts
+    // them with the paper's drag and Ch unless --params says otherwise.
+    let (paper, defaults) = (run(&[]), run(&["--params", s(&defaults)]));
+    assert!(paper > defaults, "{paper} vs {defaults}");
 }
 
 /// `hitter ball fit --objective`: prediction (the default) reports the
