@@ -21,6 +21,9 @@ pub struct MocapConfig {
     pub dropout_rate: f64,
     /// Mean burst length, frames (geometric distribution, at least 1).
     pub dropout_burst: f64,
+    /// Each frame is delivered this long after its time, s (its time stamp
+    /// stays the capture time): a lab's camera and network latency. Default 0.
+    pub latency: f64,
 }
 
 impl Default for MocapConfig {
@@ -31,6 +34,7 @@ impl Default for MocapConfig {
             base_noise: 0.001,
             dropout_rate: 0.0,
             dropout_burst: 3.0,
+            latency: 0.0,
         }
     }
 }

@@ -94,6 +94,9 @@ impl SimConfig {
         if !(0.0..=1.0).contains(&m.dropout_rate) {
             return Err(bad("mocap.dropout_rate", m.dropout_rate));
         }
+        if !(m.latency.is_finite() && (0.0..=1.0).contains(&m.latency)) {
+            return Err(bad("mocap.latency (0 <= latency <= 1 s)", m.latency));
+        }
         let l = &self.robot.base_limits;
         if !(l.max_speed > 0.0 && l.max_accel > 0.0) {
             return Err(bad("robot.base_limits", l.max_speed.min(l.max_accel)));
@@ -130,6 +133,8 @@ pub struct Sim {
     steps: u64,
     contacts: Vec<Contact>,
     frames: Vec<MocapSample>,
+    /// Frames captured but not yet delivered (`mocap.latency`), oldest first.
+    in_flight: std::collections::VecDeque<MocapSample>,
 }
 
 /// A racket's frame (z = face normal), face-centre velocity and angular
@@ -226,6 +231,7 @@ impl Sim {
             steps: 0,
             contacts: Vec::with_capacity(64),
             frames: Vec::with_capacity(64),
+            in_flight: std::collections::VecDeque::with_capacity(512),
         })
     }
 
@@ -470,7 +476,17 @@ impl Sim {
                 _ => None,
             };
             let sample = self.mocap.sample(ball, base_pos, quat);
-            self.frames.push(sample);
+            self.in_flight.push_back(sample);
+        }
+        // Deliver what the latency lets through by the end of this step.
+        let latency = self.config.mocap.latency;
+        while self
+            .in_flight
+            .front()
+            .is_some_and(|f| f.t + latency <= self.t + 1e-12)
+        {
+            let f = self.in_flight.pop_front().expect("checked");
+            self.frames.push(f);
         }
     }
 

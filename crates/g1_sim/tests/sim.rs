@@ -401,3 +401,37 @@ fn the_opponent_g1_mirrors_ours_and_its_racket_meets_balls_on_its_half() {
     let hit = hit.expect("the ball never met the opponent's racket");
     assert!(hit.p[0] > 1.0, "{hit:?}");
 }
+
+/// A lab's camera latency (issue 20): frames reach the caller `latency`
+/// after their time stamps, which stay the capture times.
+#[test]
+fn mocap_latency_delays_the_frames_not_their_time_stamps() {
+    let mut c = config(BaseMode::Fixed);
+    c.mocap.latency = 0.008;
+    let mut sim = Sim::new(c, &ModelSource::Builtin).unwrap();
+    sim.launch(&BallState::new(0.0, [1.0, 0.0, 0.3], [-5.0, 0.0, 1.0]))
+        .unwrap();
+    let mut frames = vec![];
+    for _ in 0..250 {
+        sim.step();
+        let now = sim.time();
+        for f in sim.drain_mocap() {
+            assert!(
+                f.t + 0.008 <= now + 1e-9,
+                "frame at {} delivered at {now}",
+                f.t
+            );
+            // Delivered within one physics step of its due time.
+            assert!(f.t + 0.008 > now - c.dt - 1e-9);
+            frames.push(f);
+        }
+    }
+    // t = 0 .. 0.492 s by the end of 0.5 s.
+    assert_eq!(frames.len(), 178);
+    for (i, f) in frames.iter().enumerate() {
+        assert!((f.t - i as f64 / 360.0).abs() < 1e-12);
+    }
+    let mut bad = config(BaseMode::Fixed);
+    bad.mocap.latency = -0.001;
+    assert!(Sim::new(bad, &ModelSource::Builtin).is_err());
+}

@@ -397,6 +397,7 @@ pub fn run_robot(a: &RunRobotArgs) -> Result<()> {
             launcher: Default::default(),
             base: Default::default(),
             base_limits: Default::default(),
+            world: Default::default(),
         },
         controller,
     };

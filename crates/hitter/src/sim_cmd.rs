@@ -7,7 +7,7 @@ use g1_sim::stand::{stand, Gains};
 use g1_sim::{BaseMode, ModelSource, SimBall, SimConfig};
 use nodes::ControllerSpec;
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// `hitter sim`: a session of HITTER's protocol, or one of the checks.
 #[derive(Args)]
@@ -91,8 +91,22 @@ pub struct ProtocolArgs {
     /// sideways) for a bound on what a legged robot can reach.
     #[arg(long, value_name = "SPEED,ACCEL", value_parser = base_limits)]
     pub base_limits: Option<[f64; 2]>,
+    /// The simulated world's ball and mocap, apart from the planner's
+    /// configuration (TOML: `[ball]` with the ball parameter keys, `[mocap]`
+    /// with rate_hz, noise_std_m, latency_s, dropout_prob; missing keys keep
+    /// today's world).
+    #[arg(long, value_name = "W.toml")]
+    pub world: Option<PathBuf>,
     #[command(flatten)]
     pub controller: ControllerArgs,
+}
+
+/// `--world W.toml`, or today's world.
+pub fn world(path: Option<&Path>) -> Result<rehearsal::world::World> {
+    Ok(match path {
+        Some(p) => rehearsal::world::World::from_toml_file(p)?,
+        None => Default::default(),
+    })
 }
 
 impl ProtocolArgs {
@@ -118,6 +132,7 @@ impl ProtocolArgs {
                     max_accel: a,
                 }
             }),
+            world: world(self.world.as_deref())?,
         };
         if self.base_limits.is_some() && self.controller.base != SessionBase::Kinematic {
             bail!("--base-limits limits the kinematic pelvis; on --base floating the legs set the limits");
@@ -361,6 +376,9 @@ pub struct RallyArgs {
     /// The locomotion policy of `--base floating`.
     #[arg(long, value_name = "PATH.onnx")]
     legs: Option<PathBuf>,
+    /// The simulated world's ball and mocap (as `hitter sim --world`).
+    #[arg(long, value_name = "W.toml")]
+    world: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -512,6 +530,7 @@ fn rally_cmd(a: &RallyArgs) -> Result<()> {
         &spec,
         a.base.into(),
         g1,
+        world(a.world.as_deref())?,
         a.log.as_deref(),
         |n| bar.set_position(n as u64),
     )?;

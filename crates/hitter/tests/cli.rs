@@ -320,6 +320,46 @@ fn the_hitter_baseline_predicts_with_the_papers_parameters() {
     assert!(paper > defaults, "{paper} vs {defaults}");
 }
 
+/// `hitter sim --world W.toml` (issue 20): the world's keys are read, an
+/// unknown key or a bad value is refused naming it and the file, and a
+/// session plays in the world it names.
+#[test]
+fn sim_world_reads_its_keys_and_refuses_unknown_ones() {
+    let d = setup();
+    let bad = d.write("bad.toml", "[ball]\ndrag = 0.1\n");
+    assert_fails_with(
+        &d.hitter(&["sim", "--balls", "1", "--world", s(&bad)]),
+        &["bad.toml", "drag"],
+    );
+    let slow = d.write("slow.toml", "[mocap]\nlatency_s = 0.5\n");
+    assert_fails_with(
+        &d.hitter(&["sim", "--balls", "1", "--world", s(&slow)]),
+        &["slow.toml", "latency_s"],
+    );
+    assert_fails_with(
+        &d.hitter(&["sim", "--balls", "1", "--world", s(&d.path("none.toml"))]),
+        &["none.toml"],
+    );
+    let lab = d.write(
+        "lab.toml",
+        "[ball]\ndrag_k = 0.125\nracket_restitution = 0.8\n[mocap]\nrate_hz = 240.0\nnoise_std_m = 0.002\nlatency_s = 0.008\ndropout_prob = 0.02\n",
+    );
+    let v = d.hitter_json(&[
+        "sim",
+        "--balls",
+        "2",
+        "--seed",
+        "3",
+        "--world",
+        s(&lab),
+        "--json",
+    ]);
+    assert_eq!(v["balls"], 2);
+    let today = d.hitter_json(&["sim", "--balls", "2", "--seed", "3", "--json"]);
+    // Another world, another session (the prediction error differs at least).
+    assert_ne!(v["prediction"], today["prediction"]);
+}
+
 /// `hitter ball fit --objective`: prediction (the default) reports the
 /// prediction fit after the regression it starts from; regression alone is
 /// HITTER's per-sample fit.

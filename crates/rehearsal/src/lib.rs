@@ -14,6 +14,7 @@ pub mod serve;
 mod session;
 pub mod training;
 pub mod walk;
+pub mod world;
 
 pub use error::{RehearsalError, Result};
 pub use lockstep::{Remote, RemoteSettings};

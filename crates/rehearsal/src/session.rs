@@ -2,6 +2,7 @@
 //! controller in the loop, in one process.
 
 use crate::error::{RehearsalError, Result};
+use crate::world::World;
 use ball_model::evaluation::{summarize, EvalSummary, FrameResult, TrajectoryEval};
 use ball_model::{BallModel, Predictor};
 use g1_model::{JointCommand, RobotState};
@@ -10,7 +11,7 @@ use g1_sim::game::{
 };
 use g1_sim::robot::BaseLimits;
 use g1_sim::side::{mirror_contact, mirror_point, mirror_quat_wxyz, mirror_state, mirror_xy, Side};
-use g1_sim::{BaseMode, Contact, ModelSource, RobotConfig, Sim, SimConfig};
+use g1_sim::{BaseMode, Contact, MocapConfig, ModelSource, RobotConfig, Sim, SimConfig};
 use messages::{BallEstimateMsg, MocapFrame, StrikeMsg, Swing};
 use mocap_io::Recorder;
 use nodes::convert::{command_message, state_message};
@@ -819,6 +820,10 @@ pub struct Protocol {
     /// what legs deliver for a bound on what a legged robot can reach).
     #[serde(default)]
     pub base_limits: BaseLimits,
+    /// The simulated world's ball and mocap (`--world`); the planner keeps
+    /// its own configuration.
+    #[serde(default)]
+    pub world: World,
 }
 
 impl Protocol {
@@ -850,6 +855,8 @@ pub(crate) fn seeded_session(
 ) -> Result<(SimConfig, Vec<Serve>, Session)> {
     let config = SimConfig {
         seed: protocol.seed,
+        ball: protocol.world.ball,
+        mocap: protocol.world.mocap_config(MocapConfig::default()),
         ball_model: protocol.ball_model(),
         robot: RobotConfig {
             base: protocol.base,
@@ -858,9 +865,11 @@ pub(crate) fn seeded_session(
         },
         ..SimConfig::default()
     };
+    // The launcher is aimed with today's ball (a lab sets its launcher up
+    // once); a world with another ball flies those serves its own way.
     let serves = g1_sim::game::protocol(
         &protocol.launcher,
-        &config.ball,
+        &SimConfig::default().ball,
         &config.table,
         config.ball_model,
         protocol.balls,
@@ -988,12 +997,14 @@ pub struct RallyReport {
 
 /// A rally: the launcher's first protocol serve, then the opponent
 /// (`g1`: a second G1 with the same controller) returns our returns.
+#[allow(clippy::too_many_arguments)]
 pub fn run_rally(
     seed: u64,
     max_shots: usize,
     spec: &ControllerSpec,
     base: BaseMode,
     g1_opponent: bool,
+    world: World,
     log: Option<&Path>,
     progress: impl FnMut(usize),
 ) -> Result<RallyReport> {
@@ -1010,6 +1021,7 @@ pub fn run_rally(
         launcher: LauncherConfig::default(),
         base,
         base_limits: Default::default(),
+        world,
     };
     let agents = InProcess::boxed(spec, protocol.planner)?;
     let (config, serves, mut session) = seeded_session(&protocol, agents, log)?;

@@ -378,6 +378,7 @@ impl StrikeEnv {
             launcher: settings.launcher,
             base: settings.base,
             base_limits: Default::default(),
+            world: Default::default(),
         };
         let spec = ControllerSpec::Model(Box::new(settings.teacher));
         let agents = InProcess::boxed(&spec, protocol.planner)?;
