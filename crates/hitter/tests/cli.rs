@@ -344,6 +344,7 @@ fn sim_world_reads_its_keys_and_refuses_unknown_ones() {
         "lab.toml",
         "[ball]\ndrag_k = 0.125\nracket_restitution = 0.8\n[mocap]\nrate_hz = 240.0\nnoise_std_m = 0.002\nlatency_s = 0.008\ndropout_prob = 0.02\n",
     );
+    let log = d.path("run.mcap");
     let v = d.hitter_json(&[
         "sim",
         "--balls",
@@ -353,8 +354,21 @@ fn sim_world_reads_its_keys_and_refuses_unknown_ones() {
         "--world",
         s(&lab),
         "--json",
+        "--log",
+        s(&log),
     ]);
     assert_eq!(v["balls"], 2);
+    // The log says which world its frames came from.
+    let notes = mocap_io::Log::open(&log).unwrap().notes();
+    let (_, text) = notes
+        .iter()
+        .find(|(kind, _)| kind == runtime::notes::SIM_WORLD_NOTE)
+        .expect("a sim_world note");
+    let logged = rehearsal::world::World::from_toml_str(text, "the log").unwrap();
+    assert_eq!(
+        logged,
+        rehearsal::world::World::from_toml_file(&lab).unwrap()
+    );
     let today = d.hitter_json(&["sim", "--balls", "2", "--seed", "3", "--json"]);
     // Another world, another session (the prediction error differs at least).
     assert_ne!(v["prediction"], today["prediction"]);

@@ -17,7 +17,7 @@ use mocap_io::Recorder;
 use nodes::convert::{command_message, state_message};
 use nodes::{ControllerNode, ControllerSpec, PlannerNode, PlannerOutput, TaskTracker};
 use planner::PlannerConfig;
-use runtime::notes::PLANNER_CONFIG_NOTE;
+use runtime::notes::{PLANNER_CONFIG_NOTE, SIM_WORLD_NOTE};
 use runtime::{RobotDrawing, SceneWriter};
 use serde::{Deserialize, Serialize};
 use std::io::BufWriter;
@@ -875,7 +875,8 @@ pub(crate) fn seeded_session(
         protocol.balls,
         protocol.seed,
     )?;
-    let session = Session::new(config, &ModelSource::Builtin, protocol.planner, agents, log)?;
+    let mut session = Session::new(config, &ModelSource::Builtin, protocol.planner, agents, log)?;
+    session.note(SIM_WORLD_NOTE, &protocol.world.to_toml_string()?)?;
     Ok((config, serves, session))
 }
 

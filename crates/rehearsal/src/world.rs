@@ -80,6 +80,12 @@ impl World {
         Ok(world)
     }
 
+    /// The world file's text, every key written out.
+    pub fn to_toml_string(&self) -> Result<String> {
+        toml::to_string(self)
+            .map_err(|e| RehearsalError::Settings(format!("cannot write the world as TOML: {e}")))
+    }
+
     /// Reads a world file.
     pub fn from_toml_file(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| {
@@ -143,6 +149,15 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_written_world_reads_back() {
+        let mut w = World::default();
+        w.ball.drag_k = 0.125;
+        w.mocap.latency_s = 0.008;
+        let text = w.to_toml_string().unwrap();
+        assert_eq!(World::from_toml_str(&text, "written").unwrap(), w);
+    }
 
     #[test]
     fn an_empty_file_is_todays_world() {
