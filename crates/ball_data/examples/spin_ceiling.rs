@@ -30,7 +30,7 @@
 //! ```
 
 use ball_model::dynamics::spin_bounce_velocity;
-use ball_model::evaluation::{true_crossing, PlaneRule};
+use ball_model::evaluation::{scoring_plane, PlaneRule};
 use ball_model::{
     BallParams, BallState, Estimator, EstimatorSettings, Predictor, PredictorSettings, SampleEvent,
     Table,
@@ -91,15 +91,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // errors[variant][bin]: position errors at 0.2 and 0.3 s, m.
     let mut errors = vec![[Vec::new(), Vec::new()]; VARIANTS.len()];
     for traj in ball_data::read_path(&dir, None)? {
-        let clean = traj.clean_samples();
-        let Some(last) = clean.last() else { continue };
-        let PlaneRule::ShortOfLast { margin, limit } = PlaneRule::default() else {
-            unreachable!("the default rule")
-        };
-        let plane_x = (last.p.x + margin).max(limit);
-        let Some((t_cross, yz)) = true_crossing(&clean, plane_x) else {
+        let Some((plane_x, t_cross, yz)) = scoring_plane(&traj, PlaneRule::default()) else {
             continue;
         };
+        let clean = traj.clean_samples();
         let Some((v_in, v_out)) = measured_bounce(&clean, &table, params.radius) else {
             continue;
         };

@@ -100,6 +100,21 @@ pub fn predictor_for(
     }
 }
 
+/// The scored frames of a trajectory: every sample with a finite time before
+/// the crossing `t_cross`, in recorded order, pushed into `est` as live, with
+/// its update. Evaluation and the prediction fit score these frames, so two
+/// methods evaluated on one trajectory have the same frames, index by index.
+pub fn live_updates<'a>(
+    traj: &'a Trajectory,
+    est: &'a mut Estimator,
+    t_cross: f64,
+) -> impl Iterator<Item = (&'a Sample, crate::estimator::Update)> + 'a {
+    traj.samples
+        .iter()
+        .filter(move |s| s.t.is_finite() && s.t < t_cross)
+        .map(move |s| (s, est.push(s.t, s.p.into())))
+}
+
 /// Runs estimator + predictor frame by frame over one trajectory, on the
 /// recording's own table ([`predictor_for`]). `None` when the trajectory
 /// never crosses its plane.
@@ -115,12 +130,7 @@ pub fn evaluate_trajectory(
     let predictor = &predictor_for(traj, predictor)?;
     let mut est = Estimator::new(*estimator_settings, *predictor.params(), *predictor.table())?;
     let mut frames = Vec::new();
-    for s in traj
-        .samples
-        .iter()
-        .filter(|s| s.t.is_finite() && s.t < t_cross)
-    {
-        let update = est.push(s.t, s.p.into());
+    for (s, update) in live_updates(traj, &mut est, t_cross) {
         let mut frame = FrameResult {
             t: s.t,
             time_to_cross: t_cross - s.t,

@@ -23,7 +23,7 @@
 
 use crate::dynamics::BallModel;
 use crate::estimator::{BallEstimate, Estimator, EstimatorError, EstimatorSettings};
-use crate::evaluation::{median, scoring_plane, PlaneRule};
+use crate::evaluation::{live_updates, median, scoring_plane, PlaneRule};
 use crate::identify::{identify, IdentifyError, IdentifyReport, IdentifySettings};
 use crate::identify_spin::{identify_spin, SpinReport};
 use crate::params::{BallParams, Table};
@@ -265,11 +265,13 @@ impl Problem<'_> {
     }
 }
 
+fn norm2(r: &[f64; 3]) -> f64 {
+    r.iter().map(|x| x * x).sum()
+}
+
+/// A frame's squared residual; a miss counts [`MISS`] scales.
 fn squared(r: &Option<[f64; 3]>) -> f64 {
-    match r {
-        Some(r) => r.iter().map(|x| x * x).sum(),
-        None => MISS * MISS,
-    }
+    r.as_ref().map_or(MISS * MISS, norm2)
 }
 
 /// Mean Cauchy loss `ln(1 + |r|²)` per frame.
@@ -449,12 +451,8 @@ fn collect<'a>(
         };
         let mut est = Estimator::new(*estimator_settings, *params, table)?;
         let mut kept = 0usize;
-        for s in traj
-            .samples
-            .iter()
-            .filter(|s| s.t.is_finite() && s.t < t_cross)
-        {
-            let Some(estimate) = est.push(s.t, s.p.into()).estimate else {
+        for (s, update) in live_updates(traj, &mut est, t_cross) {
+            let Some(estimate) = update.estimate else {
                 continue;
             };
             let horizon = t_cross - s.t;
@@ -652,7 +650,7 @@ fn normal_equations(
         if !usable {
             continue;
         }
-        let w = 1.0 / (1.0 + squared(&Some(*r_f)));
+        let w = 1.0 / (1.0 + norm2(r_f));
         for i in 0..n_keys {
             g[i] += w * (0..3).map(|c| jac[i][c] * r_f[c]).sum::<f64>();
             for j in 0..n_keys {
@@ -670,7 +668,7 @@ fn covariance_sigma(a: &DMatrix<f64>, r: &[Option<[f64; 3]>], n_keys: usize) -> 
     let s2 = hits
         .iter()
         .map(|r| {
-            let q = squared(&Some(*r));
+            let q = norm2(r);
             q / (1.0 + q)
         })
         .sum::<f64>()
