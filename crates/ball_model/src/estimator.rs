@@ -587,6 +587,20 @@ impl Estimator {
         &self.settings
     }
 
+    /// The ball parameters its prior and bounce carry follow.
+    pub fn params(&self) -> &BallParams {
+        &self.params
+    }
+
+    /// Follows other ball parameters from the next sample on (on-line
+    /// calibration); the samples and the held estimate are kept.
+    /// Allocation-free.
+    pub fn set_params(&mut self, params: BallParams) -> Result<(), ParamsError> {
+        params.validate()?;
+        self.params = params;
+        Ok(())
+    }
+
     /// Counts of sample events so far.
     pub fn stats(&self) -> &EstimatorStats {
         &self.stats

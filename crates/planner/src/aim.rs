@@ -124,22 +124,27 @@ const AIM_TOLERANCE: f64 = 5e-4;
 /// velocity `v_in`: the preferred landing point and flight time when they are
 /// feasible, otherwise the feasible candidate nearest to them (see
 /// [`search_candidates`]).
+///
+/// `bias` is the racket's velocity along its normal beyond the commanded one
+/// (m/s, [`crate::calibration`]): the command is the needed velocity less it.
 pub fn plan_return(
     config: &PlannerConfig,
     flight: &Predictor,
     p_r: &Vector3<f64>,
     v_in: &Vector3<f64>,
+    bias: f64,
 ) -> Result<Aim, Violation> {
     let r = config.ball.radius;
     let target = Vector3::new(config.landing_target[0], config.landing_target[1], r);
-    let first = try_candidate(config, flight, p_r, v_in, &target, config.flight_time);
+    let first = try_candidate(config, flight, p_r, v_in, &target, config.flight_time, bias);
     let Err(first_violation) = first else {
         return first;
     };
     let mut candidates = [Candidate::default(); MAX_CANDIDATES];
-    let n = search_candidates(config, p_r, v_in, &mut candidates);
+    let n = search_candidates(config, p_r, v_in, bias, &mut candidates);
     for c in &candidates[..n] {
-        if let Ok(mut aim) = try_candidate(config, flight, p_r, v_in, &c.landing, c.flight_time) {
+        let aim = try_candidate(config, flight, p_r, v_in, &c.landing, c.flight_time, bias);
+        if let Ok(mut aim) = aim {
             aim.constrained = true;
             return Ok(aim);
         }
@@ -155,6 +160,7 @@ fn try_candidate(
     v_in: &Vector3<f64>,
     p_l: &Vector3<f64>,
     dt: f64,
+    bias: f64,
 ) -> Result<Aim, Violation> {
     let v_out = match config.return_model {
         ReturnModel::Gravity => gravity_v_out(p_r, p_l, dt, config.ball.gravity),
@@ -162,8 +168,9 @@ fn try_candidate(
             drag_v_out(flight, p_r, p_l, dt, AIM_TOLERANCE).ok_or(Violation::NoConvergence)?
         }
     };
-    let (racket_vel, normal) = racket_velocity(v_in, &v_out, config.ball.racket_restitution)
+    let (needed, normal) = racket_velocity(v_in, &v_out, config.ball.racket_restitution)
         .ok_or(Violation::Degenerate)?;
+    let racket_vel = needed - normal * bias;
     if !config.racket_velocity.contains(&racket_vel.into()) {
         return Err(Violation::RacketVelocity);
     }
@@ -253,6 +260,7 @@ pub fn search_candidates(
     config: &PlannerConfig,
     p_r: &Vector3<f64>,
     v_in: &Vector3<f64>,
+    bias: f64,
     out: &mut [Candidate; MAX_CANDIDATES],
 ) -> usize {
     const NX: usize = 5;
@@ -275,10 +283,11 @@ pub fn search_candidates(
                 );
                 let dt = lerp(t0, t1, it, NT);
                 let v_o = gravity_v_out(p_r, &p_l, dt, g);
-                let Some((v_r, _)) = racket_velocity(v_in, &v_o, config.ball.racket_restitution)
+                let Some((v_r, u)) = racket_velocity(v_in, &v_o, config.ball.racket_restitution)
                 else {
                     continue;
                 };
+                let v_r = v_r - u * bias;
                 let t_net = -p_r.x / v_o.x;
                 let z_net = p_r.z + v_o.z * t_net - 0.5 * g * t_net * t_net;
                 if !config.racket_velocity.contains(&v_r.into()) || v_o.x <= 0.0 || z_net < net_z {

@@ -1,5 +1,6 @@
 //! Planner configuration (TOML), every field with its default.
 
+use crate::calibration::CalibrationSettings;
 use ball_model::{BallParams, ParamsError, PredictorSettings, Table};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -118,6 +119,10 @@ pub struct PlannerConfig {
     pub dropout_timeout: f64,
     /// After the strike time, wait at most this long for the ball to leave, s. Default 0.6.
     pub struck_timeout: f64,
+    /// On-line calibration of drag, the table's and the racket's restitution
+    /// and the racket's velocity bias (`[calibration]`, see
+    /// [`crate::calibration`]). On by default.
+    pub calibration: CalibrationSettings,
 }
 
 impl Default for PlannerConfig {
@@ -143,6 +148,7 @@ impl Default for PlannerConfig {
             min_time_to_strike: 0.05,
             dropout_timeout: 0.15,
             struck_timeout: 0.6,
+            calibration: CalibrationSettings::default(),
         }
     }
 }
@@ -259,7 +265,12 @@ impl PlannerConfig {
         if self.dropout_timeout <= 0.0 || self.struck_timeout <= 0.0 {
             return bad("dropout_timeout", "timeouts must be positive");
         }
-        Ok(())
+        self.calibration
+            .validate()
+            .map_err(|(name, reason)| ConfigError::Invalid {
+                name,
+                reason: format!("[calibration] {reason}"),
+            })
     }
 }
 

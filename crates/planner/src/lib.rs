@@ -20,12 +20,14 @@
 //! ```
 
 pub mod aim;
+pub mod calibration;
 pub mod config;
 pub mod racket;
 pub mod rally;
 pub mod strike;
 
 pub use aim::{Aim, Violation};
+pub use calibration::{Calibration, CalibrationEstimate, CalibrationSettings, ObservationKind};
 pub use config::{ConfigError, LandingBox, PlannerConfig, ReturnModel, VelocityLimits};
 pub use racket::{outgoing_velocity, racket_orientation, racket_velocity, Swing};
 pub use rally::{Frame, Rally, RallyOutput, RallyState};

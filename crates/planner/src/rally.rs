@@ -7,7 +7,9 @@
 //!   hysteresis. `commit_time` before the strike it is frozen: **committed**.
 //! - **Committed**: the command is refreshed with the frozen swing; if the
 //!   ball is briefly lost or a frame gives no plan, the last command stands.
-//!   At the strike time the strike counts and the machine goes to **struck**.
+//!   At the strike time the strike counts and the machine goes to **struck**
+//!   (also when the ball changes course up to 50 ms before it: our racket
+//!   met it early).
 //! - **Struck**: no command until the ball leaves (moves toward +x) or
 //!   `struck_timeout` passes; so one incoming ball gets at most one strike.
 //!
@@ -17,14 +19,21 @@
 //! commit only a change of course aborts the strike. In **struck**, a ball
 //! seen incoming on the opponent's half is the next ball. Bounces on
 //! our side are counted from the estimator's bounce events so that a long ball
-//! (no bounce) or a double bounce gets no strike. Deterministic: the output
-//! depends only on the frames.
+//! (no bounce) or a double bounce gets no strike. Every frame also feeds the
+//! on-line calibration ([`crate::calibration`]), which may re-tune the
+//! planner and the estimator from the next frame on. Deterministic: the
+//! output depends only on the frames.
 
+use crate::calibration::{Calibration, CalibrationEstimate};
 use crate::config::PlannerConfig;
 use crate::racket::Swing;
 use crate::strike::{BouncesSeen, NoStrike, PlannerError, StrikeCommand, StrikePlanner};
 use ball_model::{BallEstimate, Estimator, EstimatorSettings, SampleEvent};
 use serde::Serialize;
+
+/// A committed ball that changes course this little before its strike
+/// time was struck (the racket met it early), s.
+const EARLY_HIT: f64 = 0.05;
 
 /// One mocap frame as the planner sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -67,6 +76,8 @@ pub struct RallyOutput {
     pub estimate: Option<BallEstimate>,
     /// Strikes committed so far.
     pub strikes: u32,
+    /// The on-line calibration's estimates, on the frames that changed them.
+    pub calibration: Option<CalibrationEstimate>,
 }
 
 /// The rally state machine: estimator + strike planner + state.
@@ -83,6 +94,9 @@ pub struct Rally {
     last_bounce_t: f64,
     struck_at: f64,
     strikes: u32,
+    calibration: Calibration,
+    /// The estimate after the previous frame (the pre-bounce one at a bounce).
+    previous: Option<BallEstimate>,
 }
 
 impl Rally {
@@ -99,9 +113,12 @@ impl Rally {
                     })
                 }
             })?;
+        let calibration = Calibration::new(config.calibration, config.ball, config.predictor.model);
         Ok(Self {
             planner,
             estimator,
+            calibration,
+            previous: None,
             state: RallyState::Idle,
             swing: None,
             last: None,
@@ -131,6 +148,11 @@ impl Rally {
         self.strikes
     }
 
+    /// The on-line calibration.
+    pub fn calibration(&self) -> &Calibration {
+        &self.calibration
+    }
+
     /// Processes one frame. Allocation-free.
     pub fn step(&mut self, frame: &Frame) -> RallyOutput {
         if let Some(b) = frame.base.filter(|b| b.iter().all(|x| x.is_finite())) {
@@ -144,13 +166,48 @@ impl Rally {
             u.event
         });
         let estimate = self.estimator.estimate();
+        let calibration = self.calibrate(frame.t, event, estimate.as_ref());
+        self.previous = estimate;
         let command = self.advance(frame.t, event, estimate.as_ref());
         RallyOutput {
             state: self.state,
             command,
             estimate,
             strikes: self.strikes,
+            calibration,
         }
+    }
+
+    /// Feeds the calibration this frame's news and, when an estimate
+    /// changed, plans (and estimates) with it from this frame on.
+    fn calibrate(
+        &mut self,
+        now: f64,
+        event: Option<SampleEvent>,
+        estimate: Option<&BallEstimate>,
+    ) -> Option<CalibrationEstimate> {
+        match event {
+            Some(SampleEvent::Bounce) => self.calibration.bounced(now, self.previous.as_ref()),
+            Some(
+                SampleEvent::GapReset | SampleEvent::OutlierReset | SampleEvent::TimeJumpReset,
+            ) => self.calibration.restarted(now),
+            _ => {}
+        }
+        let kind = self
+            .calibration
+            .observe(now, estimate, self.planner.flight_predictor())?;
+        if self.calibration.settings().enabled {
+            let params = self.calibration.params();
+            let bias = self.calibration.velocity_bias();
+            // The estimates stay inside their bounds, which valid parameters
+            // contain; should one not, the planner keeps what it had.
+            if let Ok(planner) = self.planner.recalibrated(params, bias) {
+                if self.estimator.set_params(params).is_ok() {
+                    self.planner = planner;
+                }
+            }
+        }
+        Some(self.calibration.estimate(kind))
     }
 
     fn go_idle(&mut self, reason: NoStrike) -> Result<StrikeCommand, NoStrike> {
@@ -192,10 +249,14 @@ impl Rally {
             }
             RallyState::Committed => {
                 let last = self.last.expect("a committed machine has a command");
-                if now >= last.t_strike {
+                // The ball changing course just before the strike time is
+                // our racket meeting it early: the strike happened.
+                let hit_early = restarted && now >= last.t_strike - EARLY_HIT;
+                if now >= last.t_strike || hit_early {
                     self.state = RallyState::Struck;
                     self.struck_at = now;
                     self.strikes += 1;
+                    self.calibration.struck(&last);
                     return Err(NoStrike::AfterStrike);
                 }
                 if restarted {

@@ -4,7 +4,8 @@ use crate::aim::{plan_return, Violation};
 use crate::config::{ConfigError, PlannerConfig};
 use crate::racket::{racket_orientation, Swing};
 use ball_model::{
-    BallEstimate, BallState, Prediction, Predictor, PredictorError, PredictorSettings, StopReason,
+    BallEstimate, BallParams, BallState, Prediction, Predictor, PredictorError, PredictorSettings,
+    StopReason,
 };
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
@@ -119,6 +120,9 @@ pub struct StrikePlanner {
     config: PlannerConfig,
     incoming: Predictor,
     flight: Predictor,
+    /// Racket velocity along its normal beyond the commanded one, m/s
+    /// (on-line calibration; 0 as configured).
+    velocity_bias: f64,
 }
 
 impl StrikePlanner {
@@ -137,7 +141,31 @@ impl StrikePlanner {
             config,
             incoming,
             flight,
+            velocity_bias: 0.0,
         })
+    }
+
+    /// The same planner with other ball parameters and racket velocity bias
+    /// (what [`crate::calibration`] learned). Allocation-free.
+    pub fn recalibrated(&self, ball: BallParams, velocity_bias: f64) -> Result<Self, PlannerError> {
+        ball.validate().map_err(ConfigError::from)?;
+        let config = PlannerConfig {
+            ball,
+            ..self.config
+        };
+        let incoming = Predictor::new(ball, config.table, *self.incoming.settings())?;
+        let flight = Predictor::new(ball, config.table, *self.flight.settings())?;
+        Ok(Self {
+            config,
+            incoming,
+            flight,
+            velocity_bias,
+        })
+    }
+
+    /// The racket velocity bias taken off every command, m/s.
+    pub fn velocity_bias(&self) -> f64 {
+        self.velocity_bias
     }
 
     pub fn config(&self) -> &PlannerConfig {
@@ -263,7 +291,7 @@ impl StrikePlanner {
         }
         let p_r = hit.state.p;
         let v_in = hit.state.v;
-        let aim = plan_return(&self.config, &self.flight, &p_r, &v_in)
+        let aim = plan_return(&self.config, &self.flight, &p_r, &v_in, self.velocity_bias)
             .map_err(|violation| NoStrike::Infeasible { violation })?;
         let swing = swing.unwrap_or_else(|| self.choose_swing(p_r.y, base_y, None));
         Ok(StrikeCommand {
