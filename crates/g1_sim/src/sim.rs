@@ -334,6 +334,16 @@ impl Sim {
         &self.world
     }
 
+    /// The ball parameters of the next [`Sim::launch`] (a world that draws
+    /// its ball per serve, `rehearsal::world`).
+    pub fn set_ball_params(&mut self, params: BallParams) -> Result<(), SimError> {
+        params
+            .validate()
+            .map_err(|e| SimError::Config(format!("ball parameters: {e}")))?;
+        self.config.ball = params;
+        Ok(())
+    }
+
     /// Puts a ball in flight (replacing any other) at `state` (its `t` is
     /// ignored: now), without spin.
     pub fn launch(&mut self, state: &BallState) -> Result<(), SimError> {

@@ -363,6 +363,10 @@ pub struct RunRobotArgs {
     /// Planner configuration (TOML); default: forehands only, as `hitter sim`.
     #[arg(long, value_name = "C.toml")]
     pub config: Option<std::path::PathBuf>,
+    /// Plan with the configured ball and racket, without learning them
+    /// on-line (as `hitter sim --no-calibration`).
+    #[arg(long)]
+    pub no_calibration: bool,
     /// Record every topic (mocap, plans, robot state, joint and robot
     /// commands, safety events) to MCAP.
     #[arg(long, value_name = "RUN.mcap")]
@@ -383,10 +387,7 @@ pub fn run_robot(a: &RunRobotArgs) -> Result<()> {
     a.bridge.settings()?;
     a.natnet.natnet.client()?;
     calibration(&a.natnet.calibration)?;
-    let planner = match &a.config {
-        Some(p) => planner::PlannerConfig::from_toml_file(p)?,
-        None => rehearsal::session_planner(),
-    };
+    let planner = crate::sim_cmd::planner_config(a.config.as_deref(), a.no_calibration)?;
     let controller = crate::sim_cmd::controller_spec(&a.controller)?;
     let dt = controller.dt();
     let rehearsal = rehearsal::Rehearsal {

@@ -97,8 +97,26 @@ pub struct ProtocolArgs {
     /// today's world).
     #[arg(long, value_name = "W.toml")]
     pub world: Option<PathBuf>,
+    /// Plan with the configured ball and racket, without learning them
+    /// on-line (`[calibration] enabled = false`; the estimates are still
+    /// reported), to measure what the calibration buys.
+    #[arg(long)]
+    pub no_calibration: bool,
     #[command(flatten)]
     pub controller: ControllerArgs,
+}
+
+/// The planner configuration of `--config` (or the session's), with
+/// `--no-calibration` applied.
+pub fn planner_config(path: Option<&Path>, no_calibration: bool) -> Result<planner::PlannerConfig> {
+    let mut planner = match path {
+        Some(p) => planner::PlannerConfig::from_toml_file(p)?,
+        None => rehearsal::session_planner(),
+    };
+    if no_calibration {
+        planner.calibration.enabled = false;
+    }
+    Ok(planner)
 }
 
 /// `--world W.toml`, or today's world.
@@ -112,10 +130,7 @@ pub fn world(path: Option<&Path>) -> Result<rehearsal::world::World> {
 impl ProtocolArgs {
     /// The session's protocol and controller.
     pub fn resolve(&self) -> Result<rehearsal::Rehearsal> {
-        let planner = match &self.config {
-            Some(p) => planner::PlannerConfig::from_toml_file(p)?,
-            None => rehearsal::session_planner(),
-        };
+        let planner = planner_config(self.config.as_deref(), self.no_calibration)?;
         let protocol = rehearsal::Protocol {
             seed: self.seed,
             balls: self.balls,
@@ -379,6 +394,12 @@ pub struct RallyArgs {
     /// The simulated world's ball and mocap (as `hitter sim --world`).
     #[arg(long, value_name = "W.toml")]
     world: Option<PathBuf>,
+    /// Our planner's configuration (as `hitter sim --config`).
+    #[arg(long, value_name = "C.toml")]
+    config: Option<PathBuf>,
+    /// Plan without on-line calibration (as `hitter sim --no-calibration`).
+    #[arg(long)]
+    no_calibration: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -530,6 +551,7 @@ fn rally_cmd(a: &RallyArgs) -> Result<()> {
         &spec,
         a.base.into(),
         g1,
+        planner_config(a.config.as_deref(), a.no_calibration)?,
         world(a.world.as_deref())?,
         a.log.as_deref(),
         |n| bar.set_position(n as u64),

@@ -306,6 +306,39 @@ pub struct SafetyEventMsg {
 }
 message!(SafetyEventMsg, "hitter/safety", "hitter.SafetyEvent");
 
+/// The planner's on-line calibration after an observation that changed it
+/// (`planner::calibration`): each estimate with its standard deviation.
+#[repr(C)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize, JsonSchema, ZeroCopySend,
+)]
+#[type_name("hitter.Calibration.v1")]
+pub struct CalibrationMsg {
+    /// Time of the frame that produced it, s.
+    pub t: f64,
+    /// Frame number it answers.
+    pub frame: u64,
+    /// The observation: 0 a fitted window's drag, 1 a table bounce, 2 a return.
+    pub kind: u8,
+    /// The planner plans with these estimates (false: estimated, not applied).
+    pub enabled: bool,
+    /// Drag coefficient `k`, 1/m.
+    pub drag_k: [f64; 2],
+    /// Table restitution, horizontal (no-spin model).
+    pub restitution_h: [f64; 2],
+    /// Table restitution, vertical.
+    pub restitution_v: [f64; 2],
+    /// The racket's effective restitution.
+    pub racket_restitution: [f64; 2],
+    /// The racket's velocity along its normal beyond the commanded one, m/s.
+    pub racket_velocity_bias: [f64; 2],
+    /// Observations used: drag windows, bounces, returns.
+    pub observations: [u32; 3],
+    /// Observations rejected as outliers: drag windows, bounces, returns.
+    pub rejected: [u32; 3],
+}
+message!(CalibrationMsg, "hitter/calibration", "hitter.Calibration");
+
 impl Heartbeat {
     /// A heartbeat of this process (`pid` is its own).
     pub fn new(role: Role, state: BeatState, t: f64, seq: u64) -> Self {
@@ -379,6 +412,14 @@ mod tests {
         round_trip(BallEstimateMsg::default());
         round_trip(RobotCommandMsg::default());
         round_trip(SafetyEventMsg::default());
+        round_trip(CalibrationMsg {
+            t: 2.0,
+            kind: 2,
+            enabled: true,
+            racket_restitution: [0.8, 0.05],
+            observations: [10, 3, 2],
+            ..Default::default()
+        });
     }
 
     #[test]

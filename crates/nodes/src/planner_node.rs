@@ -4,8 +4,13 @@
 //! bit-identical outputs.
 
 use ball_model::EstimatorSettings;
-use messages::{BallEstimateMsg, MocapFrame, NoStrikeReason, RallyPhase, StrikeMsg, Swing};
-use planner::{Frame, NoStrike, PlannerConfig, PlannerError, Rally, RallyOutput, RallyState};
+use messages::{
+    BallEstimateMsg, CalibrationMsg, MocapFrame, NoStrikeReason, RallyPhase, StrikeMsg, Swing,
+};
+use planner::{
+    CalibrationEstimate, Frame, NoStrike, ObservationKind, PlannerConfig, PlannerError, Rally,
+    RallyOutput, RallyState,
+};
 
 /// What the planner answers to one frame.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -14,6 +19,8 @@ pub struct PlannerOutput {
     pub estimate: BallEstimateMsg,
     /// The strike command, or the reason there is none.
     pub strike: StrikeMsg,
+    /// The on-line calibration, when this frame changed it.
+    pub calibration: Option<CalibrationMsg>,
 }
 
 /// Estimator + planner + rally state, frame by frame.
@@ -128,6 +135,33 @@ fn outputs(m: &MocapFrame, result: &RallyOutput, out: &mut PlannerOutput) {
         Err(reason) => strike.reason = no_strike_reason(reason).code(),
     }
     out.strike = strike;
+    out.calibration = result.calibration.map(|c| calibration_message(m, &c));
+}
+
+/// A calibration estimate as its message.
+pub fn calibration_message(m: &MocapFrame, c: &CalibrationEstimate) -> CalibrationMsg {
+    let pair = |s: planner::calibration::Scalar| [s.mean, s.sigma];
+    CalibrationMsg {
+        t: m.t,
+        frame: m.frame,
+        kind: match c.kind {
+            ObservationKind::Drag => 0,
+            ObservationKind::Bounce => 1,
+            ObservationKind::Return => 2,
+        },
+        enabled: c.enabled,
+        drag_k: pair(c.drag_k),
+        restitution_h: pair(c.restitution_h),
+        restitution_v: pair(c.restitution_v),
+        racket_restitution: pair(c.racket_restitution),
+        racket_velocity_bias: pair(c.racket_velocity_bias),
+        observations: [c.drag_k.n, c.restitution_v.n, c.racket_restitution.n],
+        rejected: [
+            c.drag_k.rejected,
+            c.restitution_v.rejected,
+            c.racket_restitution.rejected,
+        ],
+    }
 }
 
 #[cfg(test)]

@@ -18,7 +18,8 @@ use crate::error::{RehearsalError, Result};
 use crate::session::Agents;
 use g1_model::{JointCommand, RobotState};
 use messages::{
-    BallEstimateMsg, JointCommandMsg, Message, MocapFrame, RobotStateMsg, Role, StrikeMsg,
+    BallEstimateMsg, CalibrationMsg, JointCommandMsg, Message, MocapFrame, RobotStateMsg, Role,
+    StrikeMsg,
 };
 use mocap_io::transport::{Publisher, Subscriber};
 use mocap_io::{Bus, BusSettings};
@@ -51,6 +52,11 @@ pub struct Remote {
     /// see their last reader leave.
     strikes: Option<Subscriber<StrikeMsg>>,
     commands: Option<Subscriber<JointCommandMsg>>,
+    /// The planner's calibration updates (published before the strike
+    /// command of the frame that made them).
+    calibrations: Subscriber<CalibrationMsg>,
+    /// The update that came with the last frame's answer.
+    calibration: Option<CalibrationMsg>,
     timeout: Duration,
     controller: &'static str,
     dt: f64,
@@ -72,6 +78,8 @@ impl Remote {
         let remote = Self {
             strikes: Some(bus.subscriber()?),
             commands: Some(bus.subscriber()?),
+            calibrations: bus.subscriber()?,
+            calibration: None,
             frames: bus.publisher()?,
             states: bus.publisher()?,
             beats: Beats::open(&bus, Role::Sim)?,
@@ -180,7 +188,17 @@ impl Agents for Remote {
             || format!("the planner's strike command for frame {}", frame.frame),
             |s: &StrikeMsg| s.frame == frame.frame && s.t == frame.t,
         )?;
+        self.calibration = None;
+        while let Some(c) = self.calibrations.receive()? {
+            if c.frame == frame.frame && c.t == frame.t {
+                self.calibration = Some(c);
+            }
+        }
         Ok((None, strike))
+    }
+
+    fn calibration_update(&self) -> Option<CalibrationMsg> {
+        self.calibration
     }
 
     /// The task is the controller process' own (from the strike topic).

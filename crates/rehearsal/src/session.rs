@@ -12,7 +12,7 @@ use g1_sim::game::{
 use g1_sim::robot::BaseLimits;
 use g1_sim::side::{mirror_contact, mirror_point, mirror_quat_wxyz, mirror_state, mirror_xy, Side};
 use g1_sim::{BaseMode, Contact, MocapConfig, ModelSource, RobotConfig, Sim, SimConfig};
-use messages::{BallEstimateMsg, MocapFrame, StrikeMsg, Swing};
+use messages::{BallEstimateMsg, CalibrationMsg, MocapFrame, StrikeMsg, Swing};
 use mocap_io::Recorder;
 use nodes::convert::{command_message, state_message};
 use nodes::{ControllerNode, ControllerSpec, PlannerNode, PlannerOutput, TaskTracker};
@@ -51,6 +51,12 @@ pub trait Agents {
     /// The session is over.
     fn finish(&mut self) -> Result<()> {
         Ok(())
+    }
+    /// The planner's on-line calibration, when the last [`Agents::plan`]
+    /// changed it and the planner runs here (a planner process publishes
+    /// it on `hitter/calibration` itself).
+    fn calibration_update(&self) -> Option<CalibrationMsg> {
+        None
     }
     /// A velocity (x, y, world frame, m/s) for the kinematic pelvis when
     /// the agents walk the base themselves (a robot's walking service, as
@@ -100,6 +106,10 @@ impl Agents for InProcess {
         self.planner.process(frame, &mut self.output);
         self.controller.observe(&self.output.strike);
         Ok((Some(self.output.estimate), self.output.strike))
+    }
+
+    fn calibration_update(&self) -> Option<CalibrationMsg> {
+        self.output.calibration
     }
 
     /// The controller node builds its task from the strike commands it was
@@ -253,6 +263,9 @@ pub struct SessionReport {
     /// HITTER's Fig. 3 over the session: hit-point prediction error against
     /// the time before the true crossing (0.1 s bins, ±25 ms).
     pub prediction: EvalSummary,
+    /// The planner's on-line calibration at the end (when it ran here and
+    /// observed anything).
+    pub calibration: Option<CalibrationMsg>,
     pub results: Vec<BallResult>,
 }
 
@@ -278,6 +291,8 @@ pub struct Session {
     predictions: Vec<(f64, f64, [f64; 3])>,
     planner: PlannerConfig,
     rival: Option<Rival>,
+    /// The planner's latest on-line calibration (when it runs here).
+    calibration: Option<CalibrationMsg>,
     /// Sent to the robot instead of the agents' command while set (a
     /// learner acting in a training environment; the agents' command is
     /// still computed, it is the teacher's label).
@@ -378,6 +393,7 @@ impl Session {
             predictions: Vec::new(),
             planner,
             rival: None,
+            calibration: None,
             command_override: None,
         })
     }
@@ -429,9 +445,14 @@ impl Session {
         for f in &frames {
             let frame = mocap_message(f);
             let (estimate, strike) = self.agents.plan(&frame)?;
+            let calibration = self.agents.calibration_update();
             if let Some(log) = &mut self.log {
                 log.frame(&frame, estimate.as_ref(), &strike)?;
+                if let Some(c) = &calibration {
+                    log.recorder.write(c)?;
+                }
             }
+            self.calibration = calibration.or(self.calibration);
             self.tasks.observe(&strike);
             if strike.valid {
                 self.plan = Some(strike);
@@ -892,6 +913,9 @@ pub fn run_protocol(
     let (config, serves, mut session) = seeded_session(protocol, agents, log)?;
     let mut results = Vec::with_capacity(balls);
     for serve in &serves {
+        if let Some(ball) = protocol.world.ball_for(seed, serve.index) {
+            session.sim.set_ball_params(ball)?;
+        }
         let r = session.play(serve)?;
         progress(&r);
         results.push(r);
@@ -940,6 +964,7 @@ pub fn run_protocol(
             results.iter().filter_map(|r| r.racket_vel_error).collect(),
         ),
         prediction,
+        calibration: session.calibration,
         results,
     })
 }
@@ -994,6 +1019,8 @@ pub struct RallyReport {
     pub max_shots: usize,
     pub sim_s: f64,
     pub wall_s: f64,
+    /// Our planner's on-line calibration at the end.
+    pub calibration: Option<CalibrationMsg>,
 }
 
 /// A rally: the launcher's first protocol serve, then the opponent
@@ -1005,6 +1032,7 @@ pub fn run_rally(
     spec: &ControllerSpec,
     base: BaseMode,
     g1_opponent: bool,
+    planner: PlannerConfig,
     world: World,
     log: Option<&Path>,
     progress: impl FnMut(usize),
@@ -1018,7 +1046,7 @@ pub fn run_rally(
     let protocol = Protocol {
         seed,
         balls: 1,
-        planner: session_planner(),
+        planner,
         launcher: LauncherConfig::default(),
         base,
         base_limits: Default::default(),
@@ -1026,6 +1054,10 @@ pub fn run_rally(
     };
     let agents = InProcess::boxed(spec, protocol.planner)?;
     let (config, serves, mut session) = seeded_session(&protocol, agents, log)?;
+    // A rally is one ball: `[random]` draws its world once.
+    if let Some(ball) = protocol.world.ball_for(seed, 0) {
+        session.sim.set_ball_params(ball)?;
+    }
     let mut opponent = if g1_opponent {
         session.add_rival(spec, protocol.planner)?;
         RallyOpponent::G1
@@ -1048,6 +1080,7 @@ pub fn run_rally(
         max_shots,
         sim_s: session.sim().time(),
         wall_s: started.elapsed().as_secs_f64(),
+        calibration: session.calibration,
     })
 }
 
@@ -1093,6 +1126,9 @@ impl std::fmt::Display for SessionReport {
                 100.0 * p
             )?;
         }
+        if let Some(c) = &self.calibration {
+            writeln!(f, "{}", calibration_line(c))?;
+        }
         if let Some(b) = self.prediction.bin(0.3).filter(|b| b.valid > 0) {
             writeln!(
                 f,
@@ -1122,6 +1158,32 @@ impl std::fmt::Display for RallyReport {
             self.falls,
             self.sim_s,
             self.wall_s
-        )
+        )?;
+        if let Some(c) = &self.calibration {
+            write!(f, "\n{}", calibration_line(c))?;
+        }
+        Ok(())
     }
+}
+
+/// The calibration's estimates in one line of a report.
+fn calibration_line(c: &CalibrationMsg) -> String {
+    let [drags, bounces, returns] = c.observations;
+    let rejected: u32 = c.rejected.iter().sum();
+    format!(
+        "calibration ({}; {drags} drag windows, {bounces} bounces, {returns} returns, {rejected} rejected): \
+         drag_k {:.4} ± {:.4}, restitution_h {:.3} ± {:.3}, restitution_v {:.3} ± {:.3}, \
+         racket_restitution {:.3} ± {:.3}, racket velocity bias {:+.2} ± {:.2} m/s",
+        if c.enabled { "applied" } else { "estimated, not applied" },
+        c.drag_k[0],
+        c.drag_k[1],
+        c.restitution_h[0],
+        c.restitution_h[1],
+        c.restitution_v[0],
+        c.restitution_v[1],
+        c.racket_restitution[0],
+        c.racket_restitution[1],
+        c.racket_velocity_bias[0],
+        c.racket_velocity_bias[1],
+    )
 }

@@ -12,6 +12,9 @@
 //! drag_k = 0.125
 //! racket_restitution = 0.80
 //!
+//! [random]      # optional: drawn per ball from the seed
+//! racket_restitution = [0.78, 0.90]
+//!
 //! [mocap]
 //! rate_hz = 240.0       # frame rate
 //! noise_std_m = 0.002   # ball position noise per axis, 1 sigma
@@ -39,6 +42,50 @@ pub struct World {
     pub ball: BallParams,
     /// The simulated motion capture.
     pub mocap: WorldMocap,
+    /// Ranges some ball keys are drawn from, per ball (uniformly, from the
+    /// session's seed and the ball's index), replacing `[ball]`'s value.
+    pub random: WorldRandom,
+}
+
+/// `[random]`: ranges `[low, high]` of ball keys drawn per ball, so one
+/// session covers a spread of worlds (`racket_restitution = [0.78, 0.90]`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WorldRandom {
+    pub drag_k: Option<[f64; 2]>,
+    pub restitution_h: Option<[f64; 2]>,
+    pub restitution_v: Option<[f64; 2]>,
+    pub racket_restitution: Option<[f64; 2]>,
+}
+
+impl WorldRandom {
+    fn keys(&self) -> [(&'static str, Option<[f64; 2]>); 4] {
+        [
+            ("drag_k", self.drag_k),
+            ("restitution_h", self.restitution_h),
+            ("restitution_v", self.restitution_v),
+            ("racket_restitution", self.racket_restitution),
+        ]
+    }
+
+    /// True when no key is drawn.
+    pub fn is_empty(&self) -> bool {
+        self.keys().iter().all(|(_, r)| r.is_none())
+    }
+
+    /// `ball` with the drawn keys set to `u`'s fractions of their ranges.
+    fn apply(&self, ball: &BallParams, u: [f64; 4]) -> BallParams {
+        let draw = |range: Option<[f64; 2]>, value: f64, u: f64| {
+            range.map_or(value, |[lo, hi]| lo + (hi - lo) * u)
+        };
+        BallParams {
+            drag_k: draw(self.drag_k, ball.drag_k, u[0]),
+            restitution_h: draw(self.restitution_h, ball.restitution_h, u[1]),
+            restitution_v: draw(self.restitution_v, ball.restitution_v, u[2]),
+            racket_restitution: draw(self.racket_restitution, ball.racket_restitution, u[3]),
+            ..*ball
+        }
+    }
 }
 
 /// The simulated motion capture of a [`World`].
@@ -94,9 +141,38 @@ impl World {
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
+    /// The ball of protocol ball `index` in a session seeded `seed`:
+    /// `[ball]` with the `[random]` keys drawn (`None` without `[random]`).
+    pub fn ball_for(&self, seed: u64, index: usize) -> Option<BallParams> {
+        use rand::{Rng, SeedableRng};
+        if self.random.is_empty() {
+            return None;
+        }
+        // Its own stream per ball, apart from the serves' and the noise's.
+        let mut rng = rand::rngs::StdRng::seed_from_u64(
+            seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ (index as u64).wrapping_add(0x5eed_ba11),
+        );
+        let u = std::array::from_fn(|_| rng.random::<f64>());
+        Some(self.random.apply(&self.ball, u))
+    }
+
     /// Checks every value is physical.
     pub fn validate(&self) -> std::result::Result<(), String> {
         self.ball.validate().map_err(|e| format!("[ball] {e}"))?;
+        for (name, range) in self.random.keys() {
+            let Some([lo, hi]) = range else { continue };
+            if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                return Err(format!(
+                    "[random] {name} = [{lo}, {hi}] must be [low, high] with low <= high"
+                ));
+            }
+        }
+        for u in [[0.0; 4], [1.0; 4]] {
+            self.random
+                .apply(&self.ball, u)
+                .validate()
+                .map_err(|e| format!("[random] a range reaches an unphysical ball: {e}"))?;
+        }
         let m = &self.mocap;
         let check = |name: &str, v: f64, ok: bool, range: &str| {
             if v.is_finite() && ok {
@@ -189,6 +265,48 @@ mod tests {
             (240.0, 0.002, 0.008, 0.02)
         );
         assert_eq!(m.base_noise, MocapConfig::default().base_noise);
+    }
+
+    #[test]
+    fn random_ranges_draw_each_ball_within_them_and_reproducibly() {
+        let w = World::from_toml_str(
+            "[ball]\ndrag_k = 0.12\n[random]\nracket_restitution = [0.78, 0.90]\n",
+            "spread.toml",
+        )
+        .unwrap();
+        let drawn: Vec<f64> = (0..50)
+            .map(|i| w.ball_for(1, i).unwrap().racket_restitution)
+            .collect();
+        assert!(drawn.iter().all(|c| (0.78..=0.90).contains(c)));
+        let (lo, hi) = drawn
+            .iter()
+            .fold((1.0f64, 0.0f64), |(a, b), &c| (a.min(c), b.max(c)));
+        assert!(lo < 0.80 && hi > 0.88, "spread {lo}..{hi}");
+        assert_eq!(w.ball_for(1, 7), w.ball_for(1, 7));
+        assert_ne!(w.ball_for(1, 7), w.ball_for(2, 7));
+        assert_eq!(
+            w.ball_for(1, 3).unwrap().drag_k,
+            0.12,
+            "undrawn keys keep [ball]"
+        );
+        assert_eq!(World::default().ball_for(1, 0), None);
+    }
+
+    #[test]
+    fn bad_random_ranges_are_errors_naming_the_key() {
+        for (text, key) in [
+            ("[random]\ndrag_k = [0.2, 0.1]\n", "drag_k"),
+            (
+                "[random]\nracket_restitution = [0.8, 1.5]\n",
+                "racket_restitution",
+            ),
+            ("[random]\nspin = [0.0, 1.0]\n", "spin"),
+        ] {
+            let e = World::from_toml_str(text, "bad.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key) && e.contains("bad.toml"), "{e}");
+        }
     }
 
     /// The simulator obeys the world and the planner its own configuration:

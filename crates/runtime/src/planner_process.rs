@@ -1,9 +1,9 @@
 //! The planner role: `hitter/mocap` in, `hitter/estimate` and `hitter/strike`
-//! out, the [`nodes::PlannerNode`] between them.
+//! out (and `hitter/calibration` when the on-line calibration changes), the [`nodes::PlannerNode`] between them.
 
 use crate::error::Result;
 use crate::heartbeat::{node_name, Beats, HEARTBEAT_PERIOD};
-use messages::{BallEstimateMsg, Heartbeat, MocapFrame, Role, StrikeMsg};
+use messages::{BallEstimateMsg, CalibrationMsg, Heartbeat, MocapFrame, Role, StrikeMsg};
 use mocap_io::transport::{event_loop, Flow, Wake};
 use mocap_io::{Bus, BusSettings};
 use nodes::{PlannerNode, PlannerOutput};
@@ -30,6 +30,7 @@ pub fn run_planner(s: &PlannerProcessSettings, bus: &BusSettings) -> Result<u64>
     let beats_in = bus.subscriber::<Heartbeat>()?;
     let estimates = bus.publisher::<BallEstimateMsg>()?;
     let strikes = bus.publisher::<StrikeMsg>()?;
+    let calibrations = bus.publisher::<CalibrationMsg>()?;
     let mut beats = Beats::open(&bus, Role::Planner)?;
     // Last: a mocap source that waits for its subscribers then finds every other port ready.
     let frames = bus.subscriber::<MocapFrame>()?;
@@ -52,6 +53,11 @@ pub fn run_planner(s: &PlannerProcessSettings, bus: &BusSettings) -> Result<u64>
             } else {
                 node.process(&f, &mut out);
                 estimates.publish(&out.estimate)?;
+                // Before the strike command: a lock-step peer that has the
+                // command has the frame's calibration too.
+                if let Some(c) = &out.calibration {
+                    calibrations.publish(c)?;
+                }
                 strikes.publish(&out.strike)?;
             }
             latest = Some(f.t);

@@ -6,8 +6,8 @@ use crate::heartbeat::node_name;
 use crate::notes::PLANNER_CONFIG_NOTE;
 use crate::scene::SceneWriter;
 use messages::{
-    BallEstimateMsg, BeatState, Heartbeat, JointCommandMsg, MocapFrame, RobotCommandMsg,
-    RobotStateMsg, Role, SafetyEventMsg, StrikeMsg,
+    BallEstimateMsg, BeatState, CalibrationMsg, Heartbeat, JointCommandMsg, MocapFrame,
+    RobotCommandMsg, RobotStateMsg, Role, SafetyEventMsg, StrikeMsg,
 };
 use mocap_io::transport::{event_loop, Flow, Subscriber, Wake};
 use mocap_io::{Bus, BusSettings, Recorder};
@@ -44,6 +44,8 @@ struct RecorderPorts {
     /// what its safety layer did (also written as `safety` notes).
     robot_commands: Subscriber<RobotCommandMsg>,
     safety: Subscriber<SafetyEventMsg>,
+    /// From the planner: its on-line calibration.
+    calibrations: Subscriber<CalibrationMsg>,
 }
 
 /// Records until done; returns the message count per topic.
@@ -57,6 +59,7 @@ pub fn run_recorder(s: &RecorderSettings, bus: &BusSettings) -> Result<BTreeMap<
         joint_commands: bus.subscriber()?,
         robot_commands: bus.subscriber()?,
         safety: bus.subscriber()?,
+        calibrations: bus.subscriber()?,
         frames: bus.subscriber()?, // last, see the planner
     };
     let mut recorder = Recorder::create(&s.output)?;
@@ -76,6 +79,7 @@ pub fn run_recorder(s: &RecorderSettings, bus: &BusSettings) -> Result<BTreeMap<
         (ports.joint_commands.listener(), None),
         (ports.robot_commands.listener(), None),
         (ports.safety.listener(), None),
+        (ports.calibrations.listener(), None),
     ];
     event_loop(&listeners, Duration::from_millis(20), |wake| {
         let mut step = || -> Result<Flow> {
@@ -165,6 +169,9 @@ impl RecorderState {
         ports.beats.clear_wakeups();
         ports.robot_states.clear_wakeups();
         ports.joint_commands.clear_wakeups();
+        ports.robot_commands.clear_wakeups();
+        ports.safety.clear_wakeups();
+        ports.calibrations.clear_wakeups();
         while let Some(m) = ports.robot_states.receive()? {
             recorder.write(&m)?;
         }
@@ -198,6 +205,9 @@ impl RecorderState {
             if let Some(event) = crate::safety::SafetyEvent::from_message(&m) {
                 recorder.note(m.t, "safety", &event.to_string())?;
             }
+        }
+        while let Some(m) = ports.calibrations.receive()? {
+            recorder.write(&m)?;
         }
         while let Some(hb) = ports.beats.receive()? {
             recorder.write(&hb)?;
