@@ -350,11 +350,11 @@ struct PendingDrag {
 }
 
 /// One window's drag is noisier than its fit's acceleration uncertainty
-/// says: over seeded closed loops (`tests/calibration.rs`) the estimates
-/// from some 500 windows spread about twice as far as their reported σ,
-/// and the slower return flights read a few per cent low. Each window's
-/// noise is taken at this multiple of the fit's, so the reported σ is
-/// honest.
+/// says: over seeded closed loops (`tests/calibration.rs`), before this
+/// factor, the estimates from some 500 windows in the planner's own world
+/// spread about twice as far as their reported σ, and the slower return
+/// flights read a few per cent low. Each window's noise is taken at this
+/// multiple of the fit's, so the reported σ covers the spread.
 const DRAG_NOISE_FACTOR: f64 = 2.0;
 
 /// How long after its end a window's drag waits for a late-seen bounce, s.
