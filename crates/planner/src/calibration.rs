@@ -474,7 +474,7 @@ impl Calibration {
 
     /// Takes whatever observation the current estimate makes possible;
     /// `flight` is the planner's current flight predictor (no spin term).
-    /// Returns the kind when an estimate changed.
+    /// Returns its kind when one was taken (used, or rejected by the gate).
     pub fn observe(
         &mut self,
         now: f64,
@@ -506,12 +506,12 @@ impl Calibration {
             self.pending_return = None;
             return false;
         }
-        // The fit must hold only post-impact samples: the impact restarts
-        // the estimator (an outlier run) near the strike time, and the fit
-        // then holds only samples after that restart.
-        // the fit begins after it. A small deflection (a slow ball met
-        // gently) may not restart it: then the fit must begin after the
-        // strike time, past the hit's few milliseconds of timing error.
+        // The fit must hold only post-impact samples. The impact restarts
+        // the estimator (an outlier run) near the strike time, and a fit
+        // after that restart holds only later samples. A small deflection
+        // (a slow ball met gently) may not restart it: then the fit must
+        // begin after the strike time, past the hit's few milliseconds of
+        // timing error.
         let fit_start = e.state.t - e.quality.span;
         let restarted_at_impact = self.last_restart > r.t_strike - IMPACT_WINDOW;
         let after_impact = if restarted_at_impact {
