@@ -587,11 +587,6 @@ impl Estimator {
         &self.settings
     }
 
-    /// The ball parameters its prior and bounce carry follow.
-    pub fn params(&self) -> &BallParams {
-        &self.params
-    }
-
     /// Follows other ball parameters from the next sample on (on-line
     /// calibration); the samples and the held estimate are kept.
     /// Allocation-free.

@@ -3,7 +3,7 @@
 //! (racket velocity limits, net clearance, landing box, no bounce on our side).
 
 use crate::config::{PlannerConfig, ReturnModel};
-use crate::racket::racket_velocity;
+use crate::racket::commanded_racket_velocity;
 use ball_model::{BallState, Predictor, StopReason};
 use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
@@ -168,9 +168,9 @@ fn try_candidate(
             drag_v_out(flight, p_r, p_l, dt, AIM_TOLERANCE).ok_or(Violation::NoConvergence)?
         }
     };
-    let (needed, normal) = racket_velocity(v_in, &v_out, config.ball.racket_restitution)
-        .ok_or(Violation::Degenerate)?;
-    let racket_vel = needed - normal * bias;
+    let (racket_vel, normal) =
+        commanded_racket_velocity(v_in, &v_out, config.ball.racket_restitution, bias)
+            .ok_or(Violation::Degenerate)?;
     if !config.racket_velocity.contains(&racket_vel.into()) {
         return Err(Violation::RacketVelocity);
     }
@@ -283,11 +283,11 @@ pub fn search_candidates(
                 );
                 let dt = lerp(t0, t1, it, NT);
                 let v_o = gravity_v_out(p_r, &p_l, dt, g);
-                let Some((v_r, u)) = racket_velocity(v_in, &v_o, config.ball.racket_restitution)
+                let Some((v_r, _)) =
+                    commanded_racket_velocity(v_in, &v_o, config.ball.racket_restitution, bias)
                 else {
                     continue;
                 };
-                let v_r = v_r - u * bias;
                 let t_net = -p_r.x / v_o.x;
                 let z_net = p_r.z + v_o.z * t_net - 0.5 * g * t_net * t_net;
                 if !config.racket_velocity.contains(&v_r.into()) || v_o.x <= 0.0 || z_net < net_z {

@@ -266,16 +266,6 @@ pub enum ObservationKind {
     Return,
 }
 
-impl ObservationKind {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            ObservationKind::Drag => "drag",
-            ObservationKind::Bounce => "bounce",
-            ObservationKind::Return => "return",
-        }
-    }
-}
-
 /// The calibration's estimates after an observation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CalibrationEstimate {

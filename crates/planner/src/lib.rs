@@ -29,6 +29,8 @@ pub mod strike;
 pub use aim::{Aim, Violation};
 pub use calibration::{Calibration, CalibrationEstimate, CalibrationSettings, ObservationKind};
 pub use config::{ConfigError, LandingBox, PlannerConfig, ReturnModel, VelocityLimits};
-pub use racket::{outgoing_velocity, racket_orientation, racket_velocity, Swing};
+pub use racket::{
+    commanded_racket_velocity, outgoing_velocity, racket_orientation, racket_velocity, Swing,
+};
 pub use rally::{Frame, Rally, RallyOutput, RallyState};
 pub use strike::{BouncesSeen, NoStrike, PlannerError, StrikeCommand, StrikePlanner};

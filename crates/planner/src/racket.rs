@@ -52,6 +52,19 @@ pub fn racket_velocity(
     Some((u * speed, u))
 }
 
+/// The racket velocity to command for a wanted outgoing velocity, and the
+/// face normal: [`racket_velocity`] less `bias` along the normal, for a
+/// racket that moves `bias` m/s faster along its normal than commanded
+/// ([`crate::calibration`]).
+pub fn commanded_racket_velocity(
+    v_in: &Vector3<f64>,
+    v_out: &Vector3<f64>,
+    c_r: f64,
+    bias: f64,
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    racket_velocity(v_in, v_out, c_r).map(|(v, u)| (v - u * bias, u))
+}
+
 /// Racket orientation with its face normal along `normal`.
 ///
 /// Racket frame: z is the face normal (the side that meets the ball), x points

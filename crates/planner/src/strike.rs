@@ -148,18 +148,13 @@ impl StrikePlanner {
     /// The same planner with other ball parameters and racket velocity bias
     /// (what [`crate::calibration`] learned). Allocation-free.
     pub fn recalibrated(&self, ball: BallParams, velocity_bias: f64) -> Result<Self, PlannerError> {
-        ball.validate().map_err(ConfigError::from)?;
-        let config = PlannerConfig {
+        let planner = Self::new(PlannerConfig {
             ball,
             ..self.config
-        };
-        let incoming = Predictor::new(ball, config.table, *self.incoming.settings())?;
-        let flight = Predictor::new(ball, config.table, *self.flight.settings())?;
+        })?;
         Ok(Self {
-            config,
-            incoming,
-            flight,
             velocity_bias,
+            ..planner
         })
     }
 
