@@ -128,15 +128,7 @@ impl BridgeArgs {
                  Unitree's controller)"
             ),
         };
-        let safety = match &self.safety {
-            Some(p) => {
-                let text = std::fs::read_to_string(p)
-                    .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", p.display()))?;
-                toml::from_str::<SafetyLimits>(&text)
-                    .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
-            }
-            None => SafetyLimits::default(),
-        };
+        let safety = safety_limits(self.safety.as_deref())?;
         let control_period = self.control_period_ms * 1e-3;
         safety.validate(control_period)?;
         Ok(BridgeSettings {
@@ -151,6 +143,17 @@ impl BridgeArgs {
             seconds: self.seconds,
         })
     }
+}
+
+/// The safety limits in `path` (TOML, missing keys keep their defaults),
+/// or the defaults.
+pub fn safety_limits(path: Option<&std::path::Path>) -> Result<SafetyLimits> {
+    let Some(p) = path else {
+        return Ok(SafetyLimits::default());
+    };
+    let text = std::fs::read_to_string(p)
+        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", p.display()))?;
+    toml::from_str::<SafetyLimits>(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
 }
 
 /// `hitter node bridge`.
@@ -399,6 +402,7 @@ pub fn run_robot(a: &RunRobotArgs) -> Result<()> {
             base: Default::default(),
             base_limits: Default::default(),
             world: Default::default(),
+            safety: None,
         },
         controller,
     };

@@ -102,6 +102,12 @@ pub struct ProtocolArgs {
     /// reported), to measure what the calibration buys.
     #[arg(long)]
     pub no_calibration: bool,
+    /// Put the safety layer of `hitter run robot`'s bridge between the
+    /// controller and the simulated robot, ticked at 500 Hz (limits from
+    /// S.toml as `run robot --safety` reads them, or the defaults), to
+    /// measure what the deploy's limits cost without the wire's timing.
+    #[arg(long, value_name = "S.toml")]
+    pub safety: Option<Option<PathBuf>>,
     #[command(flatten)]
     pub controller: ControllerArgs,
 }
@@ -148,6 +154,11 @@ impl ProtocolArgs {
                 }
             }),
             world: world(self.world.as_deref())?,
+            safety: self
+                .safety
+                .as_ref()
+                .map(|p| crate::robot_cmd::safety_limits(p.as_deref()))
+                .transpose()?,
         };
         if self.base_limits.is_some() && self.controller.base != SessionBase::Kinematic {
             bail!("--base-limits limits the kinematic pelvis; on --base floating the legs set the limits");

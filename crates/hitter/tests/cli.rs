@@ -374,7 +374,34 @@ fn sim_world_reads_its_keys_and_refuses_unknown_ones() {
     assert_ne!(v["prediction"], today["prediction"]);
 }
 
-/// `hitter ball fit --objective`: prediction (the default) reports the
+/// `hitter sim --safety [S.toml]`: the deploy's safety layer in the loop,
+/// its counts in the report; limits it refuses are refused before the
+/// session starts, naming the key.
+#[test]
+fn sim_safety_reports_what_the_layer_did_and_refuses_bad_limits() {
+    let d = setup();
+    let wide = d.write("wide.toml", "position_margin = 0.3\n");
+    assert_fails_with(
+        &d.hitter(&["sim", "--balls", "1", "--safety", s(&wide)]),
+        &["position_margin", "no range"],
+    );
+    let unknown = d.write("unknown.toml", "margin = 0.1\n");
+    assert_fails_with(
+        &d.hitter(&["sim", "--balls", "1", "--safety", s(&unknown)]),
+        &["unknown.toml", "margin"],
+    );
+    let v = d.hitter_json(&["sim", "--balls", "1", "--safety", "--json"]);
+    assert!(v["safety"]["watchdog"] == 0, "{}", v["safety"]);
+    // The striking controller's waist targets reach the limits less 0.05 rad.
+    assert!(
+        v["safety"]["position"].as_u64().unwrap() > 0,
+        "{}",
+        v["safety"]
+    );
+    let bare = d.hitter_json(&["sim", "--balls", "1", "--json"]);
+    assert!(bare.get("safety").is_none());
+}
+
 /// prediction fit after the regression it starts from; regression alone is
 /// HITTER's per-sample fit.
 #[test]

@@ -18,6 +18,7 @@ use nodes::convert::{command_message, state_message};
 use nodes::{ControllerNode, ControllerSpec, PlannerNode, PlannerOutput, TaskTracker};
 use planner::PlannerConfig;
 use runtime::notes::{PLANNER_CONFIG_NOTE, SIM_WORLD_NOTE};
+use runtime::safety::{Safety, SafetyCounts, SafetyEvent, SafetyLimits};
 use runtime::{RobotDrawing, SceneWriter};
 use serde::{Deserialize, Serialize};
 use std::io::BufWriter;
@@ -266,6 +267,9 @@ pub struct SessionReport {
     /// The planner's on-line calibration at the end (when it ran here and
     /// observed anything).
     pub calibration: Option<CalibrationMsg>,
+    /// What the deploy's safety layer did (`hitter sim --safety`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub safety: Option<SafetyCounts>,
     pub results: Vec<BallResult>,
 }
 
@@ -297,6 +301,50 @@ pub struct Session {
     /// learner acting in a training environment; the agents' command is
     /// still computed, it is the teacher's label).
     command_override: Option<JointCommand>,
+    /// The deploy's safety layer between the controller and the robot.
+    safety: Option<SafetyStage>,
+}
+
+/// The safety layer of `hitter run robot`'s bridge in the loop: every
+/// command to the simulated robot passes it, ticked at the bridge's rate
+/// (500 Hz) with the newest controller command, as on the robot. The
+/// session starts in the ready pose, so the start-up ramp is skipped.
+struct SafetyStage {
+    layer: Safety,
+    /// Physics steps per tick.
+    every: u64,
+    wanted: Option<JointCommand>,
+    out: JointCommand,
+    events: Vec<SafetyEvent>,
+}
+
+impl SafetyStage {
+    fn new(limits: SafetyLimits, control_dt: f64, sim: &Sim) -> Result<Self> {
+        let limits = SafetyLimits {
+            ramp_s: 0.0,
+            ..limits
+        };
+        let layer = Safety::new(limits, control_dt, sim.time(), &sim.robot_state().q)
+            .map_err(|e| RehearsalError::Settings(e.to_string()))?;
+        let period = g1_dds::check::LOW_LEVEL_PERIOD.as_secs_f64();
+        Ok(Self {
+            layer,
+            every: (period / sim.config().dt).round().max(1.0) as u64,
+            wanted: None,
+            out: JointCommand::default(),
+            events: Vec::with_capacity(16),
+        })
+    }
+
+    /// The command the layer lets through at `now`.
+    fn tick(&mut self, now: f64, state: &RobotState) -> &JointCommand {
+        let events = &mut self.events;
+        self.layer
+            .tick(now, state, self.wanted.as_ref(), &mut self.out, &mut |e| {
+                events.push(e)
+            });
+        &self.out
+    }
 }
 
 /// The MCAP log of a session: every topic the processes would publish, and
@@ -395,7 +443,21 @@ impl Session {
             rival: None,
             calibration: None,
             command_override: None,
+            safety: None,
         })
+    }
+
+    /// Puts the deploy's safety layer with `limits` between the controller
+    /// and the robot.
+    pub fn add_safety(&mut self, limits: SafetyLimits) -> Result<()> {
+        let control_dt = self.control_every as f64 * self.sim.config().dt;
+        self.safety = Some(SafetyStage::new(limits, control_dt, &self.sim)?);
+        Ok(())
+    }
+
+    /// What the safety layer did so far (`None` without one).
+    pub fn safety_counts(&self) -> Option<SafetyCounts> {
+        self.safety.as_ref().map(|s| s.layer.counts())
     }
 
     /// Adds the opponent G1 at the other end with its own planner
@@ -495,7 +557,13 @@ impl Session {
             if let Some(log) = &mut self.log {
                 log.control(now, &state, sent)?;
             }
-            self.sim.set_command(sent)?;
+            match &mut self.safety {
+                Some(stage) => {
+                    stage.layer.command_arrived(now);
+                    stage.wanted = Some(*sent);
+                }
+                None => self.sim.set_command(sent)?,
+            }
             match self.agents.base_velocity(now) {
                 Some(v) => self.sim.set_base_velocity(v),
                 None => self.sim.set_base_target(self.tasks.base_target()),
@@ -504,7 +572,27 @@ impl Session {
                 rival.control(now, &mut self.sim)?;
             }
         }
+        self.guard()?;
         Ok(contacts)
+    }
+
+    /// The safety layer's tick, when it is due: its command goes to the
+    /// robot and its events to the log.
+    fn guard(&mut self) -> Result<()> {
+        let Some(stage) = &mut self.safety else {
+            return Ok(());
+        };
+        if !self.sim.steps().is_multiple_of(stage.every) {
+            return Ok(());
+        }
+        let (now, state) = (self.sim.time(), self.sim.robot_state());
+        self.sim.set_command(stage.tick(now, &state))?;
+        for e in stage.events.drain(..) {
+            if let Some(log) = &mut self.log {
+                log.recorder.note(now, "safety", &e.to_string())?;
+            }
+        }
+        Ok(())
     }
 
     /// Forgets the last ball's plan, racket error and predictions.
@@ -845,6 +933,10 @@ pub struct Protocol {
     /// its own configuration.
     #[serde(default)]
     pub world: World,
+    /// The deploy's safety layer between the controller and the robot, with
+    /// these limits (`hitter sim --safety`); none by default.
+    #[serde(default)]
+    pub safety: Option<SafetyLimits>,
 }
 
 impl Protocol {
@@ -898,6 +990,9 @@ pub(crate) fn seeded_session(
     )?;
     let mut session = Session::new(config, &ModelSource::Builtin, protocol.planner, agents, log)?;
     session.note(SIM_WORLD_NOTE, &protocol.world.to_toml_string()?)?;
+    if let Some(limits) = protocol.safety {
+        session.add_safety(limits)?;
+    }
     Ok((config, serves, session))
 }
 
@@ -965,6 +1060,7 @@ pub fn run_protocol(
         ),
         prediction,
         calibration: session.calibration,
+        safety: session.safety_counts(),
         results,
     })
 }
@@ -1051,6 +1147,7 @@ pub fn run_rally(
         base,
         base_limits: Default::default(),
         world,
+        safety: None,
     };
     let agents = InProcess::boxed(spec, protocol.planner)?;
     let (config, serves, mut session) = seeded_session(&protocol, agents, log)?;
@@ -1128,6 +1225,14 @@ impl std::fmt::Display for SessionReport {
         }
         if let Some(c) = &self.calibration {
             writeln!(f, "{}", calibration_line(c))?;
+        }
+        if let Some(c) = &self.safety {
+            writeln!(
+                f,
+                "safety layer, limits that acted (joint x 500 Hz tick): position {}, rate {}, torque {}, \
+                 velocity {}, not finite {}; watchdog {}",
+                c.position, c.rate, c.torque, c.velocity, c.not_finite, c.watchdog
+            )?;
         }
         if let Some(b) = self.prediction.bin(0.3).filter(|b| b.valid > 0) {
             writeln!(

@@ -379,6 +379,7 @@ impl StrikeEnv {
             base: settings.base,
             base_limits: Default::default(),
             world: Default::default(),
+            safety: None,
         };
         let spec = ControllerSpec::Model(Box::new(settings.teacher));
         let agents = InProcess::boxed(&spec, protocol.planner)?;

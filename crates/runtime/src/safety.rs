@@ -73,6 +73,19 @@ impl SafetyLimits {
                 });
             }
         }
+        // Half the narrowest joint's range (the ankle rolls, ±0.26 rad): a
+        // wider margin leaves that joint no target at all.
+        let narrowest = JOINTS
+            .iter()
+            .map(|j| 0.5 * (j.upper - j.lower))
+            .fold(f64::INFINITY, f64::min);
+        if self.position_margin >= narrowest {
+            return Err(SafetyError {
+                name: "position_margin",
+                value: self.position_margin,
+                why: "leaves the narrowest joint (ankle roll, ±0.26 rad) no range",
+            });
+        }
         Ok(())
     }
 }
@@ -595,8 +608,12 @@ mod tests {
 
     /// Runs the layer past its ramp with a steady command.
     fn in_control() -> (Safety, f64) {
+        in_control_with(SafetyLimits::default())
+    }
+
+    fn in_control_with(limits: SafetyLimits) -> (Safety, f64) {
         let s = standing();
-        let mut safety = Safety::new(SafetyLimits::default(), 0.004, 0.0, &s.q).unwrap();
+        let mut safety = Safety::new(limits, 0.004, 0.0, &s.q).unwrap();
         let cmd = ready_command();
         let mut out = JointCommand::default();
         let mut t = 0.0;
@@ -721,7 +738,51 @@ mod tests {
         }
     }
 
+    #[test]
+    fn a_margin_that_leaves_a_joint_no_range_is_refused() {
+        let limits = |position_margin| SafetyLimits {
+            position_margin,
+            ..SafetyLimits::default()
+        };
+        let e = limits(0.3).validate(0.004).unwrap_err();
+        assert_eq!(e.name, "position_margin");
+        assert!(e.to_string().contains("no range"), "{e}");
+        assert!(limits(0.25).validate(0.004).is_ok());
+    }
+
     proptest::proptest! {
+        /// Any limits the layer accepts give a command inside the joint
+        /// limits (a margin wider than a joint's half range once made the
+        /// clamp panic; it is refused now).
+        #[test]
+        fn accepted_limits_never_panic_and_stay_inside_the_joint_limits(
+            margin in 0.0f64..0.5,
+            rate in 1e-3f64..10.0,
+            torque in 0.05f64..10.0,
+            q in proptest::collection::vec(-1e3f64..1e3, NUM_JOINTS),
+        ) {
+            let limits = SafetyLimits {
+                position_margin: margin,
+                target_rate_scale: rate,
+                torque_scale: torque,
+                ..SafetyLimits::default()
+            };
+            if limits.validate(0.004).is_err() {
+                proptest::prop_assert!(margin >= 0.26);
+                return Ok(());
+            }
+            let (mut safety, t) = in_control_with(limits);
+            let mut cmd = ready_command();
+            cmd.q.copy_from_slice(&q);
+            let s = standing();
+            let mut out = JointCommand::default();
+            safety.command_arrived(t + 0.004);
+            safety.tick(t + 0.004, &s, Some(&cmd), &mut out, &mut |_| {});
+            for (j, spec) in JOINTS.iter().enumerate() {
+                proptest::prop_assert!(out.q[j] >= spec.lower && out.q[j] <= spec.upper);
+            }
+        }
+
         /// Whatever the controller asks, what goes out is finite, inside the
         /// joint limits, and its PD torque inside the effort limit.
         #[test]
