@@ -20,6 +20,7 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFac
 use iceoryx2::waitset::WaitSetRunResult;
 use messages::Message;
 use std::path::{Path as StdPath, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// Errors of the transport layer; each names the service or node involved.
@@ -224,9 +225,15 @@ impl Bus {
         })
     }
 
-    /// Sleeps up to `timeout`; false once SIGINT or SIGTERM arrived.
+    /// Sleeps up to `timeout`; false once SIGINT or SIGTERM arrived (and on
+    /// every call after that).
     pub fn wait(&self, timeout: Duration) -> bool {
-        self.node.wait(timeout).is_ok()
+        if termination_requested() {
+            return false;
+        }
+        // The node's wait fails only on SIGINT or SIGTERM, which it consumes.
+        let woke = self.node.wait(timeout).is_ok();
+        !latch_termination(!woke)
     }
 
     /// The root directory in use (None: iceoryx2's default).
@@ -384,6 +391,10 @@ pub fn event_loop(
         guards.push(guard);
     }
     loop {
+        if termination_requested() {
+            on(Wake::Stop);
+            return Ok(());
+        }
         let mut flow = Flow::Continue;
         let mut woke = false;
         let result = waitset
@@ -412,6 +423,7 @@ pub fn event_loop(
             result,
             WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
         ) {
+            latch_termination(true);
             on(Wake::Stop);
             return Ok(());
         }
@@ -424,10 +436,25 @@ pub fn event_loop(
     }
 }
 
+/// Set once a SIGINT or SIGTERM was seen. iceoryx2 keeps only the last
+/// signal and clears it when anything reads it (its node's and waitset's
+/// waits, our checks), so without this latch the first reader would hide a
+/// signal from every other one, and a process stopped during start-up could
+/// miss its stop.
+static TERMINATION: AtomicBool = AtomicBool::new(false);
+
+/// Latches a termination `seen` by one of the readers; true once latched.
+fn latch_termination(seen: bool) -> bool {
+    if seen {
+        TERMINATION.store(true, Ordering::SeqCst);
+    }
+    TERMINATION.load(Ordering::SeqCst)
+}
+
 /// A SIGINT or SIGTERM arrived (after [`catch_termination_signals`]), for
-/// loops that do not wait on the bus.
+/// loops that do not wait on the bus. Once true, true for good.
 pub fn termination_requested() -> bool {
-    iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
+    latch_termination(iceoryx2_bb_posix::signal::SignalHandler::termination_requested())
 }
 
 /// Installs the handler through which iceoryx2 sees SIGINT and SIGTERM
@@ -436,6 +463,6 @@ pub fn termination_requested() -> bool {
 /// the default action, and a recorder left its log missing or without its end.
 /// Call it first thing in a process that runs a role.
 pub fn catch_termination_signals() {
-    // The first use installs the handler; the answer (no signal yet) is not needed.
-    let _ = iceoryx2_bb_posix::signal::SignalHandler::termination_requested();
+    // The first use installs the handler; a signal already there is latched.
+    termination_requested();
 }
