@@ -60,6 +60,7 @@ fn a_floating_base_session_is_deterministic_per_seed() {
         base: g1_sim::BaseMode::Floating,
         base_limits: Default::default(),
         world: Default::default(),
+        safety: None,
     };
     let run = || {
         let agents = rehearsal::InProcess::boxed(&spec, protocol.planner).unwrap();
