@@ -17,6 +17,12 @@ pub struct BaseFollow {
     pub yaw_gain: f64,
     /// Closer than this to the target: stand still, m.
     pub deadband: f64,
+    /// Near the target the speed is the distance over this, s: the base
+    /// settles without overshooting, although the robot follows each command
+    /// a period late and within its own acceleration limit (the distance over
+    /// one period, as before, made the simulated base hunt around its target
+    /// at up to 0.5 m/s and moved the racket at the strike).
+    pub settle_time: f64,
     /// `duration` of each command, s: the robot stops by itself this long
     /// after the last one (a bridge that dies stops the base).
     pub duration: f64,
@@ -32,6 +38,7 @@ impl Default for BaseFollow {
             max_accel: 8.0,
             yaw_gain: 2.0,
             deadband: 0.005,
+            settle_time: 0.1,
             duration: 0.1,
             period: 0.02,
         }
@@ -47,10 +54,14 @@ impl BaseFollow {
         let (vx, vy) = if dist < self.deadband || !dist.is_finite() {
             (0.0, 0.0)
         } else {
+            // The speed from which braking at max_accel, begun a period
+            // late, still stops at the target: v T + v² / 2a = d.
+            let late = self.max_accel * self.period;
+            let braking = (late * late + 2.0 * self.max_accel * dist).sqrt() - late;
             let speed = self
                 .max_speed
-                .min((2.0 * self.max_accel * dist).sqrt())
-                .min(dist / self.period);
+                .min(braking)
+                .min(dist / self.settle_time);
             (dx / dist * speed, dy / dist * speed)
         };
         let (s, c) = yaw.sin_cos();
@@ -113,6 +124,37 @@ mod tests {
         let v = f.velocity([0.0, 0.0], std::f64::consts::FRAC_PI_2, [0.0, 1.0]);
         assert!((v[0] - 1.5).abs() < 1e-9 && v[1].abs() < 1e-9);
         assert_eq!(f.velocity([0.0, 0.0], 0.0, [0.001, 0.0]), [0.0, 0.0, 0.0]);
+    }
+
+    /// A base that takes each command a period late and within its
+    /// acceleration limit (the simulator's kinematic pelvis behind
+    /// `hitter sim serve`: 1.5 m/s, 8 m/s², 2 ms steps) comes to rest at
+    /// the target. With the distance over one period as the speed near the
+    /// target (the law before), it still hunted at 0.34 m/s after 3 s.
+    #[test]
+    fn a_base_a_period_late_comes_to_rest_on_its_target() {
+        let f = BaseFollow::default();
+        let dt = 0.002;
+        let every = (f.period / dt).round() as usize;
+        for target in [0.05, 0.2, 0.5, 1.0] {
+            let (mut x, mut v, mut applied, mut pending) = (0.0f64, 0.0f64, 0.0, 0.0);
+            let mut reversals = 0;
+            for i in 0..(3.0 / dt) as usize {
+                if i % every == 0 {
+                    applied = pending;
+                    pending = f.velocity([x, 0.0], 0.0, [target, 0.0])[0];
+                }
+                let dv = (applied - v).clamp(-f.max_accel * dt, f.max_accel * dt);
+                if (v + dv) * v < 0.0 {
+                    reversals += 1;
+                }
+                v += dv;
+                x += v * dt;
+            }
+            assert_eq!(v, 0.0, "target {target}: still moving at {v} m/s");
+            assert!((x - target).abs() < f.deadband, "target {target}: rests at {x}");
+            assert!(reversals <= 1, "target {target}: {reversals} reversals");
+        }
     }
 
     #[test]

@@ -89,11 +89,19 @@ pub struct Bus {
     pub cleaned_dead_nodes: usize,
 }
 
+/// See [`iceoryx_config`].
+const CREATION_TIMEOUT: Duration = Duration::from_secs(5);
+
 fn iceoryx_config(settings: &BusSettings) -> Result<Config, TransportError> {
     // iceoryx2 warns on every start that it runs without a config file; only
     // errors are worth a line unless IOX2_LOG_LEVEL asks for more.
     set_log_level_from_env_or(LogLevel::Error);
     let mut config = Config::global_config().clone();
+    // How long an open waits for another process still creating the same
+    // service (1 s by default). Six processes starting at once on a loaded
+    // 2-core machine took longer: `hitter run robot`'s planner failed with
+    // `open topic hitter/heartbeat: HangsInCreation` (1 of 12 rehearsals).
+    config.global.creation_timeout = CREATION_TIMEOUT;
     if let Some(root) = &settings.root {
         std::fs::create_dir_all(root)
             .map_err(|e| ioerr("create root directory", &root.display().to_string(), e))?;
