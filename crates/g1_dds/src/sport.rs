@@ -58,10 +58,7 @@ impl BaseFollow {
             // late, still stops at the target: v T + v² / 2a = d.
             let late = self.max_accel * self.period;
             let braking = (late * late + 2.0 * self.max_accel * dist).sqrt() - late;
-            let speed = self
-                .max_speed
-                .min(braking)
-                .min(dist / self.settle_time);
+            let speed = self.max_speed.min(braking).min(dist / self.settle_time);
             (dx / dist * speed, dy / dist * speed)
         };
         let (s, c) = yaw.sin_cos();
@@ -152,7 +149,10 @@ mod tests {
                 x += v * dt;
             }
             assert_eq!(v, 0.0, "target {target}: still moving at {v} m/s");
-            assert!((x - target).abs() < f.deadband, "target {target}: rests at {x}");
+            assert!(
+                (x - target).abs() < f.deadband,
+                "target {target}: rests at {x}"
+            );
             assert!(reversals <= 1, "target {target}: {reversals} reversals");
         }
     }
