@@ -80,6 +80,14 @@ pub struct StrikeSettings {
     /// measured angles (on legs the waist's swing yaws and tips the pelvis,
     /// and the whole-body controller gives the waist to the locomotion policy).
     pub use_waist: bool,
+    /// With `use_waist`, the IK moves only the waist's yaw; its roll and
+    /// pitch are someone else's (the legs' policy balances with them) and
+    /// the arm is planned from their measured angles.
+    pub waist_yaw_only: bool,
+    /// Fraction of the waist joints' velocity limits the reference may use
+    /// (`velocity_fraction` is the arm's). On legs a fast waist yaw's
+    /// reaction throws the robot over (docs/simulator.md).
+    pub waist_velocity_fraction: f64,
     /// `unwind_after` into the ready phase, an arm joint still farther than
     /// this from the ready pose (rad) returns in joint space instead of
     /// through the IK.
@@ -113,6 +121,8 @@ impl Default for StrikeSettings {
             return_time: 0.15,
             inertia_feedforward: 0.5,
             use_waist: true,
+            waist_yaw_only: false,
+            waist_velocity_fraction: 0.9,
             unwind_above: 0.8,
             unwind_after: 1.0,
             // waist yaw/roll/pitch, shoulder pitch/roll/yaw, elbow, wrist roll/pitch/yaw
@@ -153,6 +163,17 @@ impl std::fmt::Display for SettingsError {
 impl std::error::Error for SettingsError {}
 
 impl StrikeSettings {
+    /// Whether the IK moves active joint `i` (an index into [`ACTIVE`]):
+    /// the arm always, the waist's yaw with `use_waist`, its roll and pitch
+    /// with `use_waist` and not `waist_yaw_only`.
+    pub fn moves(&self, i: usize) -> bool {
+        match i {
+            0 => self.use_waist,
+            1 | 2 => self.use_waist && !self.waist_yaw_only,
+            _ => true,
+        }
+    }
+
     /// The PD gains the controller commands, SDK order: `kp`, `kd` on its
     /// joints ([`ACTIVE`]), the standby gains on the others.
     pub fn joint_gains(&self) -> ([f64; NUM_JOINTS], [f64; NUM_JOINTS]) {
@@ -241,6 +262,13 @@ impl StrikeSettings {
             None,
             s.velocity_fraction,
             s.velocity_fraction > 0.0 && s.velocity_fraction <= 1.0,
+            "in (0, 1]",
+        )?;
+        check(
+            "waist_velocity_fraction",
+            None,
+            s.waist_velocity_fraction,
+            s.waist_velocity_fraction > 0.0 && s.waist_velocity_fraction <= 1.0,
             "in (0, 1]",
         )?;
         let narrowest = ACTIVE
@@ -681,11 +709,16 @@ impl StrikeController {
         let mut lo = [0.0; N];
         let mut hi = [0.0; N];
         for (i, &j) in ACTIVE.iter().enumerate() {
-            if !s.use_waist && i < 3 {
+            if !s.moves(i) {
                 continue; // held: the box [0, 0]
             }
             let spec = &JOINTS[j];
-            let vmax = spec.velocity * s.velocity_fraction;
+            let fraction = if i < 3 {
+                s.waist_velocity_fraction
+            } else {
+                s.velocity_fraction
+            };
+            let vmax = spec.velocity * fraction;
             lo[i] = (-vmax)
                 .max((spec.lower + s.limit_margin - self.q_ref[j]) / s.dt)
                 .min(0.0);
@@ -1032,9 +1065,9 @@ impl StrikeController {
         if !self.started {
             self.reset(state);
         }
-        if !self.settings.use_waist {
-            // Someone else moves the waist: plan the arm from where it is.
-            for &j in &ACTIVE[..3] {
+        // Someone else moves these waist joints: plan the arm from where they are.
+        for (i, &j) in ACTIVE[..3].iter().enumerate() {
+            if !self.settings.moves(i) {
                 self.q_ref[j] = state.q[j];
             }
         }
@@ -1319,7 +1352,7 @@ mod tests {
     #[test]
     fn every_field_out_of_range_is_rejected_naming_the_field() {
         type Set = fn(&mut StrikeSettings, f64);
-        let scalars: [(&str, Set, &[f64]); 14] = [
+        let scalars: [(&str, Set, &[f64]); 15] = [
             ("dt", |s, v| s.dt = v, &[0.0]),
             ("unwind_above", |s, v| s.unwind_above = v, &[0.0, -1.0]),
             ("unwind_after", |s, v| s.unwind_after = v, &[-1.0]),
@@ -1336,6 +1369,11 @@ mod tests {
             (
                 "velocity_fraction",
                 |s, v| s.velocity_fraction = v,
+                &[0.0, 1.5],
+            ),
+            (
+                "waist_velocity_fraction",
+                |s, v| s.waist_velocity_fraction = v,
                 &[0.0, 1.5],
             ),
             ("limit_margin", |s, v| s.limit_margin = v, &[1.0]),
@@ -1368,6 +1406,33 @@ mod tests {
             let e = s.validate().unwrap_err();
             assert_eq!((e.field, e.index), ("kd", Some(4)), "kd = {bad}");
         }
+    }
+
+    #[test]
+    fn waist_yaw_only_swings_the_yaw_and_leaves_roll_and_pitch_where_they_are() {
+        let s = StrikeSettings {
+            waist_yaw_only: true,
+            waist_velocity_fraction: 0.1,
+            ..StrikeSettings::default()
+        };
+        let mut c = StrikeController::new(s).unwrap();
+        let mut out = JointCommand::default();
+        let mut yaw_moved = 0.0f64;
+        for tick in 0..400 {
+            let (mut state, task) = script(tick, s.dt, &out);
+            // Someone else holds roll and pitch away from the ready pose.
+            state.q[13] = 0.05;
+            state.q[14] = -0.04;
+            c.step(&state, &task, &mut out).unwrap();
+            // Roll and pitch: planned from where they are, never moved (the
+            // QP's box [0, 0] leaves its interior-point rounding).
+            assert!((c.reference_q()[13] - 0.05).abs() < 1e-9, "tick {tick}");
+            assert!((c.reference_q()[14] + 0.04).abs() < 1e-9, "tick {tick}");
+            let yaw_rate_limit = JOINTS[12].velocity * s.waist_velocity_fraction;
+            assert!(c.dq_ref[0].abs() <= yaw_rate_limit + 1e-9, "tick {tick}");
+            yaw_moved = yaw_moved.max((c.reference_q()[12] - ready_pose()[12]).abs());
+        }
+        assert!(yaw_moved > 0.05, "the yaw swung {yaw_moved} rad");
     }
 
     #[test]

@@ -14,7 +14,9 @@
 //!   still), and no motion commanded in the last moments before a strike.
 //! - **Right arm**: [`StrikeController`] with `use_waist = false`, which
 //!   plans the racket from the *measured* base pose and waist angles, so
-//!   whatever the legs did not reach, the arm reaches.
+//!   whatever the legs did not reach, the arm reaches. With
+//!   [`WholeBodySettings::strike_waist_yaw`] it swings the waist's yaw too
+//!   (opt-in: faster rackets, and falls).
 //! - **Left arm**: the default pose at the policy's gains.
 
 use crate::{StrikeController, StrikeError, StrikeSettings, ACTIVE};
@@ -30,6 +32,8 @@ use serde::{Deserialize, Serialize};
 const LEGS: std::ops::Range<usize> = 0..12;
 /// SDK indices of the waist.
 const WAIST: std::ops::Range<usize> = 12..15;
+/// SDK index of the waist's yaw.
+const WAIST_YAW: usize = 12;
 /// SDK indices of the right arm.
 const RIGHT_ARM: std::ops::Range<usize> = 22..29;
 /// SDK indices of the left arm.
@@ -173,6 +177,16 @@ pub struct WholeBodySettings {
     pub base_loop: BaseLoop,
     /// What the legs' policy sees of the right arm.
     pub arm_observation: ArmObservation,
+    /// The striking controller swings the waist's yaw (within
+    /// `strike.waist_velocity_fraction` of its rate limit); the legs'
+    /// policy keeps the roll and pitch. Off by default: without the waist
+    /// the arm leaves the racket short of the planned speed, with it the
+    /// swing's reaction can throw the robot over (seeds 1-10 at 0.1: 141
+    /// returns and 1 fall against 119 and none; docs/simulator.md).
+    pub strike_waist_yaw: bool,
+    /// What the legs' policy sees of the waist's yaw when the striker owns
+    /// it (measured: 17 falls in 260 balls at 0.1; nominal: 1).
+    pub waist_yaw_observation: ArmObservation,
 }
 
 impl Default for WholeBodySettings {
@@ -187,6 +201,8 @@ impl Default for WholeBodySettings {
             unwind_after: 0.0,
             base_loop: BaseLoop::default(),
             arm_observation: ArmObservation::Nominal,
+            strike_waist_yaw: false,
+            waist_yaw_observation: ArmObservation::Nominal,
         }
     }
 }
@@ -195,7 +211,8 @@ impl WholeBodySettings {
     /// The striking controller's settings as the whole-body controller runs them.
     pub fn arm(&self) -> StrikeSettings {
         StrikeSettings {
-            use_waist: false,
+            use_waist: self.strike_waist_yaw,
+            waist_yaw_only: true,
             position_gain: self.strike.position_gain * self.feedback_scale,
             normal_gain: self.strike.normal_gain * self.feedback_scale,
             unwind_after: self.unwind_after,
@@ -240,10 +257,15 @@ impl WholeBody {
                 settings.feedback_scale
             )));
         }
+        let mut nominal: Vec<usize> = Vec::new();
         if settings.arm_observation == ArmObservation::Nominal {
-            legs.set_nominal_joints(&RIGHT_ARM.collect::<Vec<_>>())
-                .map_err(|e| StrikeError::WholeBody(e.to_string()))?;
+            nominal.extend(RIGHT_ARM);
         }
+        if settings.strike_waist_yaw && settings.waist_yaw_observation == ArmObservation::Nominal {
+            nominal.push(WAIST_YAW);
+        }
+        legs.set_nominal_joints(&nominal)
+            .map_err(|e| StrikeError::WholeBody(e.to_string()))?;
         let ratio = LOCOMOTION_DT / settings.strike.dt;
         if (ratio - ratio.round()).abs() > 1e-6 || ratio.round() < 1.0 {
             return Err(StrikeError::WholeBody(format!(
@@ -313,7 +335,11 @@ impl Controller for WholeBody {
         self.ticks = self.ticks.wrapping_add(1);
         // Legs and waist from the policy, the left arm held at its default
         // pose at the policy's gains; the right arm stays the striker's.
+        let striker_yaw = self.settings.strike_waist_yaw;
         for j in LEGS.chain(WAIST).chain(LEFT_ARM) {
+            if striker_yaw && j == WAIST_YAW {
+                continue;
+            }
             out.q[j] = if LEFT_ARM.contains(&j) {
                 JOINTS[j].default_q
             } else {
