@@ -73,7 +73,8 @@ pub struct ProtocolArgs {
     #[arg(long, default_value_t = 26)]
     pub balls: usize,
     /// Planner configuration (TOML, see `hitter plan --config`). Default: the
-    /// defaults with forehands only (the model controller swings the right arm).
+    /// defaults with forehands only (the model controller swings the right
+    /// arm); keys the file does not set keep those (forehands only too).
     #[arg(long, value_name = "C.toml")]
     pub config: Option<PathBuf>,
     /// Spin the serves: topspin drawn uniformly from LOW..HIGH rad/s
@@ -115,9 +116,10 @@ pub struct ProtocolArgs {
 /// The planner configuration of `--config` (or the session's), with
 /// `--no-calibration` applied.
 pub fn planner_config(path: Option<&Path>, no_calibration: bool) -> Result<planner::PlannerConfig> {
+    let session = rehearsal::session_planner();
     let mut planner = match path {
-        Some(p) => planner::PlannerConfig::from_toml_file(p)?,
-        None => rehearsal::session_planner(),
+        Some(p) => planner::PlannerConfig::from_toml_file_over(&session, p)?,
+        None => session,
     };
     if no_calibration {
         planner.calibration.enabled = false;

@@ -724,6 +724,34 @@ fn sim_session_prints_the_contract_keys() {
     assert_eq!(v["results"], w["results"]);
 }
 
+/// A `--config` that sets one key keeps the session's planner elsewhere:
+/// forehands only, which the model controller needs (the planner's own
+/// default plans backhands, and seed 3's first balls went to them).
+#[test]
+fn sim_config_changes_only_the_keys_it_sets() {
+    let d = setup();
+    let same = d.write("same.toml", "commit_time = 0.3\n");
+    let backhands = d.write("backhands.toml", "forehand_only = false\n");
+    let run = |config: Option<&Path>| {
+        let mut args = vec!["sim", "--balls", "3", "--seed", "3", "--json"];
+        if let Some(c) = config {
+            args.extend(["--config", s(c)]);
+        }
+        d.hitter_json(&args)["results"].clone()
+    };
+    let session = run(None);
+    assert_eq!(run(Some(&same)), session);
+    let swings = |r: &serde_json::Value| {
+        r.as_array()
+            .unwrap()
+            .iter()
+            .map(|b| b["swing"].as_u64())
+            .collect::<Vec<_>>()
+    };
+    assert!(swings(&session).iter().all(|w| *w == Some(0)), "{session}");
+    assert!(swings(&run(Some(&backhands))).contains(&Some(1)));
+}
+
 /// A planner configuration of the spin model, forehands only (as the session's default).
 fn spin_planner_config(d: &Dir) -> PathBuf {
     d.write(

@@ -153,6 +153,18 @@ impl Default for PlannerConfig {
     }
 }
 
+/// `from`'s keys into `into`, tables key by key.
+fn overlay(into: &mut toml::Table, from: toml::Table) {
+    for (key, value) in from {
+        match (into.get_mut(&key), value) {
+            (Some(toml::Value::Table(inner)), toml::Value::Table(value)) => overlay(inner, value),
+            (_, value) => {
+                into.insert(key, value);
+            }
+        }
+    }
+}
+
 /// Errors of the configuration.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -188,6 +200,37 @@ impl PlannerConfig {
             source,
         })?;
         Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// Reads and validates a TOML file whose missing keys keep `base`'s
+    /// values (not the defaults): a session's file that sets one key keeps
+    /// the session's other choices, such as forehands only.
+    pub fn from_toml_file_over(base: &Self, path: &Path) -> Result<Self, ConfigError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: origin.clone(),
+            source,
+        })?;
+        Self::from_toml_str_over(base, &text, &origin)
+    }
+
+    /// As [`Self::from_toml_file_over`], from text.
+    pub fn from_toml_str_over(base: &Self, text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let parse = |message: String| ConfigError::Parse {
+            origin: origin.to_string(),
+            message,
+        };
+        // The file on its own first, so that an unknown key or a wrong type is
+        // reported with the file's own line.
+        toml::from_str::<Self>(text).map_err(|e| parse(e.to_string()))?;
+        let file: toml::Table = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        let mut merged = toml::Table::try_from(base).map_err(|e| parse(e.to_string()))?;
+        overlay(&mut merged, file);
+        let c: Self = merged
+            .try_into()
+            .map_err(|e: toml::de::Error| parse(e.to_string()))?;
+        c.validate()?;
+        Ok(c)
     }
 
     /// The TOML form.
@@ -290,6 +333,40 @@ mod tests {
         assert_eq!(p.flight_time, 0.5);
         assert_eq!(p.ball.drag_k, 0.12);
         assert_eq!(p.hit_plane_x, -1.37);
+    }
+
+    #[test]
+    fn a_file_over_a_base_keeps_the_base_where_it_is_silent() {
+        let base = PlannerConfig {
+            forehand_only: true,
+            commit_time: 0.25,
+            ..PlannerConfig::default()
+        };
+        let text = "net_clearance = 0.1\n[ball]\ndrag_k = 0.12\n[calibration]\nenabled = false\n";
+        let c = PlannerConfig::from_toml_str_over(&base, text, "t").unwrap();
+        let want = PlannerConfig {
+            net_clearance: 0.1,
+            ball: BallParams {
+                drag_k: 0.12,
+                ..base.ball
+            },
+            calibration: CalibrationSettings {
+                enabled: false,
+                ..base.calibration
+            },
+            ..base
+        };
+        assert_eq!(c, want);
+        // The file wins where it speaks; errors name the file and the key.
+        let c = PlannerConfig::from_toml_str_over(&base, "forehand_only = false\n", "t").unwrap();
+        assert!(!c.forehand_only);
+        let e = PlannerConfig::from_toml_str_over(&base, "speed = 3\n", "c.toml").unwrap_err();
+        assert!(
+            e.to_string().contains("c.toml") && e.to_string().contains("speed"),
+            "{e}"
+        );
+        let e = PlannerConfig::from_toml_str_over(&base, "flight_time = 2.0\n", "c.toml");
+        assert!(e.is_err());
     }
 
     #[test]
