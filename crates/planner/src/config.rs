@@ -153,6 +153,14 @@ impl Default for PlannerConfig {
     }
 }
 
+/// The text of a configuration file.
+fn read_config(path: &Path) -> Result<String, ConfigError> {
+    std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
 /// `from`'s keys into `into`, tables key by key.
 fn overlay(into: &mut toml::Table, from: toml::Table) {
     for (key, value) in from {
@@ -195,23 +203,14 @@ impl PlannerConfig {
 
     /// Reads and validates a TOML file.
     pub fn from_toml_file(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
-        Self::from_toml_str(&text, &path.display().to_string())
+        Self::from_toml_str(&read_config(path)?, &path.display().to_string())
     }
 
     /// Reads and validates a TOML file whose missing keys keep `base`'s
     /// values (not the defaults): a session's file that sets one key keeps
     /// the session's other choices, such as forehands only.
     pub fn from_toml_file_over(base: &Self, path: &Path) -> Result<Self, ConfigError> {
-        let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-            path: origin.clone(),
-            source,
-        })?;
-        Self::from_toml_str_over(base, &text, &origin)
+        Self::from_toml_str_over(base, &read_config(path)?, &path.display().to_string())
     }
 
     /// As [`Self::from_toml_file_over`], from text.
