@@ -16,7 +16,14 @@
 //! - `measured bounce`: the estimate up to the predicted bounce, then the
 //!   velocity the recording shows leaving the table: the bounce's spread;
 //! - `smoothed + measured`: both; what is left is the flight model itself
-//!   (drag, spin in flight) and the recording's own noise.
+//!   (drag, spin in flight) and the recording's own noise;
+//! - `measured along` / `sideways` / `normal`: the predicted bounce with one
+//!   component of the outgoing velocity taken from the recording (horizontal
+//!   along the incoming flight, horizontal across it, vertical): which part
+//!   of the bounce costs what (the sideways kick is the along-flight spin's);
+//! - `smoothed + measured but sideways`: a noise-free state and the recorded
+//!   bounce except its sideways component, which stays the model's: the
+//!   error left if everything but the sideways kick were perfect.
 //!
 //! ```text
 //! cargo run --release -p ball_data --example error_budget -- DIR [P.toml] [nospin|spin]
@@ -34,12 +41,16 @@ use std::path::PathBuf;
 
 mod common;
 
-const VARIANTS: [&str; 5] = [
+const VARIANTS: [&str; 9] = [
     "as predicted",
     "smoothed state",
     "no spin",
     "measured bounce",
     "smoothed + measured",
+    "measured along",
+    "measured sideways",
+    "measured normal",
+    "smoothed + measured but sideways",
 ];
 const HORIZONS: [f64; 3] = [0.3, 0.4, 0.5];
 
@@ -76,6 +87,40 @@ fn with_measured_bounce(
         BallModel::NoSpin => predictor.predict_to_plane(&after, plane_x),
     }
     .ok()
+}
+
+/// The bounce's axes: along the incoming flight (horizontal), across it
+/// (horizontal, "sideways") and the table normal.
+#[derive(Clone, Copy)]
+enum Axis {
+    Along,
+    Sideways,
+    Normal,
+}
+
+fn unit(axis: Axis, v_in: &Vector3<f64>) -> Vector3<f64> {
+    match axis {
+        Axis::Along => Vector3::new(v_in.x, v_in.y, 0.0).normalize(),
+        Axis::Sideways => Vector3::new(-v_in.y, v_in.x, 0.0).normalize(),
+        Axis::Normal => Vector3::z(),
+    }
+}
+
+/// `hit` flown on from its first bounce with the predicted outgoing velocity
+/// whose components along `measured` are the recorded ones.
+fn with_partly_measured_bounce(
+    predictor: &Predictor,
+    hit: &Prediction,
+    v_out: &Vector3<f64>,
+    plane_x: f64,
+    measured: &[Axis],
+) -> Option<Prediction> {
+    let b = hit.bounces.as_slice().first()?;
+    let mixed = measured.iter().fold(b.v_out, |v, &axis| {
+        let u = unit(axis, &b.v_in);
+        v + u * u.dot(&(v_out - v))
+    });
+    with_measured_bounce(predictor, hit, &mixed, plane_x)
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -153,6 +198,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 without_spin(&predictor, &e, plane_x),
                 with_measured_bounce(&predictor, &hit, &v_out, plane_x),
                 smoothed_hit.and_then(|sh| with_measured_bounce(&predictor, &sh, &v_out, plane_x)),
+                with_partly_measured_bounce(&predictor, &hit, &v_out, plane_x, &[Axis::Along]),
+                with_partly_measured_bounce(&predictor, &hit, &v_out, plane_x, &[Axis::Sideways]),
+                with_partly_measured_bounce(&predictor, &hit, &v_out, plane_x, &[Axis::Normal]),
+                smoothed_hit.and_then(|sh| {
+                    let along_and_normal = [Axis::Along, Axis::Normal];
+                    with_partly_measured_bounce(&predictor, &sh, &v_out, plane_x, &along_and_normal)
+                }),
             ];
             // The same frames for every variant: all must reach the plane.
             if variants
@@ -179,7 +231,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|e| format!("{:5.2}", 100.0 * median(e)))
             .collect();
         println!(
-            "  {name:>20}: {} cm  ({} frames)",
+            "  {name:>32}: {} cm  ({} frames)",
             m.join(" / "),
             n.join(" / ")
         );
