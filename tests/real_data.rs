@@ -10,7 +10,9 @@
 //!   regression bounds a little above today's figures;
 //! - identification gives parameters inside the physical range on every set;
 //! - the spin model beats the no-spin model on SpinDOE's spinning balls and is
-//!   no worse on TT3D human play; its identification is physical.
+//!   no worse on TT3D human play; its identification is physical;
+//! - five-fold cross-validated, the spin model's fitted parameters are no worse
+//!   than HITTER's plain method at any horizon on every set (issue 22).
 
 use ball_model::evaluation::{evaluate_set, spin_accuracy, PlaneRule};
 use ball_model::identify::{detect_bounces, identify, IdentifySettings};
@@ -412,5 +414,76 @@ fn spin_parameters_fitted_on_half_of_spindoe_predict_the_other_half_better() {
             after.2 > before.2 - 0.03,
             "coverage: {after:?} vs {before:?}"
         );
+    }
+}
+
+/// Issue 22's comparison, as `hitter ball eval DIR --cv 5 --model spin`
+/// makes it: on every set, parameters fitted for prediction on four folds
+/// predict the fifth no worse than HITTER's plain method at any horizon
+/// 0.1–0.5 s (1 mm / 0.5 ms tolerance) and cover as many of its frames; on
+/// TT3D within 7 cm at 0.5 s (docs/figures.md).
+#[test]
+fn five_fold_fitted_spin_model_is_no_worse_than_hitters_plain_method_on_every_set() {
+    use ball_model::crossval::{cross_validate, CvMethod, CvParams};
+    use ball_model::identify_prediction::{fit_recordings, Objective};
+    let Some(shared) = shared_dir() else { return };
+    let (predictor, estimator) = (PredictorSettings::spin(), EstimatorSettings::spin());
+    let methods = [
+        CvMethod {
+            name: "fitted".into(),
+            params: CvParams::Fitted,
+            predictor,
+            estimator,
+        },
+        CvMethod {
+            name: "hitter".into(),
+            params: CvParams::Fixed(BallParams::hitter_paper()),
+            predictor: PredictorSettings {
+                residual_accel_gain: 0.0,
+                ..PredictorSettings::euler()
+            },
+            estimator: EstimatorSettings::hitter_baseline(),
+        },
+    ];
+    for set in &DATA_SETS {
+        let trajs = load(&shared, set);
+        let report = cross_validate(&trajs, 5, PlaneRule::default(), &methods, |training| {
+            fit_recordings(
+                training,
+                predictor.model,
+                Objective::Prediction,
+                &predictor,
+                &estimator,
+            )
+            .map(|f| f.params)
+            .map_err(|e| e.to_string())
+        })
+        .unwrap_or_else(|e| panic!("{}: {e}", set.name));
+        let worse: Vec<_> = report
+            .compare("fitted", "hitter", 0.001, 0.0005)
+            .unwrap()
+            .into_iter()
+            .filter(|c| !c.no_worse)
+            .collect();
+        assert!(
+            worse.is_empty(),
+            "{}: worse than HITTER's plain method: {worse:?}",
+            set.name
+        );
+        let (fitted, hitter) = (
+            report.method("fitted").unwrap(),
+            report.method("hitter").unwrap(),
+        );
+        assert!(
+            fitted.coverage >= hitter.coverage,
+            "{}: coverage {} < {}",
+            set.name,
+            fitted.coverage,
+            hitter.coverage
+        );
+        if set.name == "tt3d" {
+            let at_half_a_second = fitted.bin(0.5).unwrap().pos_median;
+            assert!(at_half_a_second <= 0.07, "tt3d 0.5 s: {at_half_a_second} m");
+        }
     }
 }

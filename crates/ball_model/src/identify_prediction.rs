@@ -120,7 +120,8 @@ impl FitKey {
 pub struct PredictionFitSettings {
     /// Frames closer to the crossing than this are not scored, s. Default 0.05.
     pub min_horizon: f64,
-    /// Frames farther from the crossing than this are not scored, s. Default 0.55.
+    /// Frames farther from the crossing than this are not scored, s. Default
+    /// 0.55; 0.45 in [`PredictionFitSettings::for_model`] with the spin model.
     pub max_horizon: f64,
     /// Every how many qualifying frames of a trajectory one is kept
     /// (neighbouring frames' estimates are nearly the same). Default 2.
@@ -148,6 +149,30 @@ impl Default for PredictionFitSettings {
             max_iterations: 25,
             passes: 2,
             rule: PlaneRule::default(),
+        }
+    }
+}
+
+impl PredictionFitSettings {
+    /// The settings `hitter ball fit` uses with `model`: the defaults, and
+    /// with the spin model frames up to 0.45 s before the crossing. Its
+    /// frames 0.45–0.55 s out are few (a ball is seen that early only on long
+    /// flights) and their error is mostly the bounce's sideways kick, which
+    /// the along-flight spin gives and no flight shows (docs/figures.md, the
+    /// error budget); fitting them as well traded the 0.2–0.3 s timing for
+    /// them. Five-fold cross-validation, spin model: MPI-IS 0.3 s 11.4 → 10.7
+    /// ms (no worse than HITTER's plain method at every horizon, where it was
+    /// 1 ms worse), TT3D 0.5 s 5.85 → 6.09 cm, SpinDOE 0.4 s 8.39 → 8.78 cm.
+    /// The no-spin model keeps 0.55: with 0.45 its TT3D 0.5 s error rises
+    /// from 7.52 to 7.60 cm (the plain method's: 7.44) and its Vicon timing
+    /// by 0.2–3 ms.
+    pub fn for_model(model: BallModel) -> Self {
+        match model {
+            BallModel::Spin => Self {
+                max_horizon: 0.45,
+                ..Self::default()
+            },
+            BallModel::NoSpin => Self::default(),
         }
     }
 }
@@ -808,7 +833,7 @@ pub fn fit_recordings(
                 FitKey::for_model(model),
                 predictor,
                 estimator,
-                &PredictionFitSettings::default(),
+                &PredictionFitSettings::for_model(model),
             )?;
             params = report.params;
             Some(report)
