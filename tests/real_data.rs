@@ -421,7 +421,8 @@ fn spin_parameters_fitted_on_half_of_spindoe_predict_the_other_half_better() {
 /// makes it: on every set, parameters fitted for prediction on four folds
 /// predict the fifth no worse than HITTER's plain method at any horizon
 /// 0.1–0.5 s (1 mm / 0.5 ms tolerance) and cover as many of its frames; on
-/// TT3D within 7 cm at 0.5 s (docs/figures.md).
+/// TT3D within 7 cm at 0.5 s, on SpinDOE within 6 cm at 0.3 s (the issue's
+/// targets; docs/figures.md).
 #[test]
 fn five_fold_fitted_spin_model_is_no_worse_than_hitters_plain_method_on_every_set() {
     use ball_model::crossval::{cross_validate, CvMethod, CvParams};
@@ -481,9 +482,11 @@ fn five_fold_fitted_spin_model_is_no_worse_than_hitters_plain_method_on_every_se
             fitted.coverage,
             hitter.coverage
         );
-        if set.name == "tt3d" {
-            let at_half_a_second = fitted.bin(0.5).unwrap().pos_median;
-            assert!(at_half_a_second <= 0.07, "tt3d 0.5 s: {at_half_a_second} m");
+        let error = |h: f64| fitted.bin(h).unwrap().pos_median;
+        match set.name {
+            "tt3d" => assert!(error(0.5) <= 0.07, "tt3d 0.5 s: {} m", error(0.5)),
+            "spindoe" => assert!(error(0.3) <= 0.06, "spindoe 0.3 s: {} m", error(0.3)),
+            _ => {}
         }
     }
 }

@@ -96,7 +96,8 @@ impl FitKey {
     /// The keys a model's prediction depends on (the spin model's bounce
     /// has friction in place of `Ch`). `spin_parallel_gain` and `magnus_k`
     /// act in the estimator, whose estimates a pass holds fixed, so they
-    /// are the start's (the regression fits them).
+    /// are the start's (the regression fits them; [`fit_recordings`] then
+    /// scans `spin_parallel_gain` by the prediction loss).
     pub fn for_model(model: BallModel) -> &'static [FitKey] {
         match model {
             BallModel::NoSpin => &[
@@ -210,6 +211,9 @@ pub struct PredictionFitReport {
     pub median_error: f64,
     /// Levenberg–Marquardt iterations over all passes.
     pub iterations: usize,
+    /// The spin model's along-flight prior as [`fit_recordings`] chose it
+    /// by this loss: `[start, chosen]` (`None` when it was not scanned).
+    pub parallel_gain: Option<[f64; 2]>,
 }
 
 /// Errors of [`identify_for_prediction`].
@@ -406,6 +410,7 @@ pub fn identify_for_prediction(
         start_median_error: first_median,
         median_error: median_position_error(&problem, &r),
         iterations,
+        parallel_gain: None,
     })
 }
 
@@ -741,8 +746,69 @@ impl std::fmt::Display for PredictionFitReport {
                 if k.at_bound { "  (at its bound)" } else { "" }
             )?;
         }
+        if let Some([start, chosen]) = self.parallel_gain {
+            writeln!(
+                f,
+                "  {:<18} = {chosen:.2}             (from {start:.2}; the scan's best of ±{GAIN_SCAN_SPAN} in {GAIN_SCAN_STEP} steps)",
+                "spin_parallel_gain",
+            )?;
+        }
         Ok(())
     }
+}
+
+/// Half the span and the step of [`scan_parallel_gain`]'s grid around the
+/// regression's `spin_parallel_gain`.
+const GAIN_SCAN_SPAN: f64 = 0.4;
+const GAIN_SCAN_STEP: f64 = 0.1;
+
+/// The spin model's `spin_parallel_gain` chosen for prediction. The prior of
+/// the along-flight spin ω∥ acts in the estimator, whose estimates a fit pass
+/// holds fixed, so the Levenberg–Marquardt fit cannot move it, and the
+/// regression chooses it by the bounces' tangential velocity, which is not
+/// what predicts best: the sideways kick ω∥ gives is most of the long-horizon
+/// error (docs/figures.md, the error budget). So `fit` runs again with the
+/// gain of every start moved over a grid ±[`GAIN_SCAN_SPAN`] around the
+/// regression's (estimates retaken with it), and the lowest loss wins; `report`
+/// is the fit at the regression's gain. Five-fold cross-validation, spin
+/// model, 0.3 s: SpinDOE 6.55 → 5.95 cm, TT3D 2.99 → 2.83, MPI-IS 1.32 →
+/// 1.24, Vicon 1.39 → 1.34 (docs/figures.md); nine fits instead of one.
+fn scan_parallel_gain(
+    report: PredictionFitReport,
+    starts: &[BallParams],
+    fit: impl Fn(&[BallParams]) -> Result<PredictionFitReport, PredictionFitError>,
+) -> Result<PredictionFitReport, PredictionFitError> {
+    let start = report.params.spin_parallel_gain;
+    let [lo, hi] = FitKey::SpinParallelGain.bounds();
+    let steps = (GAIN_SCAN_SPAN / GAIN_SCAN_STEP).round() as i32;
+    let (start_loss, start_median_error) = (report.start_loss, report.start_median_error);
+    let mut iterations = report.iterations;
+    let mut chosen = report;
+    for i in (-steps..=steps).filter(|&i| i != 0) {
+        let gain = start + f64::from(i) * GAIN_SCAN_STEP;
+        if !(lo..=hi).contains(&gain) {
+            continue;
+        }
+        let moved: Vec<BallParams> = starts
+            .iter()
+            .map(|s| BallParams {
+                spin_parallel_gain: gain,
+                ..*s
+            })
+            .collect();
+        let candidate = fit(&moved)?;
+        iterations += candidate.iterations;
+        if candidate.loss < chosen.loss {
+            chosen = candidate;
+        }
+    }
+    Ok(PredictionFitReport {
+        parallel_gain: Some([start, chosen.params.spin_parallel_gain]),
+        start_loss,
+        start_median_error,
+        iterations,
+        ..chosen
+    })
 }
 
 /// What recorded trajectories' parameters are chosen for.
@@ -784,7 +850,8 @@ pub enum RecordingFitError {
 /// prediction fit of `model`'s keys ([`FitKey::for_model`]) from the
 /// regression's values and from the defaults' (the better fit wins; the
 /// keys not fitted are the regression's either way; the defaults alone when
-/// the regression has too little data), predicting
+/// the regression has too little data), with the spin model repeated over a
+/// grid of `spin_parallel_gain` ([`scan_parallel_gain`]), predicting
 /// with `predictor` from `estimator`'s estimates as evaluation does.
 pub fn fit_recordings(
     trajectories: &[Trajectory],
@@ -827,14 +894,20 @@ pub fn fit_recordings(
             if from_defaults != params {
                 starts.push(from_defaults);
             }
-            let report = identify_for_prediction(
-                trajectories,
-                &starts,
-                FitKey::for_model(model),
-                predictor,
-                estimator,
-                &PredictionFitSettings::for_model(model),
-            )?;
+            let fit = |starts: &[BallParams]| {
+                identify_for_prediction(
+                    trajectories,
+                    starts,
+                    FitKey::for_model(model),
+                    predictor,
+                    estimator,
+                    &PredictionFitSettings::for_model(model),
+                )
+            };
+            let mut report = fit(&starts)?;
+            if model == BallModel::Spin {
+                report = scan_parallel_gain(report, &starts, fit)?;
+            }
             params = report.params;
             Some(report)
         }

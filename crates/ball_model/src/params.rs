@@ -79,8 +79,9 @@ pub struct BallParams {
     /// component of the spin seen in flight (sidespin), before the first
     /// bounce. A property of a set-up (a launcher, a player's strokes), not of
     /// the ball: 0 (none) by default; `hitter ball fit --model spin` fits it
-    /// from the bounces of recordings (SpinDOE's launcher: −0.8, TT3D's human
-    /// play: 0.1, see the README).
+    /// from the bounces of recordings (SpinDOE's launcher: −0.6, TT3D's human
+    /// play: 0.0) and then, by the prediction loss, within ±0.4 of that
+    /// (SpinDOE: −0.5; docs/ball_model.md, identification).
     pub spin_parallel_gain: f64,
     /// How far a prediction trusts the curvature seen in flight: the spin
     /// across the flight (spin model) or the unexplained acceleration

@@ -941,8 +941,22 @@ fn fit_with_the_spin_model_fits_the_bounce_without_spin_labels() {
     assert!(text.contains("kept: no spin labels"), "{text}");
     let fitted = ball_model::BallParams::from_toml_file(&p).unwrap();
     assert_eq!(fitted.magnus_k, ball_model::BallParams::default().magnus_k);
-    // Spinless synthetic shots: no along-flight spin to learn.
-    assert!(fitted.spin_parallel_gain.abs() <= 0.2, "{fitted:?}");
+    // Spinless synthetic shots: their bounces show no along-flight spin (the
+    // regression's gain). The prediction fit's scan may move the gain within
+    // its grid: its kick offsets the sideways drift that the noisy sidespin
+    // estimate predicts (held out it predicts these shots better,
+    // docs/ball_model.md).
+    let regression_gain: f64 = text
+        .lines()
+        .find(|l| l.contains("median tangential bounce error"))
+        .and_then(|l| l.split('=').nth(1)?.split_whitespace().next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no regression gain in {text}"));
+    assert!(regression_gain.abs() <= 0.2, "{text}");
+    assert!(text.contains("the scan's best of"), "{text}");
+    assert!(
+        (fitted.spin_parallel_gain - regression_gain).abs() <= 0.4 + 1e-9,
+        "{fitted:?} vs {regression_gain}"
+    );
     assert!((0.05..0.5).contains(&fitted.table_friction), "{fitted:?}");
 }
 
