@@ -772,31 +772,53 @@ const GAIN_SCAN_STEP: f64 = 0.1;
 /// regression's (estimates retaken with it), and the lowest loss wins; `report`
 /// is the fit at the regression's gain. Five-fold cross-validation, spin
 /// model, 0.3 s: SpinDOE 6.55 → 5.95 cm, TT3D 2.99 → 2.83, MPI-IS 1.32 →
-/// 1.24, Vicon 1.39 → 1.34 (docs/figures.md); nine fits instead of one.
+/// 1.24, Vicon 1.39 → 1.34 (docs/figures.md); nine fits instead of one,
+/// the eight of the grid in parallel.
 fn scan_parallel_gain(
     report: PredictionFitReport,
     starts: &[BallParams],
-    fit: impl Fn(&[BallParams]) -> Result<PredictionFitReport, PredictionFitError>,
+    fit: impl Fn(&[BallParams]) -> Result<PredictionFitReport, PredictionFitError> + Sync,
 ) -> Result<PredictionFitReport, PredictionFitError> {
     let start = report.params.spin_parallel_gain;
     let [lo, hi] = FitKey::SpinParallelGain.bounds();
     let steps = (GAIN_SCAN_SPAN / GAIN_SCAN_STEP).round() as i32;
+    let gains: Vec<f64> = (-steps..=steps)
+        .filter(|&i| i != 0)
+        .map(|i| start + f64::from(i) * GAIN_SCAN_STEP)
+        .filter(|g| (lo..=hi).contains(g))
+        .collect();
+    // The fits are independent: one thread each (a fit takes about a
+    // second), joined in grid order so the choice is the same as in turn.
+    let candidates: Vec<_> = std::thread::scope(|scope| {
+        let fit = &fit;
+        let handles: Vec<_> = gains
+            .iter()
+            .map(|&gain| {
+                scope.spawn(move || {
+                    let moved: Vec<BallParams> = starts
+                        .iter()
+                        .map(|s| BallParams {
+                            spin_parallel_gain: gain,
+                            ..*s
+                        })
+                        .collect();
+                    fit(&moved)
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+            })
+            .collect()
+    });
     let (start_loss, start_median_error) = (report.start_loss, report.start_median_error);
     let mut iterations = report.iterations;
     let mut chosen = report;
-    for i in (-steps..=steps).filter(|&i| i != 0) {
-        let gain = start + f64::from(i) * GAIN_SCAN_STEP;
-        if !(lo..=hi).contains(&gain) {
-            continue;
-        }
-        let moved: Vec<BallParams> = starts
-            .iter()
-            .map(|s| BallParams {
-                spin_parallel_gain: gain,
-                ..*s
-            })
-            .collect();
-        let candidate = fit(&moved)?;
+    for candidate in candidates {
+        let candidate = candidate?;
         iterations += candidate.iterations;
         if candidate.loss < chosen.loss {
             chosen = candidate;
