@@ -425,26 +425,13 @@ fn spin_parameters_fitted_on_half_of_spindoe_predict_the_other_half_better() {
 /// targets; docs/figures.md).
 #[test]
 fn five_fold_fitted_spin_model_is_no_worse_than_hitters_plain_method_on_every_set() {
-    use ball_model::crossval::{cross_validate, CvMethod, CvParams};
+    use ball_model::crossval::{cross_validate, CvMethod};
     use ball_model::identify_prediction::{fit_recordings, Objective};
     let Some(shared) = shared_dir() else { return };
     let (predictor, estimator) = (PredictorSettings::spin(), EstimatorSettings::spin());
     let methods = [
-        CvMethod {
-            name: "fitted".into(),
-            params: CvParams::Fitted,
-            predictor,
-            estimator,
-        },
-        CvMethod {
-            name: "hitter".into(),
-            params: CvParams::Fixed(BallParams::hitter_paper()),
-            predictor: PredictorSettings {
-                residual_accel_gain: 0.0,
-                ..PredictorSettings::euler()
-            },
-            estimator: EstimatorSettings::hitter_baseline(),
-        },
+        CvMethod::fitted("fitted", predictor, estimator),
+        CvMethod::hitter_plain(),
     ];
     for set in &DATA_SETS {
         let trajs = load(&shared, set);

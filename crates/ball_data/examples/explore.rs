@@ -138,21 +138,8 @@ fn cv(
 ) {
     use ball_model::crossval::*;
     let methods = [
-        CvMethod {
-            name: "fitted".into(),
-            params: CvParams::Fitted,
-            predictor: pred,
-            estimator: est,
-        },
-        CvMethod {
-            name: "hitter".into(),
-            params: CvParams::Fixed(BallParams::hitter_paper()),
-            predictor: PredictorSettings {
-                residual_accel_gain: 0.0,
-                ..PredictorSettings::euler()
-            },
-            estimator: EstimatorSettings::hitter_baseline(),
-        },
+        CvMethod::fitted("fitted", pred, est),
+        CvMethod::hitter_plain(),
     ];
     // As `hitter ball eval --cv`: the regression's start and the defaults'
     // (`params` only matters to the FIT path).

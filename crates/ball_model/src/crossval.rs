@@ -39,6 +39,30 @@ pub struct CvMethod {
     pub estimator: EstimatorSettings,
 }
 
+impl CvMethod {
+    /// `name`, predicting with the parameters fitted on each fold.
+    pub fn fitted(name: &str, predictor: PredictorSettings, estimator: EstimatorSettings) -> Self {
+        Self {
+            name: name.into(),
+            params: CvParams::Fitted,
+            predictor,
+            estimator,
+        }
+    }
+
+    /// HITTER's plain method, called "hitter": the paper's parameters, its
+    /// 31-sample fits restarted at each bounce, Euler at 1 ms
+    /// ([`PredictorSettings::hitter_plain`]).
+    pub fn hitter_plain() -> Self {
+        Self {
+            name: "hitter".into(),
+            params: CvParams::Fixed(BallParams::hitter_paper()),
+            predictor: PredictorSettings::hitter_plain(),
+            estimator: EstimatorSettings::hitter_baseline(),
+        }
+    }
+}
+
 /// One fold: what it was trained and scored on, and the fitted parameters.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CvFold {

@@ -75,6 +75,19 @@ impl PredictorSettings {
         }
     }
 
+    /// HITTER's plain prediction as issue 22 states it: forward Euler at 1
+    /// ms and no curvature carried from the estimate (with
+    /// [`BallParams::hitter_paper`] and [`EstimatorSettings::hitter_baseline`]
+    /// it is `hitter ball eval --hitter-baseline`).
+    ///
+    /// [`EstimatorSettings::hitter_baseline`]: crate::EstimatorSettings::hitter_baseline
+    pub fn hitter_plain() -> Self {
+        Self {
+            residual_accel_gain: 0.0,
+            ..Self::euler()
+        }
+    }
+
     /// The spin model with the default integrator.
     pub fn spin() -> Self {
         Self {

@@ -123,7 +123,7 @@ impl ModelArgs {
 
     fn predictor_settings(&self) -> PredictorSettings {
         if self.hitter_baseline {
-            return hitter_plain_predictor();
+            return PredictorSettings::hitter_plain();
         }
         let mut settings = match self.integrator {
             IntegratorArg::Euler => PredictorSettings::euler(),
@@ -204,13 +204,6 @@ pub struct DataArgs {
 }
 
 /// HITTER's plain predictor: forward Euler at 1 ms, no residual acceleration.
-fn hitter_plain_predictor() -> PredictorSettings {
-    PredictorSettings {
-        residual_accel_gain: 0.0,
-        ..PredictorSettings::euler()
-    }
-}
-
 fn parse_format(s: &str) -> Result<Format, String> {
     s.parse()
 }
@@ -523,12 +516,7 @@ fn eval_cv(
     let predictor = a.model.predictor_settings();
     let estimator = a.model.estimator_settings();
     let methods = [
-        CvMethod {
-            name: "fitted".into(),
-            params: CvParams::Fitted,
-            predictor,
-            estimator,
-        },
+        CvMethod::fitted("fitted", predictor, estimator),
         CvMethod {
             name: if a.model.params.is_some() {
                 "params"
@@ -540,12 +528,7 @@ fn eval_cv(
             predictor,
             estimator,
         },
-        CvMethod {
-            name: "hitter".into(),
-            params: CvParams::Fixed(BallParams::hitter_paper()),
-            predictor: hitter_plain_predictor(),
-            estimator: EstimatorSettings::hitter_baseline(),
-        },
+        CvMethod::hitter_plain(),
     ];
     let report = cross_validate(trajs, k, rule, &methods, |training| {
         fit_params(training, a.model.model, a.objective, &predictor, &estimator).map(|f| f.params)
