@@ -203,7 +203,6 @@ pub struct DataArgs {
     seed: u64,
 }
 
-/// HITTER's plain predictor: forward Euler at 1 ms, no residual acceleration.
 fn parse_format(s: &str) -> Result<Format, String> {
     s.parse()
 }
