@@ -390,7 +390,14 @@ pub fn run_robot(a: &RunRobotArgs) -> Result<()> {
     a.bridge.settings()?;
     a.natnet.natnet.client()?;
     calibration(&a.natnet.calibration)?;
-    let planner = crate::sim_cmd::planner_config(a.config.as_deref(), a.no_calibration)?;
+    // The robot's own locomotion walks it (`--arm-sdk`: sport mode's
+    // SetVelocity) and the striking controller has the waist and the arms:
+    // the kinematic base's planner.
+    let planner = crate::sim_cmd::planner_config(
+        a.config.as_deref(),
+        a.no_calibration,
+        g1_sim::BaseMode::Kinematic,
+    )?;
     let controller = crate::sim_cmd::controller_spec(&a.controller)?;
     let dt = controller.dt();
     let rehearsal = rehearsal::Rehearsal {

@@ -113,10 +113,14 @@ pub struct ProtocolArgs {
     pub controller: ControllerArgs,
 }
 
-/// The planner configuration of `--config` (or the session's), with
+/// The planner configuration of `--config` over the session's on `base`, with
 /// `--no-calibration` applied.
-pub fn planner_config(path: Option<&Path>, no_calibration: bool) -> Result<planner::PlannerConfig> {
-    let session = rehearsal::session_planner();
+pub fn planner_config(
+    path: Option<&Path>,
+    no_calibration: bool,
+    base: BaseMode,
+) -> Result<planner::PlannerConfig> {
+    let session = rehearsal::session_planner(base);
     let mut planner = match path {
         Some(p) => planner::PlannerConfig::from_toml_file_over(&session, p)?,
         None => session,
@@ -138,7 +142,8 @@ pub fn world(path: Option<&Path>) -> Result<rehearsal::world::World> {
 impl ProtocolArgs {
     /// The session's protocol and controller.
     pub fn resolve(&self) -> Result<rehearsal::Rehearsal> {
-        let planner = planner_config(self.config.as_deref(), self.no_calibration)?;
+        let base = self.controller.base.into();
+        let planner = planner_config(self.config.as_deref(), self.no_calibration, base)?;
         let protocol = rehearsal::Protocol {
             seed: self.seed,
             balls: self.balls,
@@ -148,7 +153,7 @@ impl ProtocolArgs {
                 sidespin: self.sidespin.unwrap_or_default(),
                 ..Default::default()
             },
-            base: self.controller.base.into(),
+            base,
             base_limits: self.base_limits.map_or_else(Default::default, |[s, a]| {
                 g1_sim::robot::BaseLimits {
                     max_speed: s,
@@ -564,7 +569,7 @@ fn rally_cmd(a: &RallyArgs) -> Result<()> {
         &spec,
         a.base.into(),
         g1,
-        planner_config(a.config.as_deref(), a.no_calibration)?,
+        planner_config(a.config.as_deref(), a.no_calibration, a.base.into())?,
         world(a.world.as_deref())?,
         a.log.as_deref(),
         |n| bar.set_position(n as u64),

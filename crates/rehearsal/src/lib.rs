@@ -19,6 +19,7 @@ pub mod world;
 pub use error::{RehearsalError, Result};
 pub use lockstep::{Remote, RemoteSettings};
 pub use session::{
-    run_protocol, run_rally, session_planner, Agents, BallInPlay, BallResult, InProcess, Protocol,
-    RallyEnd, RallyOpponent, RallyReport, Rehearsal, Session, SessionReport,
+    run_protocol, run_rally, session_planner, sim_config, Agents, BallInPlay, BallResult,
+    InProcess, Protocol, RallyEnd, RallyOpponent, RallyReport, Rehearsal, Session, SessionReport,
+    FLOATING_STRIKE_PLANE_OFFSET,
 };

@@ -24,14 +24,33 @@ use serde::{Deserialize, Serialize};
 use std::io::BufWriter;
 use std::path::Path;
 
-/// The planner's configuration in a session: the model controller strikes
-/// with the right arm on its own side, so forehands only.
-pub fn session_planner() -> PlannerConfig {
-    PlannerConfig {
+/// The planner's configuration in a session on `base`: the model controller
+/// strikes with the right arm on its own side, so forehands only.
+///
+/// On legs the striking plane is [`FLOATING_STRIKE_PLANE_OFFSET`] in front
+/// of the pelvis, not HITTER's 0.4 m: the locomotion policy owns the waist, so
+/// the arm swings alone, and an arm reaching 0.4 m forward is nearly
+/// straight along the flight, where no joint rate moves the racket forward
+/// (docs/simulator.md).
+pub fn session_planner(base: BaseMode) -> PlannerConfig {
+    let planner = PlannerConfig {
         forehand_only: true,
         ..PlannerConfig::default()
+    };
+    match base {
+        BaseMode::Floating => PlannerConfig {
+            strike_plane_offset: FLOATING_STRIKE_PLANE_OFFSET,
+            ..planner
+        },
+        BaseMode::Kinematic | BaseMode::Fixed => planner,
     }
 }
+
+/// The striking plane's distance in front of the pelvis on legs, m.
+/// Measured 2026-12-22, `hitter sim --base floating`, returns of 260: seeds
+/// 1-10 119 at 0.4 m, 142 at 0.15, 152 at 0.2, 140 at 0.25; held-out seeds
+/// 11-20 122 at 0.4, 136 at 0.15, 142 at 0.2.
+pub const FLOATING_STRIKE_PLANE_OFFSET: f64 = 0.2;
 
 /// The planner and the controller a session talks to: in this process
 /// ([`InProcess`]), or other processes over iceoryx2 in lock-step
@@ -959,14 +978,10 @@ pub struct Rehearsal {
     pub controller: ControllerSpec,
 }
 
-/// The simulator configuration, the first `balls` protocol serves and a
-/// session of `agents` on the built-in G1, all from `seed`.
-pub(crate) fn seeded_session(
-    protocol: &Protocol,
-    agents: Box<dyn Agents>,
-    log: Option<&Path>,
-) -> Result<(SimConfig, Vec<Serve>, Session)> {
-    let config = SimConfig {
+/// The simulator of a session playing `protocol`: its seed, world, ball
+/// model and base, the robot on the planner's striking line.
+pub fn sim_config(protocol: &Protocol) -> SimConfig {
+    SimConfig {
         seed: protocol.seed,
         ball: protocol.world.ball,
         mocap: protocol.world.mocap_config(MocapConfig::default()),
@@ -976,8 +991,24 @@ pub(crate) fn seeded_session(
             base_limits: protocol.base_limits,
             ..RobotConfig::default()
         },
+        // The robot starts on the planner's striking line: a floating base
+        // holds the x it starts at (its base loop moves it sideways only).
+        base_xy: [
+            protocol.planner.hit_plane_x - protocol.planner.strike_plane_offset,
+            0.0,
+        ],
         ..SimConfig::default()
-    };
+    }
+}
+
+/// The simulator configuration, the first `balls` protocol serves and a
+/// session of `agents` on the built-in G1, all from `seed`.
+pub(crate) fn seeded_session(
+    protocol: &Protocol,
+    agents: Box<dyn Agents>,
+    log: Option<&Path>,
+) -> Result<(SimConfig, Vec<Serve>, Session)> {
+    let config = sim_config(protocol);
     // The launcher is aimed with today's ball (a lab sets its launcher up
     // once); a world with another ball flies those serves its own way.
     let serves = g1_sim::game::protocol(

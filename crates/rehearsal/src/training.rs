@@ -374,7 +374,7 @@ impl StrikeEnv {
         let protocol = Protocol {
             seed,
             balls: SERVES_PER_ROUND,
-            planner: session_planner(),
+            planner: session_planner(settings.base),
             launcher: settings.launcher,
             base: settings.base,
             base_limits: Default::default(),

@@ -74,7 +74,7 @@ fn a_fall_is_detected_reported_and_the_robot_stands_again() {
         limp_for: 1.5,
         resets: 0,
     });
-    let planner = rehearsal::session_planner();
+    let planner = rehearsal::session_planner(config.robot.base);
     let mut session = Session::new(config, &ModelSource::Builtin, planner, agents, None).unwrap();
     let first = session.play(&serves[0]).unwrap();
     assert!(first.fell, "a limp robot on its own feet must fall");

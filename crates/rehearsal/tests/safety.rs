@@ -57,7 +57,7 @@ fn session(nan_after: f64, safety: Option<SafetyLimits>) -> (Session, g1_sim::ga
     )
     .unwrap();
     let agents = Box::new(Reckless { nan_after });
-    let planner = rehearsal::session_planner();
+    let planner = rehearsal::session_planner(config.robot.base);
     let mut s = Session::new(config, &ModelSource::Builtin, planner, agents, None).unwrap();
     if let Some(limits) = safety {
         s.add_safety(limits).unwrap();

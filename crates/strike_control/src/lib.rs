@@ -85,8 +85,9 @@ pub struct StrikeSettings {
     /// the arm is planned from their measured angles.
     pub waist_yaw_only: bool,
     /// Fraction of the waist joints' velocity limits the reference may use
-    /// (`velocity_fraction` is the arm's). On legs a fast waist yaw's
-    /// reaction throws the robot over (docs/simulator.md).
+    /// (`velocity_fraction` is the arm's). On legs the whole-body controller
+    /// sets it from [`WholeBodySettings::waist_yaw_velocity_fraction`]: a
+    /// fast waist yaw's reaction throws the robot over (docs/simulator.md).
     pub waist_velocity_fraction: f64,
     /// `unwind_after` into the ready phase, an arm joint still farther than
     /// this from the ready pose (rad) returns in joint space instead of

@@ -1,6 +1,7 @@
 //! The whole-body controller of the floating-base G1: a pretrained locomotion
-//! policy owns the legs and the waist, the striking controller owns the right
-//! arm, the left arm holds its pose.
+//! policy owns the legs and the waist's roll and pitch, the striking
+//! controller owns the right arm and, slowly, the waist's yaw; the left arm
+//! holds its pose.
 //!
 //! - **Legs and waist**: [`LocomotionPolicy`] at its own 50 Hz; its targets
 //!   are held between its steps. It sees the measured state of the legs,
@@ -12,11 +13,12 @@
 //!   error in the pelvis' heading frame, with speed, acceleration and
 //!   yaw-rate limits, a dead band (a zero command lets the policy stand
 //!   still), and no motion commanded in the last moments before a strike.
-//! - **Right arm**: [`StrikeController`] with `use_waist = false`, which
-//!   plans the racket from the *measured* base pose and waist angles, so
-//!   whatever the legs did not reach, the arm reaches. With
-//!   [`WholeBodySettings::strike_waist_yaw`] it swings the waist's yaw too
-//!   (opt-in: faster rackets, and falls).
+//! - **Right arm**: [`StrikeController`] with the waist's yaw only
+//!   ([`WholeBodySettings::strike_waist_yaw`], at
+//!   [`WholeBodySettings::waist_yaw_velocity_fraction`] of its rate limit: a
+//!   faster yaw's reaction throws the robot over), which plans the racket
+//!   from the *measured* base pose and waist roll and pitch, so whatever the
+//!   legs did not reach, the arm reaches.
 //! - **Left arm**: the default pose at the policy's gains.
 
 use crate::{StrikeController, StrikeError, StrikeSettings, ACTIVE};
@@ -164,8 +166,10 @@ pub enum ArmObservation {
 #[serde(deny_unknown_fields, default)]
 pub struct WholeBodySettings {
     /// The striking controller of the right arm (the kinematic base's
-    /// defaults; [`WholeBody::new`] sets `use_waist = false`, the waist is
-    /// the legs' policy's, and scales its feedback gains by `feedback_scale`).
+    /// defaults; [`WholeBodySettings::arm`] gives it the waist's yaw or
+    /// nothing of the waist, per `strike_waist_yaw`, at
+    /// `waist_yaw_velocity_fraction`, and scales its feedback gains by
+    /// `feedback_scale`).
     pub strike: StrikeSettings,
     /// The racket reference's position and normal feedback gains are this
     /// many times the striking controller's: the base moves under the arm.
@@ -178,12 +182,18 @@ pub struct WholeBodySettings {
     /// What the legs' policy sees of the right arm.
     pub arm_observation: ArmObservation,
     /// The striking controller swings the waist's yaw (within
-    /// `strike.waist_velocity_fraction` of its rate limit); the legs'
-    /// policy keeps the roll and pitch. Off by default: without the waist
-    /// the arm leaves the racket short of the planned speed, with it the
-    /// swing's reaction can throw the robot over (seeds 1-10 at 0.1: 141
-    /// returns and 1 fall against 119 and none; docs/simulator.md).
+    /// `waist_yaw_velocity_fraction` of its rate limit); the legs' policy
+    /// keeps the roll and pitch. On by default: with the striking plane
+    /// 0.2 m in front of the pelvis it returned, over seeds 1-10 / 11-20,
+    /// 166 / 162 of 260 balls with no fall, against 152 / 142 with the
+    /// policy's waist (docs/simulator.md).
     pub strike_waist_yaw: bool,
+    /// Fraction of the waist yaw's rate limit the striking controller may
+    /// use with `strike_waist_yaw` (the whole-body controller's, in place
+    /// of `strike.waist_velocity_fraction`). Default 0.05: seeds 1-10 /
+    /// 11-20 at 0.08 returned 173 / 165 with a fall on 11-20, at 0.12 171
+    /// with a fall, at 0.2 154 with two.
+    pub waist_yaw_velocity_fraction: f64,
     /// What the legs' policy sees of the waist's yaw when the striker owns
     /// it (measured: 17 falls in 260 balls at 0.1; nominal: 1).
     pub waist_yaw_observation: ArmObservation,
@@ -201,7 +211,8 @@ impl Default for WholeBodySettings {
             unwind_after: 0.0,
             base_loop: BaseLoop::default(),
             arm_observation: ArmObservation::Nominal,
-            strike_waist_yaw: false,
+            strike_waist_yaw: true,
+            waist_yaw_velocity_fraction: 0.05,
             waist_yaw_observation: ArmObservation::Nominal,
         }
     }
@@ -213,6 +224,7 @@ impl WholeBodySettings {
         StrikeSettings {
             use_waist: self.strike_waist_yaw,
             waist_yaw_only: true,
+            waist_velocity_fraction: self.waist_yaw_velocity_fraction,
             position_gain: self.strike.position_gain * self.feedback_scale,
             normal_gain: self.strike.normal_gain * self.feedback_scale,
             unwind_after: self.unwind_after,
@@ -255,6 +267,12 @@ impl WholeBody {
             return Err(StrikeError::WholeBody(format!(
                 "feedback_scale = {} must be positive",
                 settings.feedback_scale
+            )));
+        }
+        let fraction = settings.waist_yaw_velocity_fraction;
+        if !(fraction > 0.0 && fraction <= 1.0) {
+            return Err(StrikeError::WholeBody(format!(
+                "waist_yaw_velocity_fraction = {fraction} must be in (0, 1]"
             )));
         }
         let mut nominal: Vec<usize> = Vec::new();
