@@ -129,3 +129,56 @@ fn a_control_step_allocates_only_in_clarabels_solve() {
     assert_eq!(c.qp_failures, 0);
     assert!(out.q.iter().all(|q| q.is_finite()));
 }
+
+/// The whole-body controller on legs (the striking arm and the waist's yaw,
+/// holosoma's policy every fifth tick, the base loop): the same one clarabel
+/// solve per step, nothing else. Needs the fetched policy; skips with a
+/// message without it, unless `HITTER_REQUIRE_POLICY=1` (`.ci/run`).
+#[test]
+fn a_whole_body_step_allocates_only_in_clarabels_solve() {
+    let path = policy_runtime::locomotion::holosoma_policy_path();
+    if !path.is_file() {
+        let required = std::env::var("HITTER_REQUIRE_POLICY").is_ok_and(|v| v == "1");
+        assert!(
+            !required,
+            "HITTER_REQUIRE_POLICY=1 but {} is missing",
+            path.display()
+        );
+        eprintln!(
+            "SKIPPED: {} not found (run scripts/fetch-policy)",
+            path.display()
+        );
+        return;
+    }
+    let per_solve = clarabel_solve_allocations();
+    let legs = policy_runtime::LocomotionPolicy::holosoma(&path).unwrap();
+    let settings = strike_control::WholeBodySettings::default();
+    assert!(
+        settings.strike_waist_yaw,
+        "the default swings the waist's yaw"
+    );
+    let dt = settings.strike.dt;
+    let mut c = strike_control::WholeBody::new(settings, legs).unwrap();
+    let mut state = RobotState::standing([-1.57, 0.0, 0.76]);
+    let mut out = JointCommand::default();
+    c.reset(&state);
+    for i in 0..10 {
+        c.step(&state, &task(i, dt), &mut out).unwrap();
+    }
+    let steps = 290;
+    let before = alloc_counter::allocations();
+    for i in 10..10 + steps {
+        for j in 12..29 {
+            state.q[j] = out.q[j];
+        }
+        state.base_pos[1] = 0.001 * i as f64;
+        c.step(&state, &task(i, dt), &mut out).unwrap();
+    }
+    let allocations = alloc_counter::allocations() - before;
+    assert_eq!(
+        allocations,
+        steps * per_solve,
+        "{steps} steps, one QP solve each allocating {per_solve} times"
+    );
+    assert!(out.q.iter().all(|q| q.is_finite()));
+}
