@@ -47,7 +47,10 @@ const LEFT_ARM: std::ops::Range<usize> = 15..22;
 pub struct BaseLoop {
     /// Position gain, 1/s.
     pub gain: f64,
-    /// Largest commanded speed, m/s.
+    /// Largest commanded speed, m/s. Gain 4 and 1 m/s (was 2 and 0.6): the
+    /// policy walks sideways at well under the command, so a larger one
+    /// moves it sooner. Returns of 260 over seeds 1-10 / 11-20 / 21-30:
+    /// 179 / 186 / 173 against 166 / 162 / 166, no fall in either.
     pub max_speed: f64,
     /// Largest change of the command, m/s².
     pub max_accel: f64,
@@ -70,8 +73,8 @@ pub struct BaseLoop {
 impl Default for BaseLoop {
     fn default() -> Self {
         Self {
-            gain: 2.0,
-            max_speed: 0.6,
+            gain: 4.0,
+            max_speed: 1.0,
             max_accel: 3.0,
             yaw_gain: 1.5,
             max_yaw_rate: 0.5,
@@ -186,7 +189,8 @@ pub struct WholeBodySettings {
     /// keeps the roll and pitch. On by default: with the striking plane
     /// 0.2 m in front of the pelvis it returned, over seeds 1-10 / 11-20,
     /// 166 / 162 of 260 balls with no fall, against 152 / 142 with the
-    /// policy's waist (docs/simulator.md).
+    /// policy's waist (then with the base loop's gain 2/s and 0.6 m/s;
+    /// docs/simulator.md).
     pub strike_waist_yaw: bool,
     /// Fraction of the waist yaw's rate limit the striking controller may
     /// use with `strike_waist_yaw` (the whole-body controller's, in place
