@@ -43,6 +43,26 @@ fn the_locomotion_policy_walks_forward_and_turns_without_falling() {
     );
 }
 
+/// The protocol's first `balls` serves of `seed` on `base`, planned by
+/// `planner`, in today's world, without the safety layer.
+fn protocol(
+    seed: u64,
+    balls: usize,
+    planner: planner::PlannerConfig,
+    base: g1_sim::BaseMode,
+) -> rehearsal::Protocol {
+    rehearsal::Protocol {
+        seed,
+        balls,
+        planner,
+        launcher: Default::default(),
+        base,
+        base_limits: Default::default(),
+        world: Default::default(),
+        safety: None,
+    }
+}
+
 #[test]
 fn a_floating_base_session_is_deterministic_per_seed() {
     let Some(path) = locomotion_policy() else {
@@ -52,16 +72,8 @@ fn a_floating_base_session_is_deterministic_per_seed() {
         settings: Box::default(),
         legs: path,
     };
-    let protocol = rehearsal::Protocol {
-        seed: 4,
-        balls: 3,
-        planner: rehearsal::session_planner(g1_sim::BaseMode::Floating),
-        launcher: Default::default(),
-        base: g1_sim::BaseMode::Floating,
-        base_limits: Default::default(),
-        world: Default::default(),
-        safety: None,
-    };
+    let floating = g1_sim::BaseMode::Floating;
+    let protocol = protocol(4, 3, rehearsal::session_planner(floating), floating);
     let run = || {
         let agents = rehearsal::InProcess::boxed(&spec, protocol.planner).unwrap();
         let r = rehearsal::run_protocol(&protocol, agents, None, |_| {}).unwrap();
@@ -85,16 +97,7 @@ fn arm_alone_returns(seed: u64, balls: usize, offset: f64) -> usize {
         strike_plane_offset: offset,
         ..rehearsal::session_planner(g1_sim::BaseMode::Kinematic)
     };
-    let protocol = rehearsal::Protocol {
-        seed,
-        balls,
-        planner,
-        launcher: Default::default(),
-        base: g1_sim::BaseMode::Kinematic,
-        base_limits: Default::default(),
-        world: Default::default(),
-        safety: None,
-    };
+    let protocol = protocol(seed, balls, planner, g1_sim::BaseMode::Kinematic);
     let agents = rehearsal::InProcess::boxed(&spec, planner).unwrap();
     rehearsal::run_protocol(&protocol, agents, None, |_| {})
         .unwrap()
@@ -126,17 +129,7 @@ fn a_session_starts_on_its_planners_striking_line() {
     ] {
         let planner = rehearsal::session_planner(base);
         assert_eq!(planner.strike_plane_offset, offset);
-        let protocol = rehearsal::Protocol {
-            seed: 1,
-            balls: 1,
-            planner,
-            launcher: Default::default(),
-            base,
-            base_limits: Default::default(),
-            world: Default::default(),
-            safety: None,
-        };
-        let start = rehearsal::sim_config(&protocol).base_xy;
+        let start = rehearsal::sim_config(&protocol(1, 1, planner, base)).base_xy;
         assert_eq!(start, [planner.hit_plane_x - offset, 0.0]);
     }
 }

@@ -47,7 +47,8 @@ pub fn session_planner(base: BaseMode) -> PlannerConfig {
 }
 
 /// The striking plane's distance in front of the pelvis on legs, m.
-/// Measured 2026-12-22, `hitter sim --base floating`, returns of 260: seeds
+/// Measured 2026-12-22, `hitter sim --base floating` with the policy's waist
+/// and the base loop's earlier gain 2/s and 0.6 m/s, returns of 260: seeds
 /// 1-10 119 at 0.4 m, 142 at 0.15, 152 at 0.2, 140 at 0.25; held-out seeds
 /// 11-20 122 at 0.4, 136 at 0.15, 142 at 0.2.
 pub const FLOATING_STRIKE_PLANE_OFFSET: f64 = 0.2;
