@@ -969,6 +969,44 @@ fn sim_rally_prints_shots_and_why_it_ended() {
     assert!(shots <= 2, "{v}");
     // Seed 3 returns the first two balls (measured), so the limit ends it.
     assert_eq!((shots, ended_by), (2, "shot_limit"), "{v}");
+    // Each of our shots: what the strike met and how far the racket was.
+    let ours = v["our_shots"].as_array().unwrap();
+    assert_eq!(ours.len(), 2, "{v}");
+    for shot in ours {
+        assert_eq!(shot["outcome"], "returned", "{shot}");
+        let point = shot["strike_point"].as_array().unwrap();
+        assert!((point[0].as_f64().unwrap() + 1.37).abs() < 1e-6, "{shot}");
+        assert!(point[1].as_f64().unwrap().abs() < 0.8, "{shot}");
+        let error = shot["racket_pos_error"].as_f64().unwrap();
+        assert!((0.0..0.1).contains(&error), "{shot}");
+        assert!(shot["racket_vel_error"].as_f64().unwrap() >= 0.0, "{shot}");
+    }
+    // A rally we end (seed 22 loses its first ball, measured): the shot
+    // that ended it is the last one listed, with the verdict `ended_by` names.
+    let v = d.hitter_json(&["sim", "rally", "--seed", "22", "--max-shots", "3", "--json"]);
+    let (shots, ended_by) = (
+        v["shots"].as_u64().unwrap(),
+        v["ended_by"].as_str().unwrap(),
+    );
+    let ours = v["our_shots"].as_array().unwrap();
+    if ended_by.starts_with("missed") || ended_by.starts_with("hit_not_returned") {
+        assert_eq!(ours.len() as u64, shots + 1, "{v}");
+        let last = ours.last().unwrap();
+        let verdict = format!(
+            "{}: {}",
+            last["outcome"].as_str().unwrap(),
+            last["reason"].as_str().unwrap()
+        );
+        assert_eq!(verdict, ended_by, "{v}");
+    } else {
+        assert_eq!(ours.len() as u64, shots, "{v}");
+    }
+    assert!(
+        ours[..shots as usize]
+            .iter()
+            .all(|s| s["outcome"] == "returned"),
+        "{v}"
+    );
     // Two G1s: the opponent plays with its own planner and controller.
     let args = [
         "sim",

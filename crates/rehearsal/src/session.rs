@@ -623,22 +623,41 @@ impl Session {
     }
 
     /// Follows the ball now in play to our referee's verdict; every contact
-    /// also goes to `opponent`.
-    fn follow_to_verdict(
-        &mut self,
-        mut opponent: Option<&mut Opponent>,
-    ) -> Result<(Outcome, VerdictReason)> {
+    /// also goes to `opponent`. Returns the verdict and what the shot was.
+    fn follow_to_verdict(&mut self, mut opponent: Option<&mut Opponent>) -> Result<RallyShot> {
         let mut referee = Referee::new();
         self.new_ball();
         let start = self.sim.time();
+        let plane_x = self.planner.hit_plane_x;
+        let mut crossing = None;
         while referee.verdict().is_none() && self.sim.time() - start < BALL_TIMEOUT {
+            let before = self.sim.ball().filter(|b| b.alive).map(|b| b.state.p.x);
             for c in self.step(&mut referee)? {
                 if let Some(o) = opponent.as_deref_mut() {
                     o.contact(&c);
                 }
             }
+            // The ball as it flies through our hit plane (unless the racket
+            // met it before), the incoming shot the strike had to meet.
+            if let (None, Some(x0), Some(b)) = (crossing, before, self.sim.ball()) {
+                if b.alive && x0 > plane_x && b.state.p.x <= plane_x && b.state.v.x < 0.0 {
+                    crossing = Some((b.state.p, b.state.v.norm()));
+                }
+            }
         }
-        Ok(referee.verdict().unwrap_or_else(|| referee.time_up()))
+        let (outcome, reason) = referee.verdict().unwrap_or_else(|| referee.time_up());
+        let errors = self.strike_error;
+        Ok(RallyShot {
+            outcome,
+            reason,
+            swing: self.plan.map(|p| p.swing()),
+            strike_point: self.plan.map(|p| p.racket_pos),
+            crossing: crossing.map(|(p, _)| [p.y, p.z]),
+            crossing_speed: crossing.map(|(_, v)| v),
+            racket_pos_error: errors.map(|e| e.0),
+            racket_vel_error: errors.map(|e| e.1),
+            base_error: errors.map(|e| e.2),
+        })
     }
 
     /// Plays on until the opponent strikes our return (the ball is then
@@ -676,23 +695,26 @@ impl Session {
     }
 
     /// A rally from `serve` until it ends or we have returned `max_shots`
-    /// balls: our returns, the opponent's returns and why it ended.
+    /// balls: each of our shots (the last one ends the rally unless the
+    /// opponent or the limit did), the opponent's returns and why it ended.
     pub fn rally(
         &mut self,
         serve: &Serve,
         opponent: &mut RallyOpponent,
         max_shots: usize,
         mut progress: impl FnMut(usize),
-    ) -> Result<(usize, usize, RallyEnd)> {
+    ) -> Result<(Vec<RallyShot>, usize, RallyEnd)> {
         self.sim.launch_spinning(&serve.launch, &serve.spin)?;
-        let (mut ours, mut theirs) = (0, 0);
+        let (mut ours, mut theirs) = (Vec::new(), 0);
         loop {
             let scripted = match opponent {
                 RallyOpponent::Scripted(o) => Some(o.as_mut()),
                 RallyOpponent::G1 => None,
             };
-            let (outcome, reason) = self.follow_to_verdict(scripted)?;
-            let shot = ours + theirs + 1;
+            let ours_now = self.follow_to_verdict(scripted)?;
+            let (outcome, reason) = (ours_now.outcome, ours_now.reason);
+            ours.push(ours_now);
+            let shot = ours.len() + theirs;
             self.note(
                 "shot",
                 &format!("shot {shot} (ours) {}: {reason}", outcome.as_str()),
@@ -700,9 +722,8 @@ impl Session {
             if outcome != Outcome::Returned {
                 return Ok((ours, theirs, RallyEnd::Ours(outcome, reason)));
             }
-            ours += 1;
-            progress(ours);
-            if ours >= max_shots {
+            progress(ours.len());
+            if ours.len() >= max_shots {
                 return Ok((ours, theirs, RallyEnd::ShotLimit));
             }
             match opponent {
@@ -1128,6 +1149,27 @@ impl Serialize for RallyEnd {
     }
 }
 
+/// One of our shots in a rally: the verdict and what the strike met.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RallyShot {
+    pub outcome: Outcome,
+    pub reason: VerdictReason,
+    /// The last plan's swing (JSON: 0 forehand, 1 backhand).
+    pub swing: Option<Swing>,
+    /// The last plan's racket position at the strike (table frame), m.
+    pub strike_point: Option<[f64; 3]>,
+    /// Where the incoming ball flew through the hit plane (y, z), m; none
+    /// when the racket met it before the plane or it never got there.
+    pub crossing: Option<[f64; 2]>,
+    /// Its speed there, m/s.
+    pub crossing_speed: Option<f64>,
+    /// Racket against the last plan at its strike time, m and m/s, and the
+    /// pelvis from the plan's base target then, m.
+    pub racket_pos_error: Option<f64>,
+    pub racket_vel_error: Option<f64>,
+    pub base_error: Option<f64>,
+}
+
 /// The result of `hitter sim rally`.
 #[derive(Debug, Clone, Serialize)]
 pub struct RallyReport {
@@ -1149,6 +1191,9 @@ pub struct RallyReport {
     pub wall_s: f64,
     /// Our planner's on-line calibration at the end.
     pub calibration: Option<CalibrationMsg>,
+    /// Each of our shots in order (`shots` returned ones, then the one
+    /// that ended the rally, if ours did).
+    pub our_shots: Vec<RallyShot>,
 }
 
 /// A rally: the launcher's first protocol serve, then the opponent
@@ -1194,8 +1239,12 @@ pub fn run_rally(
         let o = Opponent::new(OpponentConfig::default(), config.ball, config.table, seed);
         RallyOpponent::Scripted(Box::new(o))
     };
-    let (shots, opponent_shots, ended_by) =
+    let (our_shots, opponent_shots, ended_by) =
         session.rally(&serves[0], &mut opponent, max_shots, progress)?;
+    let shots = our_shots
+        .iter()
+        .filter(|s| s.outcome == Outcome::Returned)
+        .count();
     session.note("summary", &format!("{shots} shots, ended by {ended_by}"))?;
     session.finish_log()?;
     Ok(RallyReport {
@@ -1210,6 +1259,7 @@ pub fn run_rally(
         sim_s: session.sim().time(),
         wall_s: started.elapsed().as_secs_f64(),
         calibration: session.calibration,
+        our_shots,
     })
 }
 
