@@ -69,12 +69,31 @@ pub struct StrikeSettings {
     pub velocity_fraction: f64,
     /// Distance kept from each joint limit, rad.
     pub limit_margin: f64,
+    /// A joint's rate toward its limit is at most this gain times the
+    /// distance left to `limit_margin`, 1/s: it brakes over the last
+    /// stretch instead of stopping dead within one period (`1 / dt`). A
+    /// high ball takes the waist's pitch to its limit; stopped dead, the
+    /// arm whipped past the planned racket velocity (rallies, seeds 1-40:
+    /// a shot lost in 2.3 % at `1 / dt`, 1.4 % at 25; 8: 3.5 %, 15: 1.5 %,
+    /// 40: 1.3 %, 60: 2.0 %, 100: 4.0 %; docs/simulator.md).
+    pub limit_approach_gain: f64,
     /// Follow-through duration after the strike, s.
     pub follow_through: f64,
     /// Time constant of the return to the ready pose, s.
     pub return_time: f64,
     /// Fraction of the diagonal inertia feed-forward `I_jj q̈_ref` applied.
     pub inertia_feedforward: f64,
+    /// Fraction of the pelvis's own motion (its velocity, and its turn
+    /// about the racket) taken out of the racket velocity the IK asks the
+    /// joints for. The racket reference is in the table frame and the
+    /// pelvis carries the arm: without this, a pelvis moving at `v` leaves
+    /// the racket `v / position_gain` behind the reference (a rally's ball
+    /// after a shot on the other side: 1.5 m/s → 7.5 cm).
+    pub base_feedforward: f64,
+    /// Time constant of the low-pass filter on the pelvis velocity, which
+    /// the controller differentiates from the measured pelvis positions
+    /// (a robot does not measure it; mocap gives the pose), s. 0: raw.
+    pub base_velocity_filter: f64,
     /// Move the waist (yaw, roll, pitch) in the swing. False leaves it to
     /// someone else: the IK does not move it and the arm is planned from its
     /// measured angles (on legs the waist's swing yaws and tips the pelvis,
@@ -116,11 +135,14 @@ impl Default for StrikeSettings {
             posture_gain: 2.0,
             velocity_fraction: 0.9,
             limit_margin: 0.05,
+            limit_approach_gain: 25.0,
             follow_through: 0.12,
             // 0.15 s (was 0.25): in rallies the next ball comes before a slower
             // return settles (seeds 1-14: median rally 26 shots instead of 20.5).
             return_time: 0.15,
             inertia_feedforward: 0.5,
+            base_feedforward: 1.0,
+            base_velocity_filter: 0.02,
             use_waist: true,
             waist_yaw_only: false,
             waist_velocity_fraction: 0.9,
@@ -221,6 +243,13 @@ impl StrikeSettings {
         gain("position_gain", s.position_gain)?;
         gain("normal_gain", s.normal_gain)?;
         gain("posture_gain", s.posture_gain)?;
+        check(
+            "limit_approach_gain",
+            None,
+            s.limit_approach_gain,
+            s.limit_approach_gain > 0.0 && s.limit_approach_gain * s.dt <= 1.0 + 1e-12,
+            "positive and at most 1/dt",
+        )?;
         let at_least_0 = "at least 0 and finite";
         let positive = "positive and finite";
         check(
@@ -303,6 +332,20 @@ impl StrikeSettings {
             s.inertia_feedforward,
             (0.0..=1.0).contains(&s.inertia_feedforward),
             "in [0, 1]",
+        )?;
+        check(
+            "base_feedforward",
+            None,
+            s.base_feedforward,
+            (0.0..=1.0).contains(&s.base_feedforward),
+            "in [0, 1]",
+        )?;
+        check(
+            "base_velocity_filter",
+            None,
+            s.base_velocity_filter,
+            s.base_velocity_filter >= 0.0,
+            at_least_0,
         )?;
         for (i, &kp) in s.kp.iter().enumerate() {
             check("kp", Some(i), kp, kp > 0.0, positive)?;
@@ -433,10 +476,38 @@ pub struct StrikeController {
     started: bool,
     /// Time in the ready phase, s.
     ready_for: f64,
+    /// The pelvis velocity, differentiated from its measured positions.
+    base_motion: BaseMotion,
     /// The differential-IK QP, set up once.
     qp: BoxQp,
     /// QP solves that ended neither solved nor almost solved (for diagnostics).
     pub qp_failures: u64,
+}
+
+/// The pelvis's linear velocity from its measured positions, low-pass
+/// filtered: what the controller can know on a robot, where the state
+/// carries mocap's pelvis pose and the IMU's rates but no linear velocity.
+#[derive(Debug, Clone, Copy)]
+struct BaseMotion {
+    last: Option<Vector3<f64>>,
+    velocity: Vector3<f64>,
+}
+
+impl BaseMotion {
+    const REST: Self = Self {
+        last: None,
+        velocity: Vector3::new(0.0, 0.0, 0.0),
+    };
+
+    /// Takes the pelvis position one period `dt` after the last one.
+    fn observe(&mut self, position: Vector3<f64>, dt: f64, time_constant: f64) {
+        if let Some(last) = self.last {
+            let raw = (position - last) / dt;
+            let alpha = dt / (time_constant + dt);
+            self.velocity += (raw - self.velocity) * alpha;
+        }
+        self.last = Some(position);
+    }
 }
 
 fn pose_of(state: &RobotState) -> Isometry3<f64> {
@@ -543,6 +614,7 @@ impl StrikeController {
             target_normal: Vector3::x(),
             started: false,
             ready_for: 0.0,
+            base_motion: BaseMotion::REST,
             qp: BoxQp::new().map_err(StrikeError::Solver)?,
             qp_failures: 0,
         };
@@ -674,6 +746,14 @@ impl StrikeController {
         rates
     }
 
+    /// The racket's velocity at `p` if the joints stood still: the
+    /// pelvis's velocity and its turn (the IMU's rate) about the racket.
+    fn carried_velocity(&self, state: &RobotState, p: &Vector3<f64>) -> Vector3<f64> {
+        let base = pose_of(state);
+        let omega = base.rotation * Vector3::from(state.base_ang_vel);
+        self.base_motion.velocity + omega.cross(&(p - base.translation.vector))
+    }
+
     fn ready_offset_local(&self) -> Vector3<f64> {
         self.ready_offset
     }
@@ -684,7 +764,8 @@ impl StrikeController {
         let k = self.model.racket(state, &self.q_ref, &mut self.scratch);
         let p = k.frame.translation.vector;
         let n = k.frame.rotation * Vector3::z();
-        let v_des = self.v_ref + (self.p_ref - p) * s.position_gain;
+        let v_des = self.v_ref + (self.p_ref - p) * s.position_gain
+            - self.carried_velocity(state, &p) * s.base_feedforward;
         let w_des = n.cross(&self.target_normal) * s.normal_gain;
         // Rotation about the normal is free: weigh only the perpendicular part.
         let perp = Matrix3::identity() - n * n.transpose();
@@ -720,11 +801,12 @@ impl StrikeController {
                 s.velocity_fraction
             };
             let vmax = spec.velocity * fraction;
+            let k = s.limit_approach_gain;
             lo[i] = (-vmax)
-                .max((spec.lower + s.limit_margin - self.q_ref[j]) / s.dt)
+                .max((spec.lower + s.limit_margin - self.q_ref[j]) * k)
                 .min(0.0);
             hi[i] = vmax
-                .min((spec.upper - s.limit_margin - self.q_ref[j]) / s.dt)
+                .min((spec.upper - s.limit_margin - self.q_ref[j]) * k)
                 .max(0.0);
         }
         BoxProblem { h, f, lo, hi }
@@ -1039,6 +1121,7 @@ impl Controller for StrikeController {
         self.v_ref = Vector3::zeros();
         self.phase = Phase::Ready;
         self.ready_for = 0.0;
+        self.base_motion = BaseMotion::REST;
         self.started = true;
     }
 
@@ -1072,6 +1155,11 @@ impl StrikeController {
                 self.q_ref[j] = state.q[j];
             }
         }
+        self.base_motion.observe(
+            Vector3::from(state.base_pos),
+            self.settings.dt,
+            self.settings.base_velocity_filter,
+        );
         self.advance_reference(state, task);
         let problem = self.ik_problem(state);
         let mut rates = solve(&mut self.qp, &problem).unwrap_or_else(|| {
@@ -1353,7 +1441,7 @@ mod tests {
     #[test]
     fn every_field_out_of_range_is_rejected_naming_the_field() {
         type Set = fn(&mut StrikeSettings, f64);
-        let scalars: [(&str, Set, &[f64]); 15] = [
+        let scalars: [(&str, Set, &[f64]); 18] = [
             ("dt", |s, v| s.dt = v, &[0.0]),
             ("unwind_above", |s, v| s.unwind_above = v, &[0.0, -1.0]),
             ("unwind_after", |s, v| s.unwind_after = v, &[-1.0]),
@@ -1385,6 +1473,17 @@ mod tests {
                 |s, v| s.inertia_feedforward = v,
                 &[1.5],
             ),
+            ("base_feedforward", |s, v| s.base_feedforward = v, &[1.5]),
+            (
+                "limit_approach_gain",
+                |s, v| s.limit_approach_gain = v,
+                &[0.0, 300.0],
+            ),
+            (
+                "base_velocity_filter",
+                |s, v| s.base_velocity_filter = v,
+                &[],
+            ),
         ];
         let always = [-1.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
         for (field, set, extra) in scalars {
@@ -1407,6 +1506,83 @@ mod tests {
             let e = s.validate().unwrap_err();
             assert_eq!((e.field, e.index), ("kd", Some(4)), "kd = {bad}");
         }
+    }
+
+    /// The largest distance of the racket (the reference joint angles on
+    /// the state's pelvis: a PD that tracks exactly) from the racket
+    /// reference while the pelvis sways sideways ±2 cm at 2 Hz, as on legs,
+    /// under a strike far off whose point is where the racket starts, m.
+    fn racket_off_its_reference_on_a_swaying_pelvis(s: StrikeSettings) -> f64 {
+        let mut c = StrikeController::new(s).unwrap();
+        let mut out = JointCommand::default();
+        let mut state = RobotState::standing([-1.77, 0.0, 0.79]);
+        state.q = ready_pose();
+        let start = c.racket(&state, &ready_pose()).frame.translation.vector;
+        let far_off = TaskCommand {
+            base_target_xy: [-1.77, 0.0],
+            racket_pos: start.into(),
+            racket_vel: [0.01, 0.0, 0.0],
+            time_to_strike: 2.0,
+        };
+        let mut worst = 0.0f64;
+        for tick in 0..300 {
+            let t = s.dt * tick as f64;
+            state.base_pos[1] = 0.02 * (std::f64::consts::TAU * 2.0 * t).sin();
+            state.base_lin_vel = [0.0; 3]; // unmeasured: the controller differentiates
+            c.step(&state, &far_off, &mut out).unwrap();
+            state.q = *c.reference_q();
+            if tick >= 50 {
+                let racket = c.racket(&state, c.reference_q()).frame.translation.vector;
+                worst = worst.max((racket - c.reference().0).norm());
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn the_pelvis_motion_feedforward_keeps_the_racket_on_its_reference() {
+        let with = racket_off_its_reference_on_a_swaying_pelvis(StrikeSettings::default());
+        let without = racket_off_its_reference_on_a_swaying_pelvis(StrikeSettings {
+            base_feedforward: 0.0,
+            ..StrikeSettings::default()
+        });
+        let unfiltered = racket_off_its_reference_on_a_swaying_pelvis(StrikeSettings {
+            base_velocity_filter: 0.0,
+            ..StrikeSettings::default()
+        });
+        // Without it the racket trails by about the sway's speed over
+        // position_gain: 0.25 m/s / 20 = 1.3 cm. With it what is left is the
+        // velocity estimate's lag (the filter's 20 ms, or one period).
+        assert!(without > 0.008, "without: {without} m");
+        assert!(with < 0.4 * without, "with: {with} m, without: {without} m");
+        assert!(
+            unfiltered < with,
+            "unfiltered: {unfiltered} m, with: {with} m"
+        );
+    }
+
+    #[test]
+    fn the_pelvis_velocity_estimate_converges_to_a_constant_motion() {
+        let (dt, tau) = (0.004, 0.02);
+        let v = Vector3::new(0.3, -1.2, 0.05);
+        let mut m = BaseMotion::REST;
+        for k in 0..100 {
+            m.observe(
+                Vector3::new(-1.77, 0.2, 0.79) + v * (dt * k as f64),
+                dt,
+                tau,
+            );
+        }
+        // 99 differences through a first-order filter of 5.0 periods.
+        let left = (1.0 - dt / (tau + dt)).powi(98);
+        assert!((m.velocity - v).norm() <= v.norm() * left * 1.01 + 1e-12);
+        let mut raw = BaseMotion::REST;
+        raw.observe(Vector3::zeros(), dt, 0.0);
+        raw.observe(v * dt, dt, 0.0);
+        assert!(
+            (raw.velocity - v).norm() < 1e-12,
+            "a zero time constant is the raw difference"
+        );
     }
 
     #[test]
@@ -1448,6 +1624,9 @@ mod tests {
             follow_through: 0.0,
             return_time: 0.004,
             inertia_feedforward: 0.0,
+            limit_approach_gain: 1.0 / 0.004,
+            base_feedforward: 0.0,
+            base_velocity_filter: 0.0,
             kd: [0.0; N],
             ..StrikeSettings::default()
         };
@@ -1459,6 +1638,59 @@ mod tests {
             let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
             assert!(finite(&out.q) && finite(&out.tau_ff), "tick {tick}");
         }
+    }
+
+    #[test]
+    fn joints_brake_toward_their_limits_and_stay_inside_the_margin() {
+        let s = StrikeSettings::default();
+        let mut c = StrikeController::new(s).unwrap();
+        let mut out = JointCommand::default();
+        let mut state = RobotState::standing([-1.77, 0.0, 0.79]);
+        state.q = ready_pose();
+        // A racket far out of reach, high ahead and then low across: the
+        // arm and the waist swing to their limits and back (with the
+        // limits' old hard stop, the waist's pitch ran into its margin at
+        // 11.8 rad/s).
+        let unreachable = |tick: usize| TaskCommand {
+            base_target_xy: [-1.77, 0.0],
+            racket_pos: if (tick / 60).is_multiple_of(2) {
+                [-0.9, -0.4, 1.4]
+            } else {
+                [-1.2, 0.6, 0.3]
+            },
+            racket_vel: [3.0, 0.0, 1.0],
+            time_to_strike: 0.1,
+        };
+        let mut braked = 0;
+        for tick in 0..240 {
+            let before = c.q_ref;
+            c.step(&state, &unreachable(tick), &mut out).unwrap();
+            state.q = c.q_ref;
+            for (i, &j) in ACTIVE.iter().enumerate() {
+                let (lo, hi) = (
+                    JOINTS[j].lower + s.limit_margin,
+                    JOINTS[j].upper - s.limit_margin,
+                );
+                let q = c.q_ref[j];
+                assert!(
+                    q >= lo - 1e-9 && q <= hi + 1e-9,
+                    "tick {tick} joint {j}: {q}"
+                );
+                let rate = c.dq_ref[i];
+                let room = if rate > 0.0 {
+                    hi - before[j]
+                } else {
+                    before[j] - lo
+                };
+                assert!(
+                    rate.abs() <= s.limit_approach_gain * room.max(0.0) + 1e-9,
+                    "tick {tick} joint {j}: rate {rate} with {room} rad left"
+                );
+                let vmax = JOINTS[j].velocity * s.velocity_fraction;
+                braked += usize::from(rate.abs() > 1e-3 && rate.abs() < 0.5 * vmax && room < 0.1);
+            }
+        }
+        assert!(braked > 0, "no joint came near its limit");
     }
 
     #[test]

@@ -201,6 +201,14 @@ pub struct WholeBodySettings {
     /// What the legs' policy sees of the waist's yaw when the striker owns
     /// it (measured: 17 falls in 260 balls at 0.1; nominal: 1).
     pub waist_yaw_observation: ArmObservation,
+    /// The striking controller's `base_feedforward` on legs (in place of
+    /// `strike.base_feedforward`). Default 0: the pelvis's motion taken out
+    /// of the arm's rates (the kinematic base's 1) returned 169 / 155 of
+    /// 260 balls over seeds 1-10 / 11-20 against 179 / 186 without, its
+    /// racket nearer the plan but slower to match its velocity
+    /// (docs/simulator.md); the feedback gains, `feedback_scale` times the
+    /// kinematic base's, already keep the lag small.
+    pub base_feedforward: f64,
 }
 
 impl Default for WholeBodySettings {
@@ -218,6 +226,7 @@ impl Default for WholeBodySettings {
             strike_waist_yaw: true,
             waist_yaw_velocity_fraction: 0.05,
             waist_yaw_observation: ArmObservation::Nominal,
+            base_feedforward: 0.0,
         }
     }
 }
@@ -232,6 +241,7 @@ impl WholeBodySettings {
             position_gain: self.strike.position_gain * self.feedback_scale,
             normal_gain: self.strike.normal_gain * self.feedback_scale,
             unwind_after: self.unwind_after,
+            base_feedforward: self.base_feedforward,
             ..self.strike
         }
     }
