@@ -981,9 +981,9 @@ fn sim_rally_prints_shots_and_why_it_ended() {
         assert!((0.0..0.1).contains(&error), "{shot}");
         assert!(shot["racket_vel_error"].as_f64().unwrap() >= 0.0, "{shot}");
     }
-    // A rally we end (seed 22 loses its first ball, measured): the shot
+    // A rally we end (seed 62 loses its second ball, measured): the shot
     // that ended it is the last one listed, with the verdict `ended_by` names.
-    let v = d.hitter_json(&["sim", "rally", "--seed", "22", "--max-shots", "3", "--json"]);
+    let v = d.hitter_json(&["sim", "rally", "--seed", "62", "--max-shots", "3", "--json"]);
     let (shots, ended_by) = (
         v["shots"].as_u64().unwrap(),
         v["ended_by"].as_str().unwrap(),
