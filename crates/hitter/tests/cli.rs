@@ -392,12 +392,15 @@ fn sim_safety_reports_what_the_layer_did_and_refuses_bad_limits() {
     );
     let v = d.hitter_json(&["sim", "--balls", "1", "--safety", "--json"]);
     assert!(v["safety"]["watchdog"] == 0, "{}", v["safety"]);
-    // The striking controller's waist targets reach the limits less 0.05 rad.
+    // The swing's torques reach the layer's clamp; its position clamp no
+    // longer acts here: the striking controller brakes its joints inside
+    // the limits less 0.05 rad (`limit_approach_gain`).
     assert!(
-        v["safety"]["position"].as_u64().unwrap() > 0,
+        v["safety"]["torque"].as_u64().unwrap() > 0,
         "{}",
         v["safety"]
     );
+    assert_eq!(v["safety"]["position"], 0, "{}", v["safety"]);
     let bare = d.hitter_json(&["sim", "--balls", "1", "--json"]);
     assert!(bare.get("safety").is_none());
 }
