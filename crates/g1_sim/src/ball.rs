@@ -240,17 +240,9 @@ impl SimBall {
                             ContactKind::Net
                         }
                         Surface::Racket { v_racket, normal } => {
-                            let rel = at.v - v_racket;
-                            at.v -= normal
-                                * ((1.0 + self.params.racket_restitution) * rel.dot(&normal));
-                            self.last_racket_t = at.t;
+                            let kind = self.racket_bounce(&mut at, &v_racket, &normal);
                             racket_impulse = Some((v_in - at.v) * BALL_MASS);
-                            ContactKind::Racket {
-                                v_in: v_in.into(),
-                                v_out: at.v.into(),
-                                v_racket: v_racket.into(),
-                                normal: normal.into(),
-                            }
+                            kind
                         }
                     };
                     contacts.push(Contact {
@@ -269,6 +261,53 @@ impl SimBall {
             }
         }
         (contacts, racket_impulse)
+    }
+
+    /// The racket's impact law on `at`: the normal component of the
+    /// velocity relative to the racket reversed and scaled by the racket's
+    /// restitution, the tangential kept.
+    fn racket_bounce(
+        &mut self,
+        at: &mut BallState,
+        v_racket: &Vector3<f64>,
+        normal: &Vector3<f64>,
+    ) -> ContactKind {
+        let v_in = at.v;
+        let rel = at.v - v_racket;
+        at.v -= normal * ((1.0 + self.params.racket_restitution) * rel.dot(normal));
+        self.last_racket_t = at.t;
+        ContactKind::Racket {
+            v_in: v_in.into(),
+            v_out: at.v.into(),
+            v_racket: (*v_racket).into(),
+            normal: (*normal).into(),
+        }
+    }
+
+    /// Strikes the ball where it is now with an ideal racket moving at
+    /// `v_racket` with face normal `normal` (the side that meets the ball,
+    /// as the planner's normal points: along the velocity change), as
+    /// [`Sim`](crate::Sim)'s oracle racket does: the contact, or `None`
+    /// when the ball is not in flight, was struck less than the rearm time
+    /// ago or does not fly at that face.
+    pub fn strike(&mut self, v_racket: &Vector3<f64>, normal: &Vector3<f64>) -> Option<Contact> {
+        let n = normal.try_normalize(1e-9)?;
+        if !self.alive || self.state.t - self.last_racket_t <= RACKET_REARM {
+            return None;
+        }
+        if (self.state.v - v_racket).dot(&n) >= 0.0 {
+            return None;
+        }
+        let mut at = self.state;
+        let kind = self.racket_bounce(&mut at, v_racket, &n);
+        self.state = at;
+        Some(Contact {
+            t: at.t,
+            p: at.p.into(),
+            kind,
+            after: at,
+            spin_after: self.spin,
+        })
     }
 
     /// The earliest contact on the way from the current state to `next`.

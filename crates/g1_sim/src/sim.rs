@@ -135,6 +135,20 @@ pub struct Sim {
     frames: Vec<MocapSample>,
     /// Frames captured but not yet delivered (`mocap.latency`), oldest first.
     in_flight: std::collections::VecDeque<MocapSample>,
+    /// Our racket is the oracle's ([`Sim::set_oracle_racket`]).
+    oracle_racket: bool,
+    /// The strike the oracle racket makes next.
+    oracle_strike: Option<OracleStrike>,
+}
+
+/// A strike of the oracle racket: at time `t` the ball, wherever it is,
+/// meets a racket moving at `velocity` with face normal `normal` (table
+/// frame), as a plan asks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OracleStrike {
+    pub t: f64,
+    pub velocity: Vector3<f64>,
+    pub normal: Vector3<f64>,
 }
 
 /// A racket's frame (z = face normal), face-centre velocity and angular
@@ -232,6 +246,8 @@ impl Sim {
             contacts: Vec::with_capacity(64),
             frames: Vec::with_capacity(64),
             in_flight: std::collections::VecDeque::with_capacity(512),
+            oracle_racket: false,
+            oracle_strike: None,
         })
     }
 
@@ -421,7 +437,14 @@ impl Sim {
         let base_start = self.world.bodies[self.robot.base_handle()]
             .position()
             .translation;
-        if let Some(ball) = &mut self.ball {
+        let oracle = self.oracle_racket
+            && self
+                .ball
+                .as_ref()
+                .is_some_and(|b| self.opponent.is_none() || b.state.p.x <= 0.0);
+        if oracle {
+            self.step_oracle_ball(t0, dt);
+        } else if let Some(ball) = &mut self.ball {
             // The racket of the robot on the ball's half of the room.
             let player = match &mut self.opponent {
                 Some(o) if ball.state.p.x > 0.0 => o,
@@ -449,6 +472,44 @@ impl Sim {
         self.steps += 1;
         self.t = self.steps as f64 * dt;
         self.sample_mocap(t0, ball_start, crate::convert::vec_f64(base_start));
+    }
+
+    /// Our ball's step with the oracle racket: free flight (our arm's
+    /// racket never touches it) but for the oracle's strike, at its time
+    /// inside the step.
+    fn step_oracle_ball(&mut self, t0: f64, dt: f64) {
+        let Some(ball) = &mut self.ball else {
+            return;
+        };
+        let strike = self.oracle_strike.filter(|o| o.t > t0 && o.t <= t0 + dt);
+        let Some(o) = strike else {
+            self.contacts.extend(ball.step(dt, None).0.iter().copied());
+            return;
+        };
+        let before = o.t - t0;
+        self.contacts
+            .extend(ball.step(before, None).0.iter().copied());
+        self.contacts.extend(ball.strike(&o.velocity, &o.normal));
+        self.contacts
+            .extend(ball.step(dt - before, None).0.iter().copied());
+    }
+
+    /// Makes our racket an oracle (`true`) or the arm's again: an oracle
+    /// racket strikes the ball at [`Sim::set_oracle_strike`]'s time with
+    /// its velocity and normal, wherever the ball and the arm are, and the
+    /// arm's racket no longer touches the ball. What a session returns with
+    /// it is what its plans would return executed exactly (the planner's
+    /// bound, apart from the controller).
+    pub fn set_oracle_racket(&mut self, on: bool) {
+        self.oracle_racket = on;
+        if !on {
+            self.oracle_strike = None;
+        }
+    }
+
+    /// The oracle racket's next strike (`None`: none planned).
+    pub fn set_oracle_strike(&mut self, strike: Option<OracleStrike>) {
+        self.oracle_strike = strike;
     }
 
     fn sample_mocap(

@@ -435,3 +435,85 @@ fn mocap_latency_delays_the_frames_not_their_time_stamps() {
     bad.mocap.latency = -0.001;
     assert!(Sim::new(bad, &ModelSource::Builtin).is_err());
 }
+
+/// The oracle racket (`hitter sim --oracle-racket`): the ball, flown at the
+/// arm's racket, passes through it untouched, and at the planned time (inside
+/// a physics step) leaves as the planner's impact law says.
+#[test]
+fn the_oracle_racket_strikes_at_its_time_as_planned_and_the_arm_never_touches() {
+    let mut sim = Sim::new(config(BaseMode::Fixed), &ModelSource::Builtin).unwrap();
+    sim.set_command(&Gains::Standby.command()).unwrap();
+    for _ in 0..50 {
+        sim.step();
+    }
+    sim.set_oracle_racket(true);
+    // At the arm's racket face, 0.25 m out, at 6 m/s: the arm's racket would meet it.
+    let (frame, _, _) = sim.racket();
+    let normal = frame.rotation * Vector3::z();
+    let p0 = frame.translation.vector + normal * 0.25;
+    let t0 = sim.time();
+    sim.launch(&BallState::new(t0, p0.into(), (-normal * 6.0).into()))
+        .unwrap();
+    for _ in 0..40 {
+        sim.step();
+    }
+    assert!(
+        sim.drain_contacts()
+            .all(|c| !matches!(c.kind, ContactKind::Racket { .. })),
+        "the arm's racket touched the ball"
+    );
+    // Strike between two physics steps.
+    let dt = sim.config().dt;
+    let t_strike = sim.time() + 2.5 * dt;
+    let v_racket = Vector3::new(1.5, 0.2, 0.4);
+    // A face the ball flies at.
+    let v_now = sim.ball().unwrap().state.v;
+    let plan_normal = (-v_now.normalize() + Vector3::new(0.0, 0.1, 0.2)).normalize();
+    sim.set_oracle_strike(Some(g1_sim::OracleStrike {
+        t: t_strike,
+        velocity: v_racket,
+        normal: plan_normal,
+    }));
+    let params = BallParams::default();
+    let mut struck = None;
+    for _ in 0..10 {
+        let before = sim.ball().unwrap().state;
+        sim.step();
+        if let Some(c) = sim
+            .drain_contacts()
+            .find(|c| matches!(c.kind, ContactKind::Racket { .. }))
+        {
+            struck = Some((before, c));
+        }
+    }
+    let (before, c) = struck.expect("the oracle struck");
+    assert!(
+        (c.t - t_strike).abs() < 1e-9,
+        "struck at {} not {t_strike}",
+        c.t
+    );
+    let v_in = Integrator::Rk4.step(&params, &before, c.t - before.t).v;
+    let expected =
+        planner::outgoing_velocity(&v_in, &v_racket, &plan_normal, params.racket_restitution);
+    assert!(
+        (c.after.v - expected).norm() < 1e-9,
+        "{:?} vs the impact law's {expected:?}",
+        c.after.v
+    );
+    // One strike per plan: the same plan later strikes nothing.
+    sim.set_oracle_strike(Some(g1_sim::OracleStrike {
+        t: sim.time() + dt,
+        velocity: v_racket,
+        normal: plan_normal,
+    }));
+    for _ in 0..5 {
+        sim.step();
+    }
+    assert_eq!(
+        sim.drain_contacts()
+            .filter(|c| matches!(c.kind, ContactKind::Racket { .. }))
+            .count(),
+        0,
+        "a second strike within the rearm time"
+    );
+}

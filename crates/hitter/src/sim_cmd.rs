@@ -98,6 +98,12 @@ pub struct ProtocolArgs {
     /// today's world).
     #[arg(long, value_name = "W.toml")]
     pub world: Option<PathBuf>,
+    /// Our racket strikes every ball exactly as the last plan says at its
+    /// strike time (velocity and face normal), wherever the arm is: what
+    /// the plans alone would return, the controller's errors taken out
+    /// (the world's `[racket] oracle = true`).
+    #[arg(long)]
+    pub oracle_racket: bool,
     /// Plan with the configured ball and racket, without learning them
     /// on-line (`[calibration] enabled = false`; the estimates are still
     /// reported), to measure what the calibration buys.
@@ -131,12 +137,14 @@ pub fn planner_config(
     Ok(planner)
 }
 
-/// `--world W.toml`, or today's world.
-pub fn world(path: Option<&Path>) -> Result<rehearsal::world::World> {
-    Ok(match path {
+/// `--world W.toml`, or today's world; `--oracle-racket` gives it the oracle's racket.
+pub fn world(path: Option<&Path>, oracle_racket: bool) -> Result<rehearsal::world::World> {
+    let mut world: rehearsal::world::World = match path {
         Some(p) => rehearsal::world::World::from_toml_file(p)?,
         None => Default::default(),
-    })
+    };
+    world.racket.oracle |= oracle_racket;
+    Ok(world)
 }
 
 impl ProtocolArgs {
@@ -160,7 +168,7 @@ impl ProtocolArgs {
                     max_accel: a,
                 }
             }),
-            world: world(self.world.as_deref())?,
+            world: world(self.world.as_deref(), self.oracle_racket)?,
             safety: self
                 .safety
                 .as_ref()
@@ -412,6 +420,9 @@ pub struct RallyArgs {
     /// The simulated world's ball and mocap (as `hitter sim --world`).
     #[arg(long, value_name = "W.toml")]
     world: Option<PathBuf>,
+    /// Our racket strikes exactly as planned (as `hitter sim --oracle-racket`).
+    #[arg(long)]
+    oracle_racket: bool,
     /// Our planner's configuration (as `hitter sim --config`).
     #[arg(long, value_name = "C.toml")]
     config: Option<PathBuf>,
@@ -570,7 +581,7 @@ fn rally_cmd(a: &RallyArgs) -> Result<()> {
         a.base.into(),
         g1,
         planner_config(a.config.as_deref(), a.no_calibration, a.base.into())?,
-        world(a.world.as_deref())?,
+        world(a.world.as_deref(), a.oracle_racket)?,
         a.log.as_deref(),
         |n| bar.set_position(n as u64),
     )?;
@@ -624,8 +635,15 @@ fn serve_cmd(a: &ServeArgs) -> Result<()> {
             Err(anyhow::anyhow!("--{name} must be >= 0 s, got {s}"))
         }
     };
+    let protocol = a.protocol.resolve()?.protocol;
+    if protocol.world.racket.oracle {
+        bail!(
+            "sim serve cannot play an oracle racket: it strikes as the plans say, and sim \
+             serve's plans are made on the deploy side of the wire"
+        );
+    }
     let settings = rehearsal::serve::ServeSettings {
-        protocol: a.protocol.resolve()?.protocol,
+        protocol,
         domain: a.dds.domain,
         interface: a.dds.interface.clone(),
         natnet_address: address,

@@ -374,6 +374,68 @@ fn sim_world_reads_its_keys_and_refuses_unknown_ones() {
     assert_ne!(v["prediction"], today["prediction"]);
 }
 
+/// `--oracle-racket` (`[racket] oracle = true`): every ball struck exactly as
+/// planned, which the reports say; the planner alone returns every ball of
+/// these sessions (the arm's racket does not: seed 62's rally ends by us).
+#[test]
+fn sim_oracle_racket_strikes_as_planned_and_says_so() {
+    let d = setup();
+    let typo = d.write("typo.toml", "[racket]\norcale = true\n");
+    assert_fails_with(
+        &d.hitter(&["sim", "--balls", "1", "--world", s(&typo)]),
+        &["typo.toml", "orcale"],
+    );
+    let v = d.hitter_json(&[
+        "sim",
+        "--balls",
+        "6",
+        "--seed",
+        "2",
+        "--oracle-racket",
+        "--json",
+    ]);
+    assert_eq!(v["racket"], "oracle");
+    assert_eq!(v["returns"], 6, "{}", v["results"]);
+    let arm = d.hitter_json(&["sim", "--balls", "1", "--json"]);
+    assert_eq!(arm["racket"], "arm");
+    let oracle = d.write("oracle.toml", "[racket]\noracle = true\n");
+    let rally = |extra: &[&str]| {
+        let mut args = vec!["sim", "rally", "--seed", "62", "--max-shots", "3", "--json"];
+        args.extend_from_slice(extra);
+        d.hitter_json(&args)
+    };
+    let ours = rally(&[]);
+    assert_eq!(ours["racket"], "arm");
+    assert_eq!(ours["shots"], 1, "{ours}");
+    let planned = rally(&["--world", s(&oracle)]);
+    assert_eq!(planned["racket"], "oracle");
+    assert_eq!(planned["ended_by"], "shot_limit", "{planned}");
+    let text = d.hitter(&[
+        "sim",
+        "rally",
+        "--seed",
+        "62",
+        "--max-shots",
+        "1",
+        "--oracle-racket",
+    ]);
+    assert!(text.status.success());
+    assert!(String::from_utf8_lossy(&text.stdout).contains("oracle racket"));
+    // `sim serve`'s plans are made on the deploy side: refused before any I/O.
+    assert_fails_with(
+        &d.hitter(&[
+            "sim",
+            "serve",
+            "--interface",
+            "lo",
+            "--natnet",
+            "127.0.0.1:1511",
+            "--oracle-racket",
+        ]),
+        &["oracle racket", "deploy side"],
+    );
+}
+
 /// `hitter sim --safety [S.toml]`: the deploy's safety layer in the loop,
 /// its counts in the report; limits it refuses are refused before the
 /// session starts, naming the key.

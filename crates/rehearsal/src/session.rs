@@ -270,6 +270,9 @@ pub struct SessionReport {
     pub seed: u64,
     pub controller: String,
     pub base: &'static str,
+    /// `arm` (the controller's racket) or `oracle` (`[racket] oracle`:
+    /// every ball struck exactly as planned).
+    pub racket: &'static str,
     /// Times the robot fell (each one put back on its feet).
     pub falls: usize,
     pub sim_s: f64,
@@ -516,6 +519,13 @@ impl Session {
     /// returned.
     fn step(&mut self, referee: &mut Referee) -> Result<Vec<Contact>> {
         let before = self.sim.time();
+        // An oracle racket (if the world has one) strikes as the last plan says.
+        self.sim
+            .set_oracle_strike(self.plan.map(|p| g1_sim::OracleStrike {
+                t: p.t_strike,
+                velocity: p.racket_vel.into(),
+                normal: p.racket_normal.into(),
+            }));
         self.sim.step();
         let frames: Vec<_> = self.sim.drain_mocap().collect();
         if let Some(rival) = &mut self.rival {
@@ -1043,6 +1053,7 @@ pub(crate) fn seeded_session(
     )?;
     let mut session = Session::new(config, &ModelSource::Builtin, protocol.planner, agents, log)?;
     session.note(SIM_WORLD_NOTE, &protocol.world.to_toml_string()?)?;
+    session.sim.set_oracle_racket(protocol.world.racket.oracle);
     if let Some(limits) = protocol.safety {
         session.add_safety(limits)?;
     }
@@ -1101,6 +1112,7 @@ pub fn run_protocol(
         seed,
         controller: session.agents.controller_name(),
         base: config.robot.base.as_str(),
+        racket: protocol.world.racket.as_str(),
         falls: session.falls(),
         sim_s: session.sim().time(),
         wall_s: started.elapsed().as_secs_f64(),
@@ -1184,6 +1196,8 @@ pub struct RallyReport {
     pub seed: u64,
     pub opponent: &'static str,
     pub base: &'static str,
+    /// `arm` or `oracle`, as [`SessionReport::racket`].
+    pub racket: &'static str,
     /// Times our robot fell.
     pub falls: usize,
     pub max_shots: usize,
@@ -1254,6 +1268,7 @@ pub fn run_rally(
         seed,
         opponent: if g1_opponent { "g1" } else { "scripted" },
         base: base.as_str(),
+        racket: protocol.world.racket.as_str(),
         falls: session.falls(),
         max_shots,
         sim_s: session.sim().time(),
@@ -1277,7 +1292,7 @@ impl std::fmt::Display for SessionReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             f,
-            "{} balls: {} hit ({:.1}%), {} returned ({:.1}%); seed {}, {} controller, {} base{}; {} falls; {:.1} s simulated in {:.1} s",
+            "{} balls: {} hit ({:.1}%), {} returned ({:.1}%); seed {}, {} controller, {} base{}{}; {} falls; {:.1} s simulated in {:.1} s",
             self.balls,
             self.hits,
             100.0 * self.hit_rate,
@@ -1287,6 +1302,7 @@ impl std::fmt::Display for SessionReport {
             self.controller,
             self.base,
             base_note(self.base),
+            racket_note(self.racket),
             self.falls,
             self.sim_s,
             self.wall_s
@@ -1334,7 +1350,7 @@ impl std::fmt::Display for RallyReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "rally of {} returns ({} by the opponent), ended by {}; seed {}, {} opponent, {} base{}; {} falls; {:.1} s simulated in {:.1} s",
+            "rally of {} returns ({} by the opponent), ended by {}; seed {}, {} opponent, {} base{}{}; {} falls; {:.1} s simulated in {:.1} s",
             self.shots,
             self.opponent_shots,
             self.ended_by,
@@ -1342,6 +1358,7 @@ impl std::fmt::Display for RallyReport {
             self.opponent,
             self.base,
             base_note(self.base),
+            racket_note(self.racket),
             self.falls,
             self.sim_s,
             self.wall_s
@@ -1350,6 +1367,15 @@ impl std::fmt::Display for RallyReport {
             write!(f, "\n{}", calibration_line(c))?;
         }
         Ok(())
+    }
+}
+
+/// What a report's line says of an oracle racket (nothing of the arm's).
+fn racket_note(racket: &str) -> &'static str {
+    if racket == "oracle" {
+        ", oracle racket (every ball struck exactly as planned)"
+    } else {
+        ""
     }
 }
 

@@ -20,6 +20,9 @@
 //! noise_std_m = 0.002   # ball position noise per axis, 1 sigma
 //! latency_s = 0.008     # each frame is delivered this long after its time
 //! dropout_prob = 0.02   # probability that a frame's ball is missing
+//!
+//! [racket]
+//! oracle = false        # true: our racket strikes exactly as planned
 //! ```
 //!
 //! Missing keys keep today's world (the defaults below); an unknown key is
@@ -45,6 +48,32 @@ pub struct World {
     /// Ranges some ball keys are drawn from, per ball (uniformly, from the
     /// session's seed and the ball's index), replacing `[ball]`'s value.
     pub random: WorldRandom,
+    /// Our racket.
+    pub racket: WorldRacket,
+}
+
+/// `[racket]`: how our racket meets the ball.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WorldRacket {
+    /// An oracle racket (`hitter sim --oracle-racket`): at each plan's strike
+    /// time the ball, wherever it is, leaves as the plan's racket velocity
+    /// and face normal make it (the world's racket restitution), and the
+    /// arm's racket never touches it. What a session returns then is what
+    /// its plans return executed exactly: the planner's own bound, with the
+    /// controller's errors taken out. Default false (the arm's racket).
+    pub oracle: bool,
+}
+
+impl WorldRacket {
+    /// `oracle` or `arm`, as reports name it.
+    pub fn as_str(&self) -> &'static str {
+        if self.oracle {
+            "oracle"
+        } else {
+            "arm"
+        }
+    }
 }
 
 /// `[random]`: ranges `[low, high]` of ball keys drawn per ball, so one
@@ -231,6 +260,7 @@ mod tests {
         let mut w = World::default();
         w.ball.drag_k = 0.125;
         w.mocap.latency_s = 0.008;
+        w.racket.oracle = true;
         let text = w.to_toml_string().unwrap();
         assert_eq!(World::from_toml_str(&text, "written").unwrap(), w);
     }
@@ -251,10 +281,16 @@ mod tests {
     fn every_key_reads_and_missing_keys_keep_the_defaults() {
         let w = World::from_toml_str(
             "[ball]\ndrag_k = 0.125\nrestitution_h = 0.8\nracket_restitution = 0.8\n\
-             [mocap]\nrate_hz = 240.0\nnoise_std_m = 0.002\nlatency_s = 0.008\ndropout_prob = 0.02\n",
+             [mocap]\nrate_hz = 240.0\nnoise_std_m = 0.002\nlatency_s = 0.008\ndropout_prob = 0.02\n\
+             [racket]\noracle = true\n",
             "lab.toml",
         )
         .unwrap();
+        assert!(w.racket.oracle);
+        assert!(
+            !World::default().racket.oracle,
+            "today's racket is the arm's"
+        );
         assert_eq!(w.ball.drag_k, 0.125);
         assert_eq!(w.ball.restitution_h, 0.8);
         assert_eq!(w.ball.racket_restitution, 0.8);
