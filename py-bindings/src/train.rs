@@ -222,15 +222,17 @@ impl PyStrikeEnvBatch {
     /// `num_envs` worlds seeded from `seed` (training serves never repeat
     /// an evaluation seed's), on `threads` threads (default: the cores, at
     /// most one per world); `rewards` is TOML of the reward weights;
-    /// `base` is `kinematic` or `fixed`.
+    /// `base` is `kinematic` or `fixed`; `world` is a world file (`hitter sim
+    /// --world`: its `[random]` keys drawn anew for every served ball).
     #[new]
-    #[pyo3(signature = (num_envs, seed=0, base="kinematic", rewards=None, threads=None))]
+    #[pyo3(signature = (num_envs, seed=0, base="kinematic", rewards=None, threads=None, world=None))]
     fn new(
         num_envs: usize,
         seed: u64,
         base: &str,
         rewards: Option<&str>,
         threads: Option<usize>,
+        world: Option<std::path::PathBuf>,
     ) -> PyResult<Self> {
         if num_envs == 0 || num_envs > 4096 {
             return Err(PyValueError::new_err(format!(
@@ -252,10 +254,16 @@ impl PyStrikeEnvBatch {
             }
             None => RewardWeights::default(),
         };
+        let world = match world {
+            Some(path) => rehearsal::world::World::from_toml_file(&path)
+                .map_err(|e| PyValueError::new_err(e.to_string()))?,
+            None => Default::default(),
+        };
         let settings = EnvSettings {
             seed,
             base,
             rewards,
+            world,
             ..EnvSettings::default()
         };
         let threads = crate::util::thread_count(threads, num_envs);

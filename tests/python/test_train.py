@@ -226,3 +226,31 @@ def test_bad_inputs_are_one_line_errors(tmp_path):
     blocked.write_text("x")
     out = run("distill", "--output", blocked, "--iterations", "1", "--envs", "1")
     assert out.returncode == 1 and "Traceback" not in out.stderr, out.stderr
+
+
+def test_a_world_file_trains_in_that_world_and_is_recorded(tmp_path):
+    """`--world` (domain randomisation through `hitter sim`'s world files):
+    the run plays in it and records it; a bad key is a one-line error naming
+    the key and the file."""
+    world = tmp_path / "spread.toml"
+    world.write_text("[random]\ndrag_k = [0.0923, 0.1249]\nracket_restitution = [0.78, 0.90]\n"
+                     "[mocap]\nrate_hz = 240.0\n")
+    env = StrikeVecEnv(1, seed=2, world=world)
+    obs, _ = env.reset()
+    obs, reward, *_ = env.step(np.zeros((1, 29), np.float32), expert=np.ones(1, bool))
+    assert np.isfinite(obs).all() and np.isfinite(reward).all()
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "hitter_rs.train", "distill", "--output", str(out),
+                           "--iterations", "1", "--envs", "1", "--world", str(world)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    record = json.loads((out / "train.json").read_text())
+    assert record["settings"]["world"] == str(world)
+    assert record["world_toml"] == world.read_text()
+    world.write_text("[random]\ndrag = [0.09, 0.12]\n")
+    bad = subprocess.run([sys.executable, "-m", "hitter_rs.train", "distill", "--output", str(tmp_path / "o"),
+                          "--iterations", "1", "--envs", "1", "--world", str(world)], capture_output=True, text=True)
+    assert bad.returncode == 1 and "Traceback" not in bad.stderr, bad.stderr
+    assert "drag" in bad.stderr and "spread.toml" in bad.stderr, bad.stderr
+    with pytest.raises(ValueError, match="oracle"):
+        world.write_text("[racket]\noracle = true\n")
+        StrikeVecEnv(1, world=world)

@@ -936,6 +936,12 @@ impl Session {
         &self.sim
     }
 
+    /// The simulated ball's physics from now on (a world's `[random]` draw);
+    /// the planner keeps its own.
+    pub fn set_world_ball(&mut self, ball: ball_model::BallParams) -> Result<()> {
+        Ok(self.sim.set_ball_params(ball)?)
+    }
+
     /// Sends `command` to the robot from now on, at every control tick,
     /// instead of the agents' (`None`: the agents' latest, now, and theirs
     /// again from then on).
@@ -1073,7 +1079,7 @@ pub fn run_protocol(
     let mut results = Vec::with_capacity(balls);
     for serve in &serves {
         if let Some(ball) = protocol.world.ball_for(seed, serve.index) {
-            session.sim.set_ball_params(ball)?;
+            session.set_world_ball(ball)?;
         }
         let r = session.play(serve)?;
         progress(&r);
@@ -1244,7 +1250,7 @@ pub fn run_rally(
     let (config, serves, mut session) = seeded_session(&protocol, agents, log)?;
     // A rally is one ball: `[random]` draws its world once.
     if let Some(ball) = protocol.world.ball_for(seed, 0) {
-        session.sim.set_ball_params(ball)?;
+        session.set_world_ball(ball)?;
     }
     let mut opponent = if g1_opponent {
         session.add_rival(spec, protocol.planner)?;

@@ -20,9 +20,10 @@ use crate::error::{RehearsalError, Result};
 use crate::session::{
     seeded_session, session_planner, BallInPlay, InProcess, Protocol, Session, EPISODE_S,
 };
+use crate::world::World;
 use g1_model::{JointCommand, RobotState, JOINTS, NUM_JOINTS};
 use g1_sim::game::{LauncherConfig, Outcome, Serve};
-use g1_sim::BaseMode;
+use g1_sim::{BaseMode, SimConfig};
 use nodes::ControllerSpec;
 use policy_runtime::{
     ActionMap, CriticExtras, ObsConfig, ObsLayout, ObservationBuilder, PolicyMetadata, TaskCommand,
@@ -272,6 +273,12 @@ pub struct EnvSettings {
     pub teacher: StrikeSettings,
     pub rewards: RewardWeights,
     pub launcher: LauncherConfig,
+    /// The simulated world (`--world`): its ball and mocap, and with
+    /// `[random]` a fresh draw of the ball's keys for every served ball,
+    /// so training sees a spread of labs (domain randomisation). The
+    /// launcher stays aimed with today's ball, as in `hitter sim`. Default:
+    /// today's world, the planner's own model.
+    pub world: World,
 }
 
 impl Default for EnvSettings {
@@ -282,6 +289,7 @@ impl Default for EnvSettings {
             teacher: StrikeSettings::default(),
             rewards: RewardWeights::default(),
             launcher: LauncherConfig::default(),
+            world: World::default(),
         }
     }
 }
@@ -329,6 +337,15 @@ impl StrikeEnv {
     /// World `index` of a batch seeded `settings.seed`.
     pub fn new(settings: &EnvSettings, index: u64) -> Result<Self> {
         settings.rewards.validate()?;
+        settings
+            .world
+            .validate()
+            .map_err(|e| RehearsalError::Settings(format!("training world: {e}")))?;
+        if settings.world.racket.oracle {
+            return Err(RehearsalError::Settings(
+                "a training world cannot have an oracle racket: the learner's racket has to strike the ball".into(),
+            ));
+        }
         if settings.base == BaseMode::Floating {
             return Err(RehearsalError::Settings(
                 "the training environment distils the model controller on the kinematic or fixed base; the floating base's teacher (the whole-body controller) is not supported yet".into(),
@@ -378,7 +395,7 @@ impl StrikeEnv {
             launcher: settings.launcher,
             base: settings.base,
             base_limits: Default::default(),
-            world: Default::default(),
+            world: settings.world,
             safety: None,
         };
         let spec = ControllerSpec::Model(Box::new(settings.teacher));
@@ -425,9 +442,10 @@ impl StrikeEnv {
         if self.next_serve == self.serves.len() * ROUND_REPLAYS {
             self.round = self.round.wrapping_add(0x9e37_79b9);
             let protocol_seed = self.round;
+            // Aimed with today's ball, as the first round (`seeded_session`).
             self.serves = g1_sim::game::protocol(
                 &self.settings.launcher,
-                &self.session.sim().config().ball,
+                &SimConfig::default().ball,
                 &self.session.sim().config().table,
                 self.session.sim().config().ball_model,
                 SERVES_PER_ROUND,
@@ -440,6 +458,11 @@ impl StrikeEnv {
         let replay = self.next_serve / n;
         let stride = [1, 7, 11, 17][replay % 4];
         let serve = self.serves[(self.next_serve * stride + replay) % n];
+        // Every served ball draws its own world (`[random]`): the round's
+        // seed and the ball's place in it pick the draw.
+        if let Some(ball) = self.settings.world.ball_for(self.round, self.next_serve) {
+            self.session.set_world_ball(ball)?;
+        }
         self.next_serve += 1;
         self.ball = Some(self.session.start_ball(&serve)?);
         // The previous action carries over: a deployed policy is not reset
@@ -608,6 +631,7 @@ impl StrikeEnv {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ball_model::BallParams;
 
     fn standing() -> RobotState {
         RobotState {
@@ -742,6 +766,76 @@ mod tests {
         let (kp, kd) = StrikeSettings::default().joint_gains();
         assert_eq!(m.joint_stiffness, kp.to_vec());
         assert_eq!(m.joint_damping, kd.to_vec());
+    }
+
+    /// Plays no ball: moves `env` on to the next serve `n` times, recording
+    /// the simulated ball's racket restitution of each served ball.
+    fn serve_through(env: &mut StrikeEnv, n: usize) -> Vec<f64> {
+        (0..n)
+            .map(|_| {
+                let e = env.session.sim().config().ball.racket_restitution;
+                env.serve_next().unwrap();
+                e
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_world_draws_every_served_ball_its_own_physics_and_keeps_the_serves() {
+        // Drag too: a serve aimed with a drawn ball would fly another way.
+        let text = "[random]\nracket_restitution = [0.78, 0.90]\ndrag_k = [0.0923, 0.1249]\n[mocap]\nrate_hz = 240.0\n";
+        let world = World::from_toml_str(text, "spread.toml").unwrap();
+        let mut spread = StrikeEnv::new(
+            &EnvSettings {
+                world,
+                ..EnvSettings::default()
+            },
+            3,
+        )
+        .unwrap();
+        let mut today = StrikeEnv::new(&EnvSettings::default(), 3).unwrap();
+        assert_eq!(spread.session.sim().config().mocap.rate, 240.0);
+        // A round and a few balls: past the point where the serves are aimed anew.
+        let balls = SERVES_PER_ROUND * ROUND_REPLAYS + 6;
+        let drawn = serve_through(&mut spread, balls);
+        assert!(drawn.iter().all(|e| (0.78..=0.90).contains(e)), "{drawn:?}");
+        let mut distinct = drawn.clone();
+        distinct.sort_by(f64::total_cmp);
+        distinct.dedup();
+        assert!(
+            distinct.len() > balls * 9 / 10,
+            "{} distinct draws",
+            distinct.len()
+        );
+        let (lo, hi) = (distinct[0], distinct[distinct.len() - 1]);
+        assert!(lo < 0.80 && hi > 0.88, "draws cover the range: {lo}..{hi}");
+        // Today's world keeps today's ball; both aim the launcher with it,
+        // so the serves of the second round are the same too.
+        let default = BallParams::default().racket_restitution;
+        assert!(serve_through(&mut today, balls)
+            .iter()
+            .all(|&e| e == default));
+        assert_eq!(spread.serves, today.serves);
+        assert_eq!(spread.round, today.round);
+    }
+
+    #[test]
+    fn an_oracle_or_unphysical_training_world_is_refused_by_name() {
+        let oracle = World::from_toml_str("[racket]\noracle = true\n", "o.toml").unwrap();
+        let settings = EnvSettings {
+            world: oracle,
+            ..EnvSettings::default()
+        };
+        let e = StrikeEnv::new(&settings, 0).err().expect("refused");
+        assert!(e.to_string().contains("oracle"), "{e}");
+        let mut world = World::default();
+        world.mocap.noise_std_m = -1.0;
+        let settings = EnvSettings {
+            world,
+            ..EnvSettings::default()
+        };
+        let e = StrikeEnv::new(&settings, 0).err().expect("refused");
+        assert!(e.to_string().contains("noise_std_m"), "{e}");
     }
 
     #[test]

@@ -1,5 +1,5 @@
-"""``python -m hitter_rs.train distill --output DIR [--minutes M] [--envs N] [--seed S]``
-``python -m hitter_rs.train ppo --init DIR/policy.onnx --output DIR2 [--iterations N]``"""
+"""``python -m hitter_rs.train distill --output DIR [--minutes M] [--envs N] [--seed S] [--world W.toml]``
+``python -m hitter_rs.train ppo --init DIR/policy.onnx --output DIR2 [--iterations N] [--world W.toml]``"""
 
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ def main(argv=None):
     d.add_argument("--envs", type=int, default=16, help="simulated worlds (default 16)")
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--iterations", type=int, default=None, help="stop after this many iterations instead")
+    d.add_argument("--world", default=None, help="a world file (hitter sim --world); its [random] keys are drawn per ball")
     f = sub.add_parser("ppo", help="PPO fine-tuning (skrl, JAX) of a distilled policy")
     f.add_argument("--init", required=True, help="the policy.onnx to start from (written by distill)")
     f.add_argument("--output", required=True, help="folder for policy.onnx, metrics.csv, curve.png, train.json")
@@ -26,6 +27,7 @@ def main(argv=None):
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--warmup", type=int, default=10, help="critic-only iterations first (default 10)")
     f.add_argument("--policy-lr", type=float, default=1e-6, help="the actor's learning rate (default 1e-6)")
+    f.add_argument("--world", default=None, help="a world file (hitter sim --world); its [random] keys are drawn per ball")
     a = p.parse_args(argv)
     if a.command == "ppo":
         from .ppo import PpoSettings, run as run_ppo
@@ -35,7 +37,7 @@ def main(argv=None):
         if os.path.abspath(os.path.join(a.output, "policy.onnx")) == os.path.abspath(a.init):
             p.error("--output would overwrite --init: choose another folder")
         rows = run_ppo(a.init, a.output, PpoSettings(iterations=a.iterations, envs=a.envs, seed=a.seed, warmup=a.warmup,
-                                                   policy_lr=a.policy_lr),
+                                                   policy_lr=a.policy_lr, world=a.world),
                        argv=["python", "-m", "hitter_rs.train", *argv])
         last = rows[-1]
         print(f"wrote {a.output}/policy.onnx: {a.iterations} iterations, {last['samples']} samples in "
@@ -46,7 +48,8 @@ def main(argv=None):
 
         if a.minutes <= 0 or a.envs <= 0:
             p.error("--minutes and --envs must be positive")
-        rows = run(a.output, DistillSettings(minutes=a.minutes, envs=a.envs, seed=a.seed, iterations=a.iterations),
+        rows = run(a.output, DistillSettings(minutes=a.minutes, envs=a.envs, seed=a.seed, iterations=a.iterations,
+                                               world=a.world),
                    argv=["python", "-m", "hitter_rs.train", *argv])
         last = rows[-1]
         print(f"wrote {a.output}/policy.onnx: {last['samples']} samples in {last['wall_s']:.0f} s, "

@@ -36,6 +36,9 @@ class DistillSettings:
     capacity: int = 1_000_000
     #: stop after this many iterations instead of the time (tests)
     iterations: int | None = None
+    #: a world file (``hitter sim --world``): the simulated ball and mocap,
+    #: its ``[random]`` keys drawn anew per served ball (domain randomisation)
+    world: str | None = None
     extra: dict = field(default_factory=dict)
 
 
@@ -248,11 +251,11 @@ def run(output, settings: DistillSettings, argv=None):
     ``policy.onnx``, ``metrics.csv``, ``curve.png`` and ``train.json``."""
     from tqdm import tqdm
 
-    from .env import StrikeVecEnv
+    from .env import StrikeVecEnv, world_text
     from .export import atomic_write, write_onnx
 
     os.makedirs(output, exist_ok=True)
-    env = StrikeVecEnv(settings.envs, seed=settings.seed)
+    env = StrikeVecEnv(settings.envs, seed=settings.seed, world=settings.world)
     total = settings.iterations or int(settings.minutes * 60)
     bar = tqdm(total=total, unit="it" if settings.iterations else "s", desc="distill", file=sys.stderr)
 
@@ -270,6 +273,7 @@ def run(output, settings: DistillSettings, argv=None):
     write_metrics(os.path.join(output, "metrics.csv"), rows)
     plot_curve(os.path.join(output, "curve.png"), rows,
                f"DAgger, {settings.envs} worlds, seed {settings.seed}, {rows[-1]['samples']} samples")
-    record = {"command": argv, "settings": asdict(settings), "final": rows[-1]}
+    record = {"command": argv, "settings": asdict(settings), "world_toml": world_text(settings.world),
+              "final": rows[-1]}
     atomic_write(os.path.join(output, "train.json"), json.dumps(record, indent=2).encode())
     return rows

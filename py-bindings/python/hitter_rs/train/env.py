@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from .. import _hitter_rs
@@ -17,6 +19,15 @@ except ImportError:  # pragma: no cover - exercised where gymnasium is absent
     _Base = object
 
 
+def world_text(path: str | os.PathLike | None) -> str | None:
+    """The text of world file ``path`` (``None`` without one): recorded in a
+    run's ``train.json``, so the world it trained in travels with it."""
+    if path is None:
+        return None
+    with open(path, encoding="utf-8") as f:
+        return f.read()
+
+
 class StrikeVecEnv(_Base):
     """``num_envs`` worlds playing protocol serves, one episode per ball.
 
@@ -29,13 +40,19 @@ class StrikeVecEnv(_Base):
     (``reward_terms``, columns :attr:`reward_names`) and ``outcome`` (0 not
     over, 1 missed, 2 hit not returned, 3 returned). Finished worlds serve
     their next ball in the same step (the observation is its first).
+
+    ``world`` is a world file (``hitter sim --world``, docs/simulator.md): the
+    simulated ball and mocap, and with ``[random]`` a fresh draw of the ball's
+    keys for every served ball (domain randomisation); the planner keeps its
+    own model, as it does in ``hitter sim``.
     """
 
     metadata = {"autoreset_mode": "SameStep"}
 
     def __init__(self, num_envs: int, seed: int = 0, base: str = "kinematic", rewards: str | None = None,
-                 threads: int | None = None):
-        self._batch = _hitter_rs.StrikeEnvBatch(num_envs, seed=seed, base=base, rewards=rewards, threads=threads)
+                 threads: int | None = None, world: str | os.PathLike | None = None):
+        self._batch = _hitter_rs.StrikeEnvBatch(num_envs, seed=seed, base=base, rewards=rewards, threads=threads,
+                                                world=None if world is None else os.fspath(world))
         self.num_envs = num_envs
         self.actor_dim = self._batch.actor_dim
         self.critic_dim = self._batch.critic_dim

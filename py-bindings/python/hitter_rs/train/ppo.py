@@ -37,6 +37,8 @@ class PpoSettings:
     init_std: float = 0.005
     #: iterations of value-only updates before the actor is trained
     warmup: int = 10
+    #: a world file (``hitter sim --world``), as ``distill --world``
+    world: str | None = None
     discount: float = 0.99
     gae_lambda: float = 0.95
 
@@ -181,14 +183,14 @@ def run(init, output, settings: PpoSettings, argv=None):
     from tqdm import tqdm
 
     from .distill import plot_curve, write_metrics
-    from .env import StrikeVecEnv
+    from .env import StrikeVecEnv, world_text
     from .export import atomic_write, write_onnx
 
     skrl_config.jax.key = jax.random.PRNGKey(settings.seed)
     layers, meta = read_actor(init)
     hidden = tuple(w.shape[0] for w, _ in layers[:-1])
     os.makedirs(output, exist_ok=True)
-    env = _SkrlEnv(StrikeVecEnv(settings.envs, seed=settings.seed))
+    env = _SkrlEnv(StrikeVecEnv(settings.envs, seed=settings.seed, world=settings.world))
     policy, value = _models(env.observation_space, env.state_space, env.action_space, hidden, settings.init_std)
     for m, role in ((policy, "policy"), (value, "value")):
         m.init_state_dict(role=role)
@@ -270,7 +272,8 @@ def run(init, output, settings: PpoSettings, argv=None):
     write_metrics(os.path.join(output, "metrics.csv"), rows)
     _plot_rewards(os.path.join(output, "curve.png"), rows, f"PPO from {os.path.basename(os.fspath(init))}, "
                                                            f"{settings.envs} worlds, seed {settings.seed}")
-    record = {"command": argv, "init": os.fspath(init), "settings": asdict(settings), "final": rows[-1]}
+    record = {"command": argv, "init": os.fspath(init), "settings": asdict(settings),
+              "world_toml": world_text(settings.world), "final": rows[-1]}
     atomic_write(os.path.join(output, "train.json"), json.dumps(record, indent=2).encode())
     return rows
 
