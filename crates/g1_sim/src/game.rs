@@ -544,8 +544,6 @@ pub struct OpponentConfig {
     pub speed: [f64; 2],
     /// Where it aims on our hit plane (same region as the launcher).
     pub launcher: LauncherConfig,
-    /// Probability that a return is a deliberate error-free shot; 1 = never misses.
-    pub reliability: f64,
 }
 
 impl Default for OpponentConfig {
@@ -554,13 +552,14 @@ impl Default for OpponentConfig {
             strike_x: 1.5,
             speed: [4.5, 6.0],
             launcher: LauncherConfig::default(),
-            reliability: 1.0,
         }
     }
 }
 
 /// A scripted opponent: returns every ball that bounced on its half with a
-/// spin-free shot aimed at a random point of our hit plane.
+/// spin-free shot aimed at a random point of our hit plane. It misses only
+/// a ball from which no shot in its speed range reaches any of the points
+/// it draws.
 #[derive(Debug, Clone)]
 pub struct Opponent {
     config: OpponentConfig,
@@ -597,27 +596,47 @@ impl Opponent {
             return None;
         }
         self.bounced_on_its_half = false;
-        let l = &self.config.launcher;
-        for _ in 0..8 {
+        let l = self.config.launcher;
+        let ball_model = AimedBall::no_spin(self.params, self.table);
+        let from: [f64; 3] = ball.p.into();
+        let mut drawn = [([0.0; 2], 0.0); Self::DRAWS];
+        for d in &mut drawn {
             let y = self.rng.random_range(l.y_range[0]..=l.y_range[1]);
             let z = self.rng.random_range(l.z_range[0]..=l.z_range[1]);
             let speed = self
                 .rng
                 .random_range(self.config.speed[0]..=self.config.speed[1]);
-            let from: [f64; 3] = ball.p.into();
-            if let Ok(mut s) = aim(
-                &AimedBall::no_spin(self.params, self.table),
-                from,
-                [y, z],
-                l.hit_plane_x,
-                speed,
-            ) {
-                s.t = ball.t;
-                return Some(s);
+            *d = ([y, z], speed);
+            if let Ok(s) = aim(&ball_model, from, [y, z], l.hit_plane_x, speed) {
+                return Some(BallState { t: ball.t, ..s });
             }
         }
-        None
+        self.any_speed(ball, &drawn)
     }
+
+    /// When no drawn speed reaches its point: the same points at any speed
+    /// of the range. Eight unreachable draws in a row are rare (from a
+    /// typical return, none in 200 seeds), but over a long rally they ended
+    /// 12 of 40 rallies against the oracle racket's exact returns.
+    fn any_speed(&self, ball: &BallState, drawn: &[([f64; 2], f64)]) -> Option<BallState> {
+        let ball_model = AimedBall::no_spin(self.params, self.table);
+        let plane_x = self.config.launcher.hit_plane_x;
+        drawn.iter().find_map(|&(target, speed)| {
+            aim_in_range(
+                &ball_model,
+                ball.p.into(),
+                target,
+                plane_x,
+                speed,
+                self.config.speed,
+            )
+            .ok()
+            .map(|s| BallState { t: ball.t, ..s })
+        })
+    }
+
+    /// Points and speeds drawn per stroke before the range is searched.
+    const DRAWS: usize = 8;
 }
 
 #[cfg(test)]
@@ -724,6 +743,66 @@ mod tests {
         assert!(p.state.p.y >= c.y_range[0] - 1e-3 && p.state.p.y <= c.y_range[1] + 1e-3);
         // Disarmed until the next bounce on its half.
         assert!(opponent.maybe_strike(&ball).is_none());
+    }
+
+    #[test]
+    fn the_opponent_returns_a_ball_that_none_of_its_drawn_speeds_reaches() {
+        // Where the scripted opponent missed in the oracle racket's rally of
+        // seed 1: our return at its strike line and its eight draws (points
+        // on our hit plane, speeds), each unreachable at its own speed.
+        let params = BallParams::default();
+        let table = Table::default();
+        let ball = BallState::new(
+            1.0,
+            [
+                1.504_944_657_282_624,
+                0.223_496_879_642_411_1,
+                0.358_042_223_299_161_74,
+            ],
+            [
+                2.793_338_555_106_230_6,
+                0.715_675_394_386_324,
+                -0.197_929_978_014_96,
+            ],
+        );
+        let drawn = [
+            ([-0.039_040_75, 0.193_699_25], 5.487_852_73),
+            ([0.162_964_48, 0.727_589_09], 5.644_934_44),
+            ([0.112_027_59, 0.619_610_72], 5.886_750_91),
+            ([0.529_884_43, 0.603_825_78], 4.573_165_68),
+            ([0.125_443_51, 0.603_755_25], 4.742_319_73),
+            ([-0.550_139_47, 0.563_591_63], 5.907_313_40),
+            ([0.131_660_15, 0.737_010_34], 5.599_066_48),
+            ([-0.546_537_18, 0.704_533_27], 4.955_838_55),
+        ];
+        let c = OpponentConfig::default();
+        let aimed = AimedBall::no_spin(params, table);
+        for (target, speed) in drawn {
+            let e = aim(&aimed, ball.p.into(), target, -1.37, speed);
+            assert!(
+                matches!(e, Err(AimError::Unreachable { .. })),
+                "{target:?} {speed}"
+            );
+        }
+        let opponent = Opponent::new(c, params, table, 0);
+        let shot = opponent
+            .any_speed(&ball, &drawn)
+            .expect("a return at another speed");
+        assert_eq!(shot.t, 1.0);
+        let speed = shot.v.norm();
+        assert!(
+            speed >= c.speed[0] - 1e-9 && speed <= c.speed[1] + 1e-9,
+            "{speed} m/s"
+        );
+        let p = Predictor::with_params(params)
+            .unwrap()
+            .predict_to_plane(&shot, -1.37)
+            .unwrap();
+        assert!(p.reached_plane() && p.bounces.len() == 1 && p.bounces.as_slice()[0].p.x < 0.0);
+        // It reaches one of the drawn points.
+        let hit = [p.state.p.y, p.state.p.z];
+        let near = |t: [f64; 2]| (t[0] - hit[0]).hypot(t[1] - hit[1]) < 0.01;
+        assert!(drawn.iter().any(|&(t, _)| near(t)), "crossed at {hit:?}");
     }
 
     fn contact(kind: ContactKind, x: f64) -> Contact {
