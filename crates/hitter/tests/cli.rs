@@ -326,16 +326,17 @@ fn the_hitter_baseline_predicts_with_the_papers_parameters() {
 #[test]
 fn sim_world_reads_its_keys_and_refuses_unknown_ones() {
     let d = setup();
-    let bad = d.write("bad.toml", "[ball]\ndrag = 0.1\n");
-    assert_fails_with(
-        &d.hitter(&["sim", "--balls", "1", "--world", s(&bad)]),
-        &["bad.toml", "drag"],
-    );
-    let slow = d.write("slow.toml", "[mocap]\nlatency_s = 0.5\n");
-    assert_fails_with(
-        &d.hitter(&["sim", "--balls", "1", "--world", s(&slow)]),
-        &["slow.toml", "latency_s"],
-    );
+    for (name, text, key) in [
+        ("bad.toml", "[ball]\ndrag = 0.1\n", "drag"),
+        ("slow.toml", "[mocap]\nlatency_s = 0.5\n", "latency_s"),
+        ("typo.toml", "[racket]\norcale = true\n", "orcale"),
+    ] {
+        let world = d.write(name, text);
+        assert_fails_with(
+            &d.hitter(&["sim", "--balls", "1", "--world", s(&world)]),
+            &[name, key],
+        );
+    }
     assert_fails_with(
         &d.hitter(&["sim", "--balls", "1", "--world", s(&d.path("none.toml"))]),
         &["none.toml"],
@@ -380,11 +381,6 @@ fn sim_world_reads_its_keys_and_refuses_unknown_ones() {
 #[test]
 fn sim_oracle_racket_strikes_as_planned_and_says_so() {
     let d = setup();
-    let typo = d.write("typo.toml", "[racket]\norcale = true\n");
-    assert_fails_with(
-        &d.hitter(&["sim", "--balls", "1", "--world", s(&typo)]),
-        &["typo.toml", "orcale"],
-    );
     let v = d.hitter_json(&[
         "sim",
         "--balls",
