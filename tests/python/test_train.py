@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import onnxruntime as ort
 import pytest
+from conftest import ROOT
 
 jax = pytest.importorskip("jax", reason="the training extra (pip install './py-bindings[train]') is not installed")
 
@@ -185,7 +186,8 @@ def test_ppo_starts_from_the_distilled_actor_exactly(hitter, tmp_path):
     frozen, trained = tmp_path / "frozen", tmp_path / "trained"
     for out, warmup in ((frozen, 2), (trained, 1)):
         proc = subprocess.run([sys.executable, "-m", "hitter_rs.train", "ppo", "--init", str(init), "--output", str(out),
-                               "--iterations", "2", "--envs", "2", "--warmup", str(warmup), "--policy-lr", "1e-4"],
+                               "--iterations", "2", "--envs", "2", "--warmup", str(warmup), "--policy-lr", "1e-4",
+                               "--eval-every", "0"],
                               capture_output=True, text=True)
         assert proc.returncode == 0, proc.stderr
         for name in ("policy.onnx", "metrics.csv", "curve.png", "train.json"):
@@ -212,6 +214,47 @@ def test_ppo_starts_from_the_distilled_actor_exactly(hitter, tmp_path):
     assert same.returncode == 2 and "overwrite" in same.stderr
 
 
+def test_ppo_keeps_the_checkpoint_that_returned_most_the_start_included(tmp_path, monkeypatch):
+    """`ppo --eval-every K`: policy.onnx is the evaluated checkpoint that
+    returned most; it has to beat the best before it, the start first, by the
+    margin (standard errors of a difference); the evaluation plays the same
+    balls every time."""
+    from hitter_rs.train import ppo
+
+    init = tmp_path / "init.onnx"
+    rng = np.random.default_rng(3)
+    layers = init_mlp(rng, (104, 32, 29))
+    layers[-1] = (rng.normal(0, 0.1, layers[-1][0].shape).astype(np.float32), layers[-1][1])
+    write_onnx(init, layers, np.zeros(104), np.ones(104), StrikeVecEnv.student_metadata())
+    start, _ = ppo.read_actor(init)
+    # The real evaluation, twice on the same worlds: the same balls, the same verdicts.
+    first = ppo.evaluate(start, envs=2, balls=2, seed=5)
+    assert first == ppo.evaluate(start, envs=2, balls=2, seed=5) and first[1] == 2
+
+    obs = rng.normal(0, 1, (20, 104)).astype(np.float32)
+    start_actions = ppo.actor_mean(start, obs)
+    # (the start's score, then iterations 1-3), margin, the iteration kept. At 1 of
+    # 2 balls the standard error of a difference is 1 ball: 2 is not enough at margin 1.
+    for scores, margin, kept in (((1, 1, 1, 1), 1.0, 0), ((1, 2, 1, 1), 1.0, 0), ((1, 2, 1, 1), 0.0, 1)):
+        calls = iter(scores)
+        monkeypatch.setattr(ppo, "evaluate", lambda *a, **k: (next(calls), 2))
+        out = tmp_path / f"run{''.join(map(str, scores))}_{margin}"
+        settings = ppo.PpoSettings(iterations=3, envs=2, warmup=0, policy_lr=1e-3, eval_every=1, eval_balls=2,
+                                   eval_margin=margin)
+        rows = ppo.run(init, out, settings)
+        assert [float(r["eval_return_rate"]) for r in rows] == [s / 2 for s in scores[1:]]
+        best = json.loads((out / "train.json").read_text())["best"]
+        assert (best["iteration"], best["start_eval_returned"], best["eval_balls"]) == (kept, scores[0], 2)
+        kept_actions = ppo.actor_mean(ppo.read_actor(out / "policy.onnx")[0], obs)
+        last_actions = ppo.actor_mean(ppo.read_actor(out / "last.onnx")[0], obs)
+        assert np.abs(last_actions - start_actions).max() > 1e-3, "lr 1e-3 must move the actor"
+        if kept == 0:
+            np.testing.assert_allclose(kept_actions, start_actions, rtol=1e-4, atol=1e-5)
+        else:  # the first iteration's actor: neither the start nor the last
+            assert np.abs(kept_actions - start_actions).max() > 1e-4
+            assert np.abs(kept_actions - last_actions).max() > 1e-4
+
+
 def test_bad_inputs_are_one_line_errors(tmp_path):
     def run(*args):
         return subprocess.run([sys.executable, "-m", "hitter_rs.train", *map(str, args)], capture_output=True, text=True)
@@ -222,6 +265,13 @@ def test_bad_inputs_are_one_line_errors(tmp_path):
     foreign.write_bytes(b"not an onnx file")
     bad = run("ppo", "--init", foreign, "--output", tmp_path / "o", "--iterations", "1")
     assert bad.returncode == 1 and "Traceback" not in bad.stderr, bad.stderr
+    no_balls = run("ppo", "--init", foreign, "--output", tmp_path / "o", "--eval-every", "5", "--eval-balls", "0")
+    assert no_balls.returncode == 2 and "--eval-balls" in no_balls.stderr
+    weights = tmp_path / "rewards.toml"
+    weights.write_text("racket_poss = 1.0\n")
+    typo = run("ppo", "--init", ROOT / "models/hitter_dagger/policy.onnx", "--output", tmp_path / "o", "--rewards", weights)
+    assert typo.returncode == 1 and "Traceback" not in typo.stderr, typo.stderr
+    assert "rewards.toml" in typo.stderr and "racket_poss" in typo.stderr
     blocked = tmp_path / "file"
     blocked.write_text("x")
     out = run("distill", "--output", blocked, "--iterations", "1", "--envs", "1")

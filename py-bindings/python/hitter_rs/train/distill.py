@@ -251,7 +251,7 @@ def run(output, settings: DistillSettings, argv=None):
     ``policy.onnx``, ``metrics.csv``, ``curve.png`` and ``train.json``."""
     from tqdm import tqdm
 
-    from .env import StrikeVecEnv, world_text
+    from .env import StrikeVecEnv, file_text
     from .export import atomic_write, write_onnx
 
     os.makedirs(output, exist_ok=True)
@@ -273,7 +273,7 @@ def run(output, settings: DistillSettings, argv=None):
     write_metrics(os.path.join(output, "metrics.csv"), rows)
     plot_curve(os.path.join(output, "curve.png"), rows,
                f"DAgger, {settings.envs} worlds, seed {settings.seed}, {rows[-1]['samples']} samples")
-    record = {"command": argv, "settings": asdict(settings), "world_toml": world_text(settings.world),
+    record = {"command": argv, "settings": asdict(settings), "world_toml": file_text(settings.world),
               "final": rows[-1]}
     atomic_write(os.path.join(output, "train.json"), json.dumps(record, indent=2).encode())
     return rows

@@ -19,9 +19,10 @@ except ImportError:  # pragma: no cover - exercised where gymnasium is absent
     _Base = object
 
 
-def world_text(path: str | os.PathLike | None) -> str | None:
-    """The text of world file ``path`` (``None`` without one): recorded in a
-    run's ``train.json``, so the world it trained in travels with it."""
+def file_text(path: str | os.PathLike | None) -> str | None:
+    """The text of file ``path`` (``None`` without one): a world or reward
+    file, recorded in a run's ``train.json`` so that what it trained in
+    travels with it."""
     if path is None:
         return None
     with open(path, encoding="utf-8") as f:

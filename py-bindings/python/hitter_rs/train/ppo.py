@@ -39,8 +39,22 @@ class PpoSettings:
     warmup: int = 10
     #: a world file (``hitter sim --world``), as ``distill --world``
     world: str | None = None
+    #: a TOML file of reward weights (keys of ``rehearsal::training::RewardWeights``;
+    #: missing keys keep their defaults, docs/training.md)
+    rewards: str | None = None
     discount: float = 0.99
     gae_lambda: float = 0.95
+    #: every this many iterations (0: never) the actor's mean plays
+    #: ``eval_balls`` balls in fresh worlds seeded ``eval_seed`` (the same balls
+    #: each time, none of them a training or ``hitter sim --seed`` ball), and
+    #: ``policy.onnx`` is the checkpoint, the start included, that returned most
+    eval_every: int = 10
+    eval_balls: int = 128
+    eval_seed: int = 1_000_000
+    #: a checkpoint replaces the best one only when it returns more by this many
+    #: standard errors of a difference of two such evaluations (``sqrt(2 n p (1 - p))``
+    #: at the best's rate ``p``): one lucky evaluation is not an improvement
+    eval_margin: float = 1.0
 
 
 def read_actor(path):
@@ -167,6 +181,42 @@ def _set_actor(policy, layers):
     policy.state_dict = policy.state_dict.replace(params={**params, "params": inner})
 
 
+def actor_mean(layers, obs):
+    """The actor's mean action (numpy): ``layers`` as :func:`read_actor` gives them."""
+    x = np.asarray(obs, np.float32)
+    for w, b in layers[:-1]:
+        x = x @ w.T + b
+        x = np.where(x > 0, x, np.expm1(np.minimum(x, 0)))
+    w, b = layers[-1]
+    return (x @ w.T + b).astype(np.float32)
+
+
+def evaluate(layers, envs, balls, seed, world=None):
+    """``(returned, played)``: the actor's mean, without exploration, on the
+    first ``balls // envs`` balls of each of ``envs`` fresh worlds seeded
+    ``seed`` -- the same serves at every call, so checkpoints meet the same balls."""
+    from .env import StrikeVecEnv
+
+    per_world = max(1, balls // envs)
+    env = StrikeVecEnv(envs, seed=seed, world=world)
+    obs, _ = env.reset()
+    played, returned = np.zeros(envs, int), 0
+    while (played < per_world).any():
+        obs, _, term, trunc, info = env.step(actor_mean(layers, obs))
+        for k in np.nonzero((term | trunc) & (played < per_world))[0]:
+            played[k] += 1
+            returned += int(info["outcome"][k]) == 3
+    env.close()
+    return returned, envs * per_world
+
+
+def _difference_se(returned, played):
+    """The standard error, in balls, of the difference of two evaluations of
+    ``played`` balls that each return at the rate ``returned / played``."""
+    p = returned / played
+    return float(np.sqrt(2.0 * played * p * (1.0 - p)))
+
+
 def _actor_layers(policy, n):
     p = policy.state_dict.params["params"]
     return [(np.asarray(p[f"l{i}"]["kernel"]).T.copy(), np.asarray(p[f"l{i}"]["bias"])) for i in range(n)]
@@ -182,15 +232,21 @@ def run(init, output, settings: PpoSettings, argv=None):
     from skrl.resources.preprocessors.jax import RunningStandardScaler
     from tqdm import tqdm
 
-    from .distill import plot_curve, write_metrics
-    from .env import StrikeVecEnv, world_text
+    from .distill import write_metrics
+    from .env import StrikeVecEnv, file_text
     from .export import atomic_write, write_onnx
 
     skrl_config.jax.key = jax.random.PRNGKey(settings.seed)
     layers, meta = read_actor(init)
     hidden = tuple(w.shape[0] for w, _ in layers[:-1])
     os.makedirs(output, exist_ok=True)
-    env = _SkrlEnv(StrikeVecEnv(settings.envs, seed=settings.seed, world=settings.world))
+    try:
+        env = _SkrlEnv(StrikeVecEnv(settings.envs, seed=settings.seed, world=settings.world,
+                                    rewards=file_text(settings.rewards)))
+    except ValueError as e:
+        if settings.rewards is None or not str(e).startswith("reward weights"):
+            raise
+        raise ValueError(f"{settings.rewards}: {e}") from None
     policy, value = _models(env.observation_space, env.state_space, env.action_space, hidden, settings.init_std)
     for m, role in ((policy, "policy"), (value, "value")):
         m.init_state_dict(role=role)
@@ -223,6 +279,10 @@ def run(init, output, settings: PpoSettings, argv=None):
     # Without the training mode skrl's agent acts but never updates (what
     # skrl's own trainers switch on).
     agent.enable_training_mode(True)
+    best = None  # (iteration, layers, returned) of the best checkpoint
+    if settings.eval_every:
+        start_eval = evaluate(layers, settings.envs, settings.eval_balls, settings.eval_seed, settings.world)
+        best = (0, layers, start_eval[0])
     obs, _ = env.reset()
     states = env.state()
     rows, started = [], time.monotonic()
@@ -244,6 +304,13 @@ def run(init, output, settings: PpoSettings, argv=None):
         agent.post_interaction(timestep=t, timesteps=total)
         obs, states = next_obs, next_states
         if (t + 1) % settings.rollouts == 0:
+            evaluated = float("nan")
+            if settings.eval_every and ((it + 1) % settings.eval_every == 0 or it + 1 == settings.iterations):
+                current = _actor_layers(policy, len(layers))
+                got, _ = evaluate(current, settings.envs, settings.eval_balls, settings.eval_seed, settings.world)
+                evaluated = got / start_eval[1]
+                if got > best[2] + settings.eval_margin * _difference_se(best[2], start_eval[1]):
+                    best = (it + 1, current, got)
             r = np.concatenate(env.rewards)
             outs = env.outcomes
             rows.append({
@@ -255,25 +322,35 @@ def run(init, output, settings: PpoSettings, argv=None):
                 "return_rate": float(np.mean([o == 3 for o in outs])) if outs else float("nan"),
                 "actor_training": int(it >= settings.warmup),
                 "loss": float("nan"),
+                "eval_return_rate": evaluated,
                 "student_return_rate": float(np.mean([o == 3 for o in outs])) if outs else float("nan"),
                 "beta": 0.0,
             })
             env.rewards, env.outcomes = [], []
             bar.update(1)
-            bar.set_postfix(reward=f"{rows[-1]['reward_mean']:.3f}", ret=f"{rows[-1]['return_rate']:.2f}")
+            bar.set_postfix(reward=f"{rows[-1]['reward_mean']:.3f}", ret=f"{rows[-1]['return_rate']:.2f}",
+                            eval=f"{evaluated:.2f}")
     bar.close()
     agent.enable_training_mode(False)
     out_meta = {k: v for k, v in meta.items() if k != "hitter_training"}
     out_meta["hitter_training"] = json.dumps({"method": "ppo", "init": os.fspath(init), "seed": settings.seed,
-                                              "iterations": settings.iterations})
+                                              "iterations": settings.iterations,
+                                              "kept_iteration": settings.iterations if best is None else best[0]})
     n_in = layers[0][0].shape[1]
-    write_onnx(os.path.join(output, "policy.onnx"), _actor_layers(policy, len(layers)), np.zeros(n_in), np.ones(n_in),
+    last = _actor_layers(policy, len(layers))
+    write_onnx(os.path.join(output, "policy.onnx"), last if best is None else best[1], np.zeros(n_in), np.ones(n_in),
                out_meta)
+    if best is not None:
+        write_onnx(os.path.join(output, "last.onnx"), last, np.zeros(n_in), np.ones(n_in), out_meta)
     write_metrics(os.path.join(output, "metrics.csv"), rows)
     _plot_rewards(os.path.join(output, "curve.png"), rows, f"PPO from {os.path.basename(os.fspath(init))}, "
                                                            f"{settings.envs} worlds, seed {settings.seed}")
     record = {"command": argv, "init": os.fspath(init), "settings": asdict(settings),
-              "world_toml": world_text(settings.world), "final": rows[-1]}
+              "world_toml": file_text(settings.world), "rewards_toml": file_text(settings.rewards),
+              "final": rows[-1]}
+    if best is not None:
+        record["best"] = {"iteration": best[0], "eval_returned": best[2], "start_eval_returned": start_eval[0],
+                          "eval_balls": start_eval[1]}
     atomic_write(os.path.join(output, "train.json"), json.dumps(record, indent=2).encode())
     return rows
 
@@ -294,6 +371,9 @@ def _plot_rewards(path, rows, title):
     ax.set_ylabel("reward", color="tab:blue")
     ax2 = ax.twinx()
     ax2.plot(it, [r["return_rate"] for r in rows], color="tab:red", label="returns (balls ending in the iteration)")
+    evaluated = [(r["iteration"], r["eval_return_rate"]) for r in rows if not np.isnan(r["eval_return_rate"])]
+    if evaluated:
+        ax2.plot(*zip(*evaluated), "o-", color="tab:green", label="returns of the mean actor (evaluation)")
     ax2.set_ylim(0, 1.02)
     warm = [r["iteration"] for r in rows if not r["actor_training"]]
     if warm:
