@@ -214,11 +214,19 @@ def test_ppo_starts_from_the_distilled_actor_exactly(hitter, tmp_path):
     assert same.returncode == 2 and "overwrite" in same.stderr
 
 
+def _initialisers(path):
+    import onnx
+
+    return {t.name: t.SerializeToString() for t in onnx.load(str(path)).graph.initializer}
+
+
 def test_ppo_keeps_the_checkpoint_that_returned_most_the_start_included(tmp_path, monkeypatch):
     """`ppo --eval-every K`: policy.onnx is the evaluated checkpoint that
     returned most; it has to beat the best before it, the start first, by the
     margin (standard errors of a difference); the evaluation plays the same
     balls every time."""
+    import onnx
+
     from hitter_rs.train import ppo
 
     init = tmp_path / "init.onnx"
@@ -244,11 +252,14 @@ def test_ppo_keeps_the_checkpoint_that_returned_most_the_start_included(tmp_path
         rows = ppo.run(init, out, settings)
         assert [float(r["eval_return_rate"]) for r in rows] == [s / 2 for s in scores[1:]]
         best = json.loads((out / "train.json").read_text())["best"]
+        meta = {p.key: p.value for p in onnx.load(str(out / "policy.onnx")).metadata_props}
+        assert json.loads(meta["hitter_training"])["kept_iteration"] == kept and "joint_names" in meta
         assert (best["iteration"], best["start_eval_returned"], best["eval_balls"]) == (kept, scores[0], 2)
         kept_actions = ppo.actor_mean(ppo.read_actor(out / "policy.onnx")[0], obs)
         last_actions = ppo.actor_mean(ppo.read_actor(out / "last.onnx")[0], obs)
         assert np.abs(last_actions - start_actions).max() > 1e-3, "lr 1e-3 must move the actor"
-        if kept == 0:
+        if kept == 0:  # the start's file, its network unchanged
+            assert _initialisers(out / "policy.onnx") == _initialisers(init)
             np.testing.assert_allclose(kept_actions, start_actions, rtol=1e-4, atol=1e-5)
         else:  # the first iteration's actor: neither the start nor the last
             assert np.abs(kept_actions - start_actions).max() > 1e-4

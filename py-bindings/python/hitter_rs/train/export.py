@@ -50,6 +50,21 @@ def write_onnx(path, layers, mean, std, metadata: dict[str, str], producer="hitt
     return path
 
 
+def copy_with_metadata(source, path, metadata: dict[str, str]):
+    """Writes ``source``'s network unchanged (its initialisers byte for byte)
+    with ``metadata`` as its ``metadata_props``, through a temporary file."""
+    import onnx
+
+    model = onnx.load(os.fspath(source))
+    del model.metadata_props[:]
+    for key, value in metadata.items():
+        entry = model.metadata_props.add()
+        entry.key, entry.value = key, str(value)
+    onnx.checker.check_model(model)
+    atomic_write(path, model.SerializeToString())
+    return path
+
+
 def atomic_write(path, data: bytes):
     """Writes ``data`` to a temporary file beside ``path`` and renames it into place."""
     path = os.fspath(path)

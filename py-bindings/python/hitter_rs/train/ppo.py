@@ -234,7 +234,7 @@ def run(init, output, settings: PpoSettings, argv=None):
 
     from .distill import write_metrics
     from .env import StrikeVecEnv, file_text
-    from .export import atomic_write, write_onnx
+    from .export import atomic_write, copy_with_metadata, write_onnx
 
     skrl_config.jax.key = jax.random.PRNGKey(settings.seed)
     layers, meta = read_actor(init)
@@ -338,8 +338,13 @@ def run(init, output, settings: PpoSettings, argv=None):
                                               "kept_iteration": settings.iterations if best is None else best[0]})
     n_in = layers[0][0].shape[1]
     last = _actor_layers(policy, len(layers))
-    write_onnx(os.path.join(output, "policy.onnx"), last if best is None else best[1], np.zeros(n_in), np.ones(n_in),
-               out_meta)
+    if best is not None and best[0] == 0:
+        # The start kept: its file's network exactly, not the fold of its normaliser
+        # (equal to 1e-5, yet a chaotic session turns that into other balls).
+        copy_with_metadata(init, os.path.join(output, "policy.onnx"), out_meta)
+    else:
+        write_onnx(os.path.join(output, "policy.onnx"), last if best is None else best[1], np.zeros(n_in),
+                   np.ones(n_in), out_meta)
     if best is not None:
         write_onnx(os.path.join(output, "last.onnx"), last, np.zeros(n_in), np.ones(n_in), out_meta)
     write_metrics(os.path.join(output, "metrics.csv"), rows)
