@@ -42,12 +42,7 @@ def write_onnx(path, layers, mean, std, metadata: dict[str, str], producer="hitt
     )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name=producer)
     model.ir_version = 8
-    for key, value in metadata.items():
-        entry = model.metadata_props.add()
-        entry.key, entry.value = key, str(value)
-    onnx.checker.check_model(model)
-    atomic_write(path, model.SerializeToString())
-    return path
+    return _save(model, metadata, path)
 
 
 def copy_with_metadata(source, path, metadata: dict[str, str]):
@@ -57,6 +52,13 @@ def copy_with_metadata(source, path, metadata: dict[str, str]):
 
     model = onnx.load(os.fspath(source))
     del model.metadata_props[:]
+    return _save(model, metadata, path)
+
+
+def _save(model, metadata: dict[str, str], path):
+    """``model`` with ``metadata`` added, checked, written through a temporary file."""
+    import onnx
+
     for key, value in metadata.items():
         entry = model.metadata_props.add()
         entry.key, entry.value = key, str(value)
