@@ -85,7 +85,7 @@ pub fn run_recorder(s: &RecorderSettings, bus: &BusSettings) -> Result<BTreeMap<
         let mut step = || -> Result<Flow> {
             state.drain(&ports, &mut recorder, &mut scene)?;
             state.check_gap(s.gap, &mut recorder)?;
-            if wake == Wake::Stop || state.all_done() {
+            if wake == Wake::Stop || state.all_done(&ports) {
                 // What the sources sent before they finished may still be queued.
                 state.drain(&ports, &mut recorder, &mut scene)?;
                 return Ok(Flow::Stop);
@@ -267,10 +267,13 @@ impl RecorderState {
     }
 
     /// The source finished and, when a planner or a controller runs, it
-    /// finished too.
-    fn all_done(&self) -> bool {
-        self.source_done
-            && (!self.planner_seen || self.planner_done)
-            && (!self.controller_seen || self.controller_done)
+    /// finished too. A planner or controller runs when its heartbeat was seen
+    /// or its output topic has a publisher: its first beat comes a period
+    /// after it starts, and a fast source (`--speed 0`) can finish before that
+    /// (a recorder that stopped then lost 335 of 735 strike commands).
+    fn all_done(&self, ports: &RecorderPorts) -> bool {
+        let planner = self.planner_seen || ports.strikes.publishers() > 0;
+        let controller = self.controller_seen || ports.joint_commands.publishers() > 0;
+        self.source_done && (!planner || self.planner_done) && (!controller || self.controller_done)
     }
 }
