@@ -240,9 +240,9 @@ def run(init, output, settings: PpoSettings, argv=None):
     layers, meta = read_actor(init)
     hidden = tuple(w.shape[0] for w, _ in layers[:-1])
     os.makedirs(output, exist_ok=True)
+    rewards_toml = file_text(settings.rewards)
     try:
-        env = _SkrlEnv(StrikeVecEnv(settings.envs, seed=settings.seed, world=settings.world,
-                                    rewards=file_text(settings.rewards)))
+        env = _SkrlEnv(StrikeVecEnv(settings.envs, seed=settings.seed, world=settings.world, rewards=rewards_toml))
     except ValueError as e:
         if settings.rewards is None or not str(e).startswith("reward weights"):
             raise
@@ -279,9 +279,12 @@ def run(init, output, settings: PpoSettings, argv=None):
     # Without the training mode skrl's agent acts but never updates (what
     # skrl's own trainers switch on).
     agent.enable_training_mode(True)
+    def evaluate_actor(actor):
+        return evaluate(actor, settings.envs, settings.eval_balls, settings.eval_seed, settings.world)
+
     best = None  # (iteration, layers, returned) of the best checkpoint
     if settings.eval_every:
-        start_eval = evaluate(layers, settings.envs, settings.eval_balls, settings.eval_seed, settings.world)
+        start_eval = evaluate_actor(layers)
         best = (0, layers, start_eval[0])
     obs, _ = env.reset()
     states = env.state()
@@ -307,7 +310,7 @@ def run(init, output, settings: PpoSettings, argv=None):
             evaluated = float("nan")
             if settings.eval_every and ((it + 1) % settings.eval_every == 0 or it + 1 == settings.iterations):
                 current = _actor_layers(policy, len(layers))
-                got, _ = evaluate(current, settings.envs, settings.eval_balls, settings.eval_seed, settings.world)
+                got, _ = evaluate_actor(current)
                 evaluated = got / start_eval[1]
                 if got > best[2] + settings.eval_margin * _difference_se(best[2], start_eval[1]):
                     best = (it + 1, current, got)
@@ -351,7 +354,7 @@ def run(init, output, settings: PpoSettings, argv=None):
     _plot_rewards(os.path.join(output, "curve.png"), rows, f"PPO from {os.path.basename(os.fspath(init))}, "
                                                            f"{settings.envs} worlds, seed {settings.seed}")
     record = {"command": argv, "init": os.fspath(init), "settings": asdict(settings),
-              "world_toml": file_text(settings.world), "rewards_toml": file_text(settings.rewards),
+              "world_toml": file_text(settings.world), "rewards_toml": rewards_toml,
               "final": rows[-1]}
     if best is not None:
         record["best"] = {"iteration": best[0], "eval_returned": best[2], "start_eval_returned": start_eval[0],
