@@ -312,7 +312,7 @@ impl PyStrikeEnvBatch {
     /// actions (SDK order); rows where `expert` is True take the teacher's
     /// action instead. Returns a dict of arrays: `obs`, `critic_obs`,
     /// `teacher_action` (the label at the new state), `reward`,
-    /// `reward_terms` `(N, 10)`, `done`, `truncated`, `outcome` (0 not over,
+    /// `reward_terms` `(N, 12)`, `done`, `truncated`, `outcome` (0 not over,
     /// 1 missed, 2 hit not returned, 3 returned). Finished worlds serve their
     /// next ball in the same step. `shown` `(N, 29)`: what the next
     /// observations show as the previous action instead of `actions` (an

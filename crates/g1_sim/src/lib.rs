@@ -34,7 +34,7 @@ pub mod world;
 pub use ball::{Contact, ContactKind, SimBall};
 pub use description::{Description, DescriptionError};
 pub use mocap::{MocapConfig, MocapSample};
-pub use robot::{BaseMode, JointModel, RacketConfig, RobotConfig};
+pub use robot::{BaseMode, JointModel, RacketConfig, RobotConfig, WorldContacts};
 pub use side::Side;
 pub use sim::{ModelSource, OracleStrike, Sim, SimConfig};
 

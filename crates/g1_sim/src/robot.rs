@@ -230,6 +230,21 @@ impl BaseFollower {
     }
 }
 
+/// What of one robot touches the world (floor, table, net), from the
+/// contacts of the last physics step.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct WorldContacts {
+    /// Whether the left and right foot (`*_ankle_roll_link` and the
+    /// `*_ankle_pitch_link` above it) touch.
+    pub feet_touching: [bool; 2],
+    /// The soles' linear velocity (the ankle roll bodies' centres of
+    /// mass), world, m/s.
+    pub feet_velocity: [[f64; 3]; 2],
+    /// Bodies other than the feet that touch: a knee or hand on the floor,
+    /// the racket or an arm on the table.
+    pub other_bodies: usize,
+}
+
 /// The simulated robot: handles into a rapier world plus the joint bookkeeping.
 #[derive(Debug, Clone)]
 pub struct Robot {
@@ -241,6 +256,10 @@ pub struct Robot {
     link_body: Vec<(usize, Isometry3<f64>)>,
     joints: Vec<ActuatedJoint>,
     base_body: usize,
+    /// The bodies of the left and right foot: the ankle roll link (the
+    /// sole) and the ankle pitch link above it, whose collision sphere
+    /// touches the floor too when the robot stands.
+    feet: [[usize; 2]; 2],
     racket_body: usize,
     racket_mount: Isometry3<f64>,
     racket_collider: ColliderHandle,
@@ -400,6 +419,18 @@ impl Robot {
             SimError::Model("no link `right_wrist_yaw_link` to hold the racket".into())
         })?;
         let (racket_body, wrist_in_body) = link_body[racket_link];
+        let body_of = |name: &str| {
+            desc.link_index(name)
+                .map(|l| link_body[l].0)
+                .ok_or_else(|| SimError::Model(format!("no link `{name}` for a foot")))
+        };
+        let mut feet = [[0; 2]; 2];
+        for (foot, side) in feet.iter_mut().zip(["left", "right"]) {
+            *foot = [
+                body_of(&format!("{side}_ankle_roll_link"))?,
+                body_of(&format!("{side}_ankle_pitch_link"))?,
+            ];
+        }
         let racket_mount = wrist_in_body * config.racket.mount();
 
         // Armature per child body, about its joint axis (body frame).
@@ -584,6 +615,7 @@ impl Robot {
             link_body,
             joints,
             base_body: 0,
+            feet,
             racket_body,
             racket_mount,
             racket_collider,
@@ -838,6 +870,31 @@ impl Robot {
     /// Joint limits (lower, upper) in SDK order.
     pub fn limits(&self, j: usize) -> (f64, f64) {
         (self.joints[j].lower, self.joints[j].upper)
+    }
+
+    /// What of the robot touches the world (floor, table, net) after the
+    /// last step: a body touches when one of its colliders has an active
+    /// contact (robot colliders meet nothing else, see [`ROBOT_GROUP`]).
+    pub fn world_contacts(&self, world: &PhysicsWorld) -> WorldContacts {
+        let touching = |b: usize| {
+            world.bodies[self.bodies[b]].colliders().iter().any(|&c| {
+                world
+                    .narrow_phase
+                    .contact_pairs_with(c)
+                    .any(|pair| pair.has_any_active_contact())
+            })
+        };
+        let in_a_foot = |b: &usize| self.feet.iter().any(|f| f.contains(b));
+        let other_bodies = (0..self.bodies.len())
+            .filter(|b| !in_a_foot(b) && touching(*b))
+            .count();
+        WorldContacts {
+            feet_touching: self.feet.map(|f| f.into_iter().any(touching)),
+            feet_velocity: self
+                .feet
+                .map(|[sole, _]| vec_f64(world.bodies[self.bodies[sole]].linvel()).into()),
+            other_bodies,
+        }
     }
 
     /// Number of rigid bodies after merging fixed links.

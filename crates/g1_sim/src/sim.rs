@@ -3,7 +3,7 @@
 use crate::ball::{Contact, RacketState, SimBall};
 use crate::description::Description;
 use crate::mocap::{MocapConfig, MocapSample, MocapSim};
-use crate::robot::{Robot, RobotConfig, RobotSpawn};
+use crate::robot::{Robot, RobotConfig, RobotSpawn, WorldContacts};
 use crate::side::Side;
 use crate::SimError;
 use ball_model::{BallModel, BallParams, BallState, Table};
@@ -599,6 +599,11 @@ impl Sim {
     /// Racket frame (z = face normal), face-centre velocity and angular velocity.
     pub fn racket(&self) -> RacketMotion {
         self.robot.racket(&self.world)
+    }
+
+    /// What of our robot touches the floor, table or net after the last step.
+    pub fn world_contacts(&self) -> WorldContacts {
+        self.robot.world_contacts(&self.world)
     }
 
     /// World pose of a link by name.

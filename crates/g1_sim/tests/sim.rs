@@ -517,3 +517,31 @@ fn the_oracle_racket_strikes_at_its_time_as_planned_and_the_arm_never_touches() 
         "a second strike within the rearm time"
     );
 }
+
+#[test]
+fn a_standing_robot_touches_the_floor_with_its_feet_only_and_a_limp_one_with_more() {
+    let mut sim = Sim::new(config(BaseMode::Floating), &ModelSource::Builtin).unwrap();
+    sim.set_command(&Gains::Standby.command()).unwrap();
+    for _ in 0..500 {
+        sim.step();
+    }
+    let standing = sim.world_contacts();
+    assert_eq!(standing.feet_touching, [true, true], "{standing:?}");
+    assert_eq!(standing.other_bodies, 0, "{standing:?}");
+    for v in standing.feet_velocity {
+        let speed = Vector3::from(v).norm();
+        assert!(speed < 0.02, "a standing foot moves at {speed} m/s");
+    }
+    // Limp (no gains): the robot folds onto the floor within 3 s.
+    sim.set_command(&g1_model::JointCommand::default()).unwrap();
+    let mut most = 0;
+    for _ in 0..1500 {
+        sim.step();
+        most = most.max(sim.world_contacts().other_bodies);
+    }
+    assert!(sim.fallen(), "a limp robot falls");
+    assert!(
+        most >= 2,
+        "lying down, at most {most} bodies besides the feet touched"
+    );
+}

@@ -23,7 +23,7 @@ use crate::session::{
 use crate::world::World;
 use g1_model::{JointCommand, RobotState, JOINTS, NUM_JOINTS};
 use g1_sim::game::{LauncherConfig, Outcome, Serve};
-use g1_sim::{BaseMode, SimConfig};
+use g1_sim::{BaseMode, SimConfig, WorldContacts};
 use nodes::ControllerSpec;
 use policy_runtime::{
     ActionMap, CriticExtras, ObsConfig, ObsLayout, ObservationBuilder, PolicyMetadata, TaskCommand,
@@ -72,6 +72,14 @@ pub struct RewardWeights {
     pub returned: f64,
     /// 1 on the step the robot falls.
     pub fell: f64,
+    /// `Σ |v_foot|²` over the feet touching the floor, on the floating base
+    /// (0 on the others, whose pelvis drags the feet): unitree_rl_gym's
+    /// `contact_no_vel` for the G1, at its weight.
+    pub foot_slip: f64,
+    /// Bodies other than the feet touching the floor, table or net (a knee
+    /// down, the racket on the table): legged_gym's `collision`, at its
+    /// default weight.
+    pub contacts: f64,
     /// Half-width of the strike window, s: racket terms count with weight
     /// `exp(−(t_strike − t)² / window²)`.
     pub strike_window: f64,
@@ -90,6 +98,8 @@ impl Default for RewardWeights {
             torques: -0.01,
             returned: 10.0,
             fell: -20.0,
+            foot_slip: -0.2,
+            contacts: -1.0,
             strike_window: 0.05,
         }
     }
@@ -105,7 +115,7 @@ impl RewardWeights {
     }
 
     /// The terms' weights, in [`RewardTerms::NAMES`] order.
-    pub fn weights(&self) -> [f64; 10] {
+    pub fn weights(&self) -> [f64; RewardTerms::NAMES.len()] {
         [
             self.racket_pos,
             self.racket_vel,
@@ -117,6 +127,8 @@ impl RewardWeights {
             self.torques,
             self.returned,
             self.fell,
+            self.foot_slip,
+            self.contacts,
         ]
     }
 
@@ -150,11 +162,13 @@ pub struct RewardTerms {
     pub torques: f64,
     pub returned: f64,
     pub fell: f64,
+    pub foot_slip: f64,
+    pub contacts: f64,
 }
 
 impl RewardTerms {
     /// The names, in [`RewardTerms::values`] order.
-    pub const NAMES: [&'static str; 10] = [
+    pub const NAMES: [&'static str; 12] = [
         "racket_pos",
         "racket_vel",
         "racket_orient",
@@ -165,9 +179,11 @@ impl RewardTerms {
         "torques",
         "returned",
         "fell",
+        "foot_slip",
+        "contacts",
     ];
 
-    pub fn values(&self) -> [f64; 10] {
+    pub fn values(&self) -> [f64; Self::NAMES.len()] {
         [
             self.racket_pos,
             self.racket_vel,
@@ -179,6 +195,8 @@ impl RewardTerms {
             self.torques,
             self.returned,
             self.fell,
+            self.foot_slip,
+            self.contacts,
         ]
     }
 
@@ -208,6 +226,11 @@ pub struct RewardInputs<'a> {
     pub torques: &'a [f64; NUM_JOINTS],
     pub returned: bool,
     pub fell: bool,
+    /// What of the robot touches the world.
+    pub contacts: &'a WorldContacts,
+    /// Whether the feet carry the robot (the floating base): only then is
+    /// a touching foot's motion a slip.
+    pub feet_carry: bool,
 }
 
 fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
@@ -259,6 +282,16 @@ pub fn reward_terms(r: &RewardInputs<'_>, window: f64) -> RewardTerms {
             .sum(),
         returned: f64::from(u8::from(r.returned)),
         fell: f64::from(u8::from(r.fell)),
+        foot_slip: if r.feet_carry {
+            let c = r.contacts;
+            (0..2)
+                .filter(|&f| c.feet_touching[f])
+                .map(|f| c.feet_velocity[f].iter().map(|v| v * v).sum::<f64>())
+                .sum()
+        } else {
+            0.0
+        },
+        contacts: r.contacts.other_bodies as f64,
     }
 }
 
@@ -569,6 +602,8 @@ impl StrikeEnv {
                 torques: self.session.sim().robot().torques(),
                 returned,
                 fell,
+                contacts: &self.session.sim().world_contacts(),
+                feet_carry: self.settings.base == BaseMode::Floating,
             },
             self.settings.rewards.strike_window,
         );
@@ -667,8 +702,17 @@ mod tests {
             torques,
             returned: false,
             fell: false,
+            contacts: &STANDING,
+            feet_carry: true,
         }
     }
+
+    /// Both feet flat and still, nothing else touching.
+    const STANDING: WorldContacts = WorldContacts {
+        feet_touching: [true, true],
+        feet_velocity: [[0.0; 3]; 2],
+        other_bodies: 0,
+    };
 
     const ZERO: [f32; NUM_JOINTS] = [0.0; NUM_JOINTS];
     const TAU: [f64; NUM_JOINTS] = [0.0; NUM_JOINTS];
@@ -736,8 +780,33 @@ mod tests {
         assert!((t.torques - 0.25).abs() < 1e-12);
         assert!((t.action_rate - 0.25).abs() < 1e-12);
         let w = RewardWeights::default();
-        let expected: f64 = (0..10).map(|i| t.values()[i] * w.weights()[i]).sum();
+        let expected: f64 = (0..RewardTerms::NAMES.len())
+            .map(|i| t.values()[i] * w.weights()[i])
+            .sum();
         assert_eq!(t.total(&w), expected);
+        assert_eq!((t.foot_slip, t.contacts), (0.0, 0.0), "standing still");
+    }
+
+    #[test]
+    fn a_touching_foot_that_moves_slips_and_other_bodies_down_are_counted() {
+        let (state, task) = (standing(), planned(0.3));
+        // The left foot slides at 0.3 m/s, the right one swings in the air.
+        let sliding = WorldContacts {
+            feet_touching: [true, false],
+            feet_velocity: [[0.3, 0.0, 0.0], [2.0, 0.0, 1.0]],
+            other_bodies: 2,
+        };
+        let mut r = inputs(&state, &task, &TAU, (&ZERO, &ZERO));
+        r.contacts = &sliding;
+        let t = reward_terms(&r, 0.05);
+        assert!((t.foot_slip - 0.09).abs() < 1e-12, "{}", t.foot_slip);
+        assert_eq!(t.contacts, 2.0);
+        // A kinematic pelvis drags its feet: no slip is the policy's.
+        r.feet_carry = false;
+        let t = reward_terms(&r, 0.05);
+        assert_eq!((t.foot_slip, t.contacts), (0.0, 2.0));
+        let w = RewardWeights::default();
+        assert_eq!((w.foot_slip, w.contacts), (-0.2, -1.0));
     }
 
     #[test]

@@ -21,6 +21,9 @@ fn the_teacher_returns_balls_and_its_label_is_its_command() {
         let info = env.step(None, &mut actor, &mut critic).unwrap();
         assert!(actor.iter().chain(&critic).all(|v| v.is_finite()));
         assert!(info.reward.is_finite());
+        // On the kinematic pelvis the feet are dragged: no slip is counted.
+        assert_eq!(info.terms.foot_slip, 0.0);
+        assert!(info.terms.contacts >= 0.0 && info.terms.contacts.fract() == 0.0);
         if info.done {
             outcomes.push(info.outcome.expect("a finished ball has a verdict"));
             if outcomes.len() == 2 {
