@@ -36,7 +36,7 @@ pub use description::{Description, DescriptionError};
 pub use mocap::{MocapConfig, MocapSample};
 pub use robot::{BaseMode, JointModel, RacketConfig, RobotConfig, WorldContacts};
 pub use side::Side;
-pub use sim::{ModelSource, OracleStrike, Sim, SimConfig};
+pub use sim::{shared_world_bench, ModelSource, OracleStrike, SharedWorldRow, Sim, SimConfig};
 
 /// Errors from building or driving the simulator.
 #[derive(Debug, thiserror::Error)]

@@ -654,3 +654,81 @@ impl Sim {
         h.finish()
     }
 }
+
+/// `hitter bench sim --shared-world`: several G1s stepped in one rapier world.
+#[derive(Debug, Clone, Serialize)]
+pub struct SharedWorldRow {
+    /// G1s in the world.
+    pub robots: usize,
+    /// Physics steps of the world.
+    pub steps: u64,
+    /// Robot-steps per second (steps × robots / wall), one thread.
+    pub robot_steps_per_s: f64,
+    /// Largest |q − q_default| over robots, joints and steps, rad.
+    pub max_joint_error_rad: f64,
+    /// Every body stayed finite.
+    pub finite: bool,
+}
+
+/// Steps `robots` standing G1s (kinematic base, standby PD, 1.5 m apart
+/// along y; robots do not collide with each other) in one rapier world for
+/// `seconds` simulated, on one thread. Rapier solves joints 4 or 8 at a
+/// time (SIMD lanes) only in colours of at least 64 joints; one G1's 29
+/// joints never fill one, several G1s in one world do: what a batch of
+/// training worlds sharing a rapier world would gain per robot.
+pub fn shared_world_bench(robots: usize, seconds: f64) -> Result<SharedWorldRow, SimError> {
+    if robots == 0 || !(seconds > 0.0 && seconds.is_finite()) {
+        return Err(SimError::Config(format!(
+            "shared world: {robots} robots for {seconds} s (need at least one robot and a positive time)"
+        )));
+    }
+    let config = SimConfig::default();
+    let description = Description::g1();
+    let mut world = PhysicsWorld::new();
+    world.gravity = rapier3d::math::Vector::new(0.0, 0.0, -config.ball.gravity as f32);
+    world.integration_parameters.dt = config.dt as f32;
+    world.integration_parameters.num_solver_iterations = config.solver_iterations;
+    crate::world::add_scene(&mut world, &config.table);
+    let q0 = JOINTS.map(|j| j.default_q);
+    let base_z = -config.table.height - sole_depth(&description, &q0) + 0.001;
+    let mut fleet = Vec::with_capacity(robots);
+    for i in 0..robots {
+        let y = 1.5 * (i as f64 - (robots - 1) as f64 / 2.0);
+        let spawn = RobotSpawn {
+            description: &description,
+            mesh_dir: None,
+            base_pose: Isometry3::from_parts(
+                Translation3::new(config.base_xy[0], y, base_z),
+                UnitQuaternion::identity(),
+            ),
+            q0,
+        };
+        let mut robot = Robot::build(&mut world, &spawn, &config.robot)?;
+        robot.set_command(&crate::stand::Gains::Standby.command())?;
+        fleet.push(robot);
+    }
+    let steps = (seconds / config.dt).round().max(1.0) as u64;
+    let mut max_joint_error_rad = 0.0f64;
+    let start = std::time::Instant::now();
+    for step in 0..steps {
+        for robot in &mut fleet {
+            robot.pre_step(&mut world, config.dt);
+        }
+        world.step();
+        // Every 10th step: the check is not what is timed.
+        for robot in fleet.iter().filter(|_| step % 10 == 0) {
+            let q = robot.state(&world).q;
+            for (q, q0) in q.iter().zip(&q0) {
+                max_joint_error_rad = max_joint_error_rad.max((q - q0).abs());
+            }
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    Ok(SharedWorldRow {
+        robots,
+        steps,
+        robot_steps_per_s: (steps * robots as u64) as f64 / wall,
+        max_joint_error_rad,
+        finite: fleet.iter().all(|r| r.is_finite(&world)),
+    })
+}

@@ -545,3 +545,19 @@ fn a_standing_robot_touches_the_floor_with_its_feet_only_and_a_limp_one_with_mor
         "lying down, at most {most} bodies besides the feet touched"
     );
 }
+
+#[test]
+fn g1s_sharing_a_world_each_hold_their_pose_and_bad_counts_are_refused() {
+    let row = g1_sim::shared_world_bench(3, 0.2).unwrap();
+    assert_eq!((row.robots, row.steps), (3, 100));
+    assert!(row.finite && row.robot_steps_per_s > 0.0, "{row:?}");
+    assert!(row.max_joint_error_rad < 0.1, "{row:?}");
+    assert!(matches!(
+        g1_sim::shared_world_bench(0, 1.0),
+        Err(SimError::Config(_))
+    ));
+    assert!(matches!(
+        g1_sim::shared_world_bench(2, f64::NAN),
+        Err(SimError::Config(_))
+    ));
+}

@@ -38,6 +38,11 @@ pub struct SimBench {
     /// Simulated seconds per configuration.
     #[arg(long, default_value_t = 10.0, value_parser = crate::finite_f64)]
     seconds: f64,
+    /// Also time 1, 4, 8 and 16 G1s stepped in one rapier world (kinematic
+    /// base): robot-steps per second, which rapier's SIMD joint solver raises
+    /// once a world holds about 64 joints of one colour (8 G1s)
+    #[arg(long)]
+    shared_world: bool,
     /// Also time rapier's multibody joints (≈10x slower).
     #[arg(long)]
     multibody: bool,
@@ -115,8 +120,23 @@ fn ipc(a: &IpcBench) -> Result<()> {
 
 fn sim(a: &SimBench) -> Result<()> {
     let rows = g1_sim::stand::bench(a.seconds, a.multibody)?;
+    let shared = if a.shared_world {
+        [1, 4, 8, 16]
+            .into_iter()
+            .map(|n| g1_sim::shared_world_bench(n, a.seconds))
+            .collect::<Result<Vec<_>, _>>()?
+    } else {
+        vec![]
+    };
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&rows)?);
+        // The configurations' array, as before; with --shared-world an
+        // object holding it and the shared-world rows.
+        let out = if a.shared_world {
+            serde_json::json!({ "configurations": rows, "shared_world": shared })
+        } else {
+            serde_json::to_value(&rows)?
+        };
+        println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
     println!(
@@ -138,6 +158,23 @@ fn sim(a: &SimBench) -> Result<()> {
             r.realtime_factor,
             r.max_joint_error_rad
         );
+    }
+    if !shared.is_empty() {
+        println!("G1s in one rapier world (kinematic, 4 iterations), one core");
+        println!(
+            "{:<8} {:>16} {:>12} {:>10}",
+            "robots", "robot-steps/s", "x 1 robot", "joint err"
+        );
+        let one = shared[0].robot_steps_per_s;
+        for r in &shared {
+            println!(
+                "{:<8} {:>16.0} {:>12.2} {:>10.3}",
+                r.robots,
+                r.robot_steps_per_s,
+                r.robot_steps_per_s / one,
+                r.max_joint_error_rad
+            );
+        }
     }
     Ok(())
 }
