@@ -201,6 +201,23 @@ fn sole_depth(desc: &Description, q_sdk: &[f64; NUM_JOINTS]) -> f64 {
     lowest
 }
 
+/// A rapier world holding the scene (floor, table, net), stepping with the
+/// config's gravity, time step and solver iterations.
+fn scene_world(config: &SimConfig) -> PhysicsWorld {
+    let mut world = PhysicsWorld::new();
+    world.gravity = rapier3d::math::Vector::new(0.0, 0.0, -config.ball.gravity as f32);
+    world.integration_parameters.dt = config.dt as f32;
+    world.integration_parameters.num_solver_iterations = config.solver_iterations;
+    crate::world::add_scene(&mut world, &config.table);
+    world
+}
+
+/// The pelvis height (table frame) that holds the soles 1 mm above the
+/// floor at joint angles `q` (SDK order).
+fn standing_base_z(config: &SimConfig, desc: &Description, q: &[f64; NUM_JOINTS]) -> f64 {
+    -config.table.height - sole_depth(desc, q) + 0.001
+}
+
 impl Sim {
     /// Builds the world with the robot standing in its default pose at `config.base_xy`.
     pub fn new(config: SimConfig, model: &ModelSource) -> Result<Self, SimError> {
@@ -212,14 +229,9 @@ impl Sim {
                 path.parent().map(|p| p.to_path_buf()),
             ),
         };
-        let mut world = PhysicsWorld::new();
-        world.gravity = rapier3d::math::Vector::new(0.0, 0.0, -config.ball.gravity as f32);
-        world.integration_parameters.dt = config.dt as f32;
-        world.integration_parameters.num_solver_iterations = config.solver_iterations;
-        crate::world::add_scene(&mut world, &config.table);
+        let mut world = scene_world(&config);
         let q0 = JOINTS.map(|j| j.default_q);
-        // Soles 1 mm above the floor.
-        let base_z = -config.table.height - sole_depth(&description, &q0) + 0.001;
+        let base_z = standing_base_z(&config, &description, &q0);
         let base_pose = Isometry3::from_parts(
             Translation3::new(config.base_xy[0], config.base_xy[1], base_z),
             UnitQuaternion::identity(),
@@ -684,13 +696,9 @@ pub fn shared_world_bench(robots: usize, seconds: f64) -> Result<SharedWorldRow,
     }
     let config = SimConfig::default();
     let description = Description::g1();
-    let mut world = PhysicsWorld::new();
-    world.gravity = rapier3d::math::Vector::new(0.0, 0.0, -config.ball.gravity as f32);
-    world.integration_parameters.dt = config.dt as f32;
-    world.integration_parameters.num_solver_iterations = config.solver_iterations;
-    crate::world::add_scene(&mut world, &config.table);
+    let mut world = scene_world(&config);
     let q0 = JOINTS.map(|j| j.default_q);
-    let base_z = -config.table.height - sole_depth(&description, &q0) + 0.001;
+    let base_z = standing_base_z(&config, &description, &q0);
     let mut fleet = Vec::with_capacity(robots);
     for i in 0..robots {
         let y = 1.5 * (i as f64 - (robots - 1) as f64 / 2.0);
