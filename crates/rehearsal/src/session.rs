@@ -254,6 +254,10 @@ pub struct BallResult {
     /// When it fell: how long it had stood since the session's start or the
     /// last time it was put back on its feet, s.
     pub stood_s: Option<f64>,
+    /// Seconds since the previous ball's result that our robot touched the
+    /// floor, table or net with a body other than its feet (the racket
+    /// resting on the table, a knee down), at the control ticks.
+    pub contact_s: f64,
     /// Every frame's predicted hit point against the true crossing.
     #[serde(skip)]
     pub prediction: Option<TrajectoryEval>,
@@ -275,6 +279,8 @@ pub struct SessionReport {
     pub racket: &'static str,
     /// Times the robot fell (each one put back on its feet).
     pub falls: usize,
+    /// Seconds a body other than the feet touched the floor, table or net.
+    pub contact_s: f64,
     pub sim_s: f64,
     pub wall_s: f64,
     /// Median distance of the pelvis from the plan's base target at the
@@ -312,6 +318,10 @@ pub struct Session {
     fell: Option<f64>,
     falls: usize,
     up_since: f64,
+    /// Seconds (control ticks) our robot touched the world with a body other
+    /// than its feet, over the session and when the last result was taken.
+    contact_s: f64,
+    contact_s_reported: f64,
     log: Option<SessionLog>,
     /// This ball's per-frame predictions (time, strike time, hit point) and the
     /// truth they are scored against (HITTER's Fig. 3).
@@ -460,6 +470,8 @@ impl Session {
             fell: None,
             falls: 0,
             up_since: 0.0,
+            contact_s: 0.0,
+            contact_s_reported: 0.0,
             log: log.map(|p| SessionLog::create(p, &planner)).transpose()?,
             predictions: Vec::new(),
             planner,
@@ -579,6 +591,9 @@ impl Session {
             }
         }
         if self.sim.steps().is_multiple_of(self.control_every) {
+            if self.sim.world_contacts().other_bodies > 0 {
+                self.contact_s += self.control_every as f64 * self.sim.config().dt;
+            }
             let now = self.sim.time();
             self.tasks.update_base_target();
             let state = self.sim.robot_state();
@@ -667,6 +682,7 @@ impl Session {
             racket_pos_error: errors.map(|e| e.0),
             racket_vel_error: errors.map(|e| e.1),
             base_error: errors.map(|e| e.2),
+            contact_s: self.take_contact_s(),
         })
     }
 
@@ -865,6 +881,7 @@ impl Session {
             base_error: base_err,
             fell: stood_s.is_some(),
             stood_s,
+            contact_s: self.take_contact_s(),
             prediction,
         })
     }
@@ -888,6 +905,19 @@ impl Session {
     /// Falls so far.
     pub fn falls(&self) -> usize {
         self.falls
+    }
+
+    /// Seconds our robot touched the world with a body other than its feet
+    /// since the session started (see [`BallResult::contact_s`]).
+    pub fn contact_s(&self) -> f64 {
+        self.contact_s
+    }
+
+    /// The contact seconds since the last call.
+    fn take_contact_s(&mut self) -> f64 {
+        let since = self.contact_s - self.contact_s_reported;
+        self.contact_s_reported = self.contact_s;
+        since
     }
 
     /// Scores this ball's predictions of the hit point against its true
@@ -1120,6 +1150,7 @@ pub fn run_protocol(
         base: config.robot.base.as_str(),
         racket: protocol.world.racket.as_str(),
         falls: session.falls(),
+        contact_s: session.contact_s(),
         sim_s: session.sim().time(),
         wall_s: started.elapsed().as_secs_f64(),
         base_error_median: median(results.iter().filter_map(|r| r.base_error).collect()),
@@ -1186,6 +1217,9 @@ pub struct RallyShot {
     pub racket_pos_error: Option<f64>,
     pub racket_vel_error: Option<f64>,
     pub base_error: Option<f64>,
+    /// Seconds since our previous shot that our robot touched the world
+    /// with a body other than its feet (see [`BallResult::contact_s`]).
+    pub contact_s: f64,
 }
 
 /// The result of `hitter sim rally`.
@@ -1206,6 +1240,8 @@ pub struct RallyReport {
     pub racket: &'static str,
     /// Times our robot fell.
     pub falls: usize,
+    /// Seconds a body of ours other than the feet touched the floor, table or net.
+    pub contact_s: f64,
     pub max_shots: usize,
     pub sim_s: f64,
     pub wall_s: f64,
@@ -1276,6 +1312,7 @@ pub fn run_rally(
         base: base.as_str(),
         racket: protocol.world.racket.as_str(),
         falls: session.falls(),
+        contact_s: session.contact_s(),
         max_shots,
         sim_s: session.sim().time(),
         wall_s: started.elapsed().as_secs_f64(),
@@ -1298,7 +1335,7 @@ impl std::fmt::Display for SessionReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(
             f,
-            "{} balls: {} hit ({:.1}%), {} returned ({:.1}%); seed {}, {} controller, {} base{}{}; {} falls; {:.1} s simulated in {:.1} s",
+            "{} balls: {} hit ({:.1}%), {} returned ({:.1}%); seed {}, {} controller, {} base{}{}; {} falls; {:.1} s of contacts besides the feet; {:.1} s simulated in {:.1} s",
             self.balls,
             self.hits,
             100.0 * self.hit_rate,
@@ -1310,6 +1347,7 @@ impl std::fmt::Display for SessionReport {
             base_note(self.base),
             racket_note(self.racket),
             self.falls,
+            self.contact_s,
             self.sim_s,
             self.wall_s
         )?;
@@ -1356,7 +1394,7 @@ impl std::fmt::Display for RallyReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "rally of {} returns ({} by the opponent), ended by {}; seed {}, {} opponent, {} base{}{}; {} falls; {:.1} s simulated in {:.1} s",
+            "rally of {} returns ({} by the opponent), ended by {}; seed {}, {} opponent, {} base{}{}; {} falls; {:.1} s of contacts besides the feet; {:.1} s simulated in {:.1} s",
             self.shots,
             self.opponent_shots,
             self.ended_by,
@@ -1366,6 +1404,7 @@ impl std::fmt::Display for RallyReport {
             base_note(self.base),
             racket_note(self.racket),
             self.falls,
+            self.contact_s,
             self.sim_s,
             self.wall_s
         )?;

@@ -1,5 +1,6 @@
 //! Falls are part of the world: a robot that goes down is detected, the ball
-//! records it, the robot is put back on its feet and the session goes on.
+//! records it, the robot is put back on its feet and the session goes on;
+//! lying down counts as contact seconds, standing does not.
 
 use g1_model::{JointCommand, RobotState};
 use g1_sim::game::{protocol, LauncherConfig};
@@ -80,6 +81,11 @@ fn a_fall_is_detected_reported_and_the_robot_stands_again() {
     assert!(first.fell, "a limp robot on its own feet must fall");
     let stood = first.stood_s.unwrap();
     assert!(stood > 0.0 && stood < 1.5, "fell after {stood} s");
+    assert!(
+        first.contact_s > 0.1,
+        "lying down, it touched the floor with more than its feet for {} s",
+        first.contact_s
+    );
     assert_eq!(session.falls(), 1);
     assert!(
         !session.sim().fallen(),
@@ -88,6 +94,8 @@ fn a_fall_is_detected_reported_and_the_robot_stands_again() {
     // Stiff from now on: the next ball passes without a fall.
     let second = session.play(&serves[1]).unwrap();
     assert!(!second.fell && second.stood_s.is_none());
+    assert_eq!(second.contact_s, 0.0, "standing, only its feet touch");
+    assert_eq!(session.contact_s(), first.contact_s);
     assert_eq!(session.falls(), 1);
     assert!(session.sim().pelvis_height() > 0.6);
 }
