@@ -392,6 +392,18 @@ fn sim_oracle_racket_strikes_as_planned_and_says_so() {
     ]);
     assert_eq!(v["racket"], "oracle");
     assert_eq!(v["returns"], 6, "{}", v["results"]);
+    // The contact seconds: the session's are the balls' summed.
+    let per_ball: f64 = v["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["contact_s"].as_f64().unwrap())
+        .sum();
+    let session = v["contact_s"].as_f64().unwrap();
+    assert!(
+        session >= 0.0 && (session - per_ball).abs() < 1e-9,
+        "{session} vs {per_ball}"
+    );
     let arm = d.hitter_json(&["sim", "--balls", "1", "--json"]);
     assert_eq!(arm["racket"], "arm");
     let oracle = d.write("oracle.toml", "[racket]\noracle = true\n");
@@ -403,6 +415,16 @@ fn sim_oracle_racket_strikes_as_planned_and_says_so() {
     let ours = rally(&[]);
     assert_eq!(ours["racket"], "arm");
     assert_eq!(ours["shots"], 1, "{ours}");
+    let shots: f64 = ours["our_shots"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["contact_s"].as_f64().unwrap())
+        .sum();
+    assert!(
+        shots <= ours["contact_s"].as_f64().unwrap() + 1e-9,
+        "{ours}"
+    );
     let planned = rally(&["--world", s(&oracle)]);
     assert_eq!(planned["racket"], "oracle");
     assert_eq!(planned["ended_by"], "shot_limit", "{planned}");
@@ -722,6 +744,34 @@ fn sim_stand_prints_the_contract_keys() {
     assert_eq!(v["steps"], 500);
     let bad = d.hitter(&["sim", "stand", "--urdf", "missing.urdf"]);
     assert_fails_with(&bad, &["missing.urdf"]);
+}
+
+#[test]
+fn bench_sim_json_is_the_configurations_array_and_an_object_with_shared_world() {
+    let d = setup();
+    let rows = d.hitter_json(&["bench", "sim", "--seconds", "0.02", "--json"]);
+    let rows = rows.as_array().expect("an array without --shared-world");
+    assert_eq!(rows.len(), 6, "three bases at 4 and 2 iterations");
+    let both = d.hitter_json(&[
+        "bench",
+        "sim",
+        "--seconds",
+        "0.02",
+        "--shared-world",
+        "--json",
+    ]);
+    assert_eq!(both["configurations"].as_array().unwrap().len(), 6);
+    let shared = both["shared_world"].as_array().unwrap();
+    let robots: Vec<u64> = shared
+        .iter()
+        .map(|r| r["robots"].as_u64().unwrap())
+        .collect();
+    assert_eq!(robots, [1, 4, 8, 16]);
+    for r in shared {
+        assert_eq!(r["steps"], 10);
+        assert_eq!(r["finite"], true);
+        assert!(r["robot_steps_per_s"].as_f64().unwrap() > 0.0, "{r}");
+    }
 }
 
 #[test]
