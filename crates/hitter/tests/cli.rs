@@ -52,6 +52,15 @@ impl Dir {
     }
 }
 
+/// `key` summed over the objects of the JSON array `rows`.
+fn summed(rows: &serde_json::Value, key: &str) -> f64 {
+    rows.as_array()
+        .expect("an array")
+        .iter()
+        .map(|r| r[key].as_f64().expect("a number"))
+        .sum()
+}
+
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -393,12 +402,7 @@ fn sim_oracle_racket_strikes_as_planned_and_says_so() {
     assert_eq!(v["racket"], "oracle");
     assert_eq!(v["returns"], 6, "{}", v["results"]);
     // The contact seconds: the session's are the balls' summed.
-    let per_ball: f64 = v["results"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| r["contact_s"].as_f64().unwrap())
-        .sum();
+    let per_ball = summed(&v["results"], "contact_s");
     let session = v["contact_s"].as_f64().unwrap();
     assert!(
         session >= 0.0 && (session - per_ball).abs() < 1e-9,
@@ -415,12 +419,7 @@ fn sim_oracle_racket_strikes_as_planned_and_says_so() {
     let ours = rally(&[]);
     assert_eq!(ours["racket"], "arm");
     assert_eq!(ours["shots"], 1, "{ours}");
-    let shots: f64 = ours["our_shots"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|r| r["contact_s"].as_f64().unwrap())
-        .sum();
+    let shots = summed(&ours["our_shots"], "contact_s");
     assert!(
         shots <= ours["contact_s"].as_f64().unwrap() + 1e-9,
         "{ours}"
